@@ -1,0 +1,34 @@
+# Two commands do all the set-up on a fresh machine (each builds .venv when it is missing):
+#   make run    the main job on the default scene
+#   make test   the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+export MUJOCO_GL ?= disable
+export WANDB_MODE ?= offline
+
+.PHONY: run test lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(PY) -m mammrl.bench collision --scene dual_arm
+
+test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(PY) -m ruff check . && $(PY) -m ruff format --check .
+
+bench: $(STAMP)
+	$(PY) -m mammrl.bench collision --scene dual_arm
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,0 +1,56 @@
+"""Input checks shared by the scene, the environment and the planners.
+
+Every public entry point that takes configurations passes them through :func:`as_batch`,
+so that a wrong shape, a non-numeric type or a NaN gets the same clear message everywhere.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = ["as_batch"]
+
+
+def as_batch(
+    x: Any,
+    dim: int,
+    *,
+    name: str = "q",
+    device: torch.device | str = "cpu",
+    dtype: torch.dtype = torch.float32,
+) -> tuple[torch.Tensor, bool]:
+    """Convert ``x`` of shape (B, dim) or (dim,) to a finite (B, dim) tensor.
+
+    Returns the tensor and whether the input was batched. Raises ``TypeError`` for
+    non-numeric input and ``ValueError`` for a wrong shape or non-finite values, each
+    naming ``name``, the offending value and what was expected.
+    """
+    if isinstance(x, torch.Tensor):
+        if x.dtype == torch.bool or x.is_complex():
+            raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
+        t = x
+    else:
+        try:
+            arr = np.asarray(x)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"{name} must be numeric (a tensor, array or nested list), got {e}") from None
+        if arr.dtype == np.bool_ or arr.dtype.kind not in "fiu":
+            raise TypeError(
+                f"{name} must be numeric (a tensor, array or nested list of numbers), "
+                f"got {type(x).__name__} with dtype {arr.dtype}"
+            )
+        t = torch.from_numpy(np.ascontiguousarray(arr))
+    if t.ndim not in (1, 2) or t.shape[-1] != dim:
+        raise ValueError(f"{name} must have shape (B, {dim}) or ({dim},), got {tuple(t.shape)}")
+    batched = t.ndim == 2
+    t = t.to(device=device, dtype=dtype)
+    if not batched:
+        t = t.unsqueeze(0)
+    finite = torch.isfinite(t).all(-1)
+    if not bool(finite.all()):
+        rows = torch.nonzero(~finite).flatten()[:5].tolist()
+        raise ValueError(f"{name} contains NaN or inf (rows {rows}, first: {t[rows[0]].tolist()})")
+    return t, batched
