@@ -1,0 +1,20 @@
+"""Scenes: geometry, kinematics and collision checking of m arms with n joints each."""
+
+from mammrl.scene.scene import Scene, load_scene
+from mammrl.scene.spec import (
+    SceneError,
+    SceneSpec,
+    available_scenes,
+    load_scene_spec,
+    parse_scene_spec,
+)
+
+__all__ = [
+    "Scene",
+    "SceneError",
+    "SceneSpec",
+    "available_scenes",
+    "load_scene",
+    "load_scene_spec",
+    "parse_scene_spec",
+]

@@ -1,0 +1,168 @@
+"""Batched forward kinematics of every arm of a scene, in torch.
+
+Each frame is ``parent · translate(t) · rot · R_axis(q)``. A rotation about an arbitrary
+axis ``u`` is written ``P · Rz(q) · Pᵀ`` with a constant ``P`` that maps ``z`` to ``u``, so the
+only configuration-dependent work per joint is a cos/sin column update of ``R · Rz(q)``.
+Arms of the same type are stacked and share one pass over their chain: the Python loop
+runs over the chain depth, never over configurations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from mammrl.scene.spec import BASE_FRAME, SceneSpec
+
+__all__ = ["Kinematics", "axis_alignment"]
+
+
+def axis_alignment(axis: np.ndarray) -> np.ndarray:
+    """A rotation ``P`` with ``P @ e_z = axis`` (identity when the axis is already z)."""
+    z = np.array([0.0, 0.0, 1.0])
+    u = np.asarray(axis, dtype=np.float64)
+    c = float(np.dot(z, u))
+    if c > 1 - 1e-12:
+        return np.eye(3)
+    if c < -1 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])  # rotation by pi about x
+    v = np.cross(z, u)
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+@dataclass
+class _Frame:
+    t: torch.Tensor  # (3,)
+    pre: torch.Tensor | None  # rot · P, None when identity
+    post: torch.Tensor | None  # Pᵀ, None when identity
+    joint: int | None  # joint index inside the arm type
+
+
+@dataclass
+class _Group:
+    """All arms of one arm type, stacked along a leading arm axis."""
+
+    arms: list[int]  # scene arm indices
+    dof_index: torch.Tensor  # (m_g, n) columns of q that drive these arms
+    base_rot: torch.Tensor  # (m_g, 3, 3)
+    base_pos: torch.Tensor  # (m_g, 3)
+    frames: list[_Frame]
+    box_frame: list[int]  # per box: frame index, -1 for the base frame
+    box_center: torch.Tensor  # (nb, 3)
+
+
+class Kinematics:
+    """World poses of every frame and every arm box, batched over configurations."""
+
+    def __init__(self, spec: SceneSpec, device: torch.device | str = "cpu", dtype=torch.float32):
+        self.device, self.dtype = torch.device(device), dtype
+
+        def tensor(x):
+            return torch.as_tensor(np.asarray(x, dtype=np.float64), dtype=dtype, device=self.device)
+
+        dof_offset, offsets = 0, []
+        for arm in spec.arms:
+            offsets.append(dof_offset)
+            dof_offset += spec.arm_types[arm.type].dof
+        self.dof = dof_offset
+
+        self.groups: list[_Group] = []
+        for type_name, arm_type in spec.arm_types.items():
+            arms = [i for i, a in enumerate(spec.arms) if a.type == type_name]
+            if not arms:
+                continue
+            frames = []
+            for f in arm_type.frames:
+                joint, pre, post = None, np.asarray(f.rot), None
+                if f.joint is not None:
+                    joint = sum(g.joint is not None for g in arm_type.frames[: arm_type.frames.index(f)])
+                    p = axis_alignment(np.asarray(f.joint.axis))
+                    pre = pre @ p
+                    post = None if np.allclose(p, np.eye(3)) else tensor(p.T)
+                frames.append(
+                    _Frame(tensor(f.pos), None if np.allclose(pre, np.eye(3)) else tensor(pre), post, joint)
+                )
+            names = [f.name for f in arm_type.frames]
+            self.groups.append(
+                _Group(
+                    arms=arms,
+                    dof_index=torch.tensor(
+                        [[offsets[i] + j for j in range(arm_type.dof)] for i in arms], device=self.device
+                    ),
+                    base_rot=tensor([spec.arms[i].rot for i in arms]),
+                    base_pos=tensor([spec.arms[i].pos for i in arms]),
+                    frames=frames,
+                    box_frame=[-1 if b.frame == BASE_FRAME else names.index(b.frame) for b in arm_type.boxes],
+                    box_center=tensor([b.center for b in arm_type.boxes]),
+                )
+            )
+        self.num_arms = len(spec.arms)
+
+    def _group_frames(self, g: _Group, qt: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """Frame poses of one group, batch-last: per frame (m_g, 3, B) and (m_g, 3, 3, B).
+
+        Until the first joint the batch axis has size 1 (broadcast), so static frames cost nothing.
+        """
+        qa = qt[g.dof_index]  # (m_g, n, B)
+        rot, pos = g.base_rot.unsqueeze(-1), g.base_pos.unsqueeze(-1)
+        rots, poss = [], []
+        for f in g.frames:
+            pos = pos + _rot_vec(rot, f.t)
+            if f.pre is not None:
+                rot = _rot_mat(rot, f.pre)
+            if f.joint is not None:
+                a = qa[:, f.joint].unsqueeze(1)  # (m_g, 1, B)
+                c, s = torch.cos(a), torch.sin(a)
+                x, y = rot[:, :, 0], rot[:, :, 1]
+                x, y = c * x + s * y, c * y - s * x
+                rot = torch.stack((x, y, rot[:, :, 2].expand_as(x)), dim=2)
+                if f.post is not None:
+                    rot = _rot_mat(rot, f.post)
+            rots.append(rot)
+            poss.append(pos)
+        return poss, rots
+
+    def frames(self, q: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per arm, the world positions (B, F, 3) and rotations (B, F, 3, 3) of its frames."""
+        qt, batch = q.T, q.shape[0]
+        out: list = [None] * self.num_arms
+        for g in self.groups:
+            poss, rots = self._group_frames(g, qt)
+            for j, arm in enumerate(g.arms):
+                pos = torch.stack([p[j].expand(3, batch) for p in poss]).permute(2, 0, 1)
+                rot = torch.stack([r[j].expand(3, 3, batch) for r in rots]).permute(3, 0, 1, 2)
+                out[arm] = (pos, rot)
+        return out
+
+    def arm_boxes(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """World centres (K_arm, 3, B) and rotations (K_arm, 3, 3, B) of all arm boxes, batch-last,
+        arm-major (each arm's boxes in its type's order). ``qt`` is (dof, B)."""
+        batch = qt.shape[1]
+        per_arm: list = [None] * self.num_arms
+        for g in self.groups:
+            poss, rots = self._group_frames(g, qt)
+            base_rot, base_pos = g.base_rot.unsqueeze(-1), g.base_pos.unsqueeze(-1)
+            cen, rot = [], []
+            for k, c in zip(g.box_frame, g.box_center, strict=True):
+                r, p = (base_rot, base_pos) if k < 0 else (rots[k], poss[k])
+                rot.append(r.expand(-1, 3, 3, batch))
+                cen.append((p + _rot_vec(r, c)).expand(-1, 3, batch))
+            cen_t, rot_t = torch.stack(cen, dim=1), torch.stack(rot, dim=1)  # (m_g, nb, ...)
+            if len(self.groups) == 1:  # arms already in scene order
+                return cen_t.flatten(0, 1), rot_t.flatten(0, 1)
+            for j, arm in enumerate(g.arms):
+                per_arm[arm] = (cen_t[j], rot_t[j])
+        return torch.cat([c for c, _ in per_arm]), torch.cat([r for _, r in per_arm])
+
+
+def _rot_vec(rot: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``rot @ v`` for batch-last rotations (..., 3, 3, B) and a constant vector (3,) -> (..., 3, B)."""
+    return rot[..., :, 0, :] * v[0] + rot[..., :, 1, :] * v[1] + rot[..., :, 2, :] * v[2]
+
+
+def _rot_mat(rot: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
+    """``rot @ m`` for batch-last rotations (..., 3, 3, B) and a constant matrix (3, 3)."""
+    return (rot.unsqueeze(-2) * m.unsqueeze(-1)).sum(-3)

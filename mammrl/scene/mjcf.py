@@ -1,0 +1,125 @@
+"""Build a dm_control MJCF model of a scene: bodies, box geoms, hinges, obstacles, floor.
+
+Every geom has ``contype = conaffinity = 0`` and the checked box pairs are listed as
+explicit ``<contact><pair>`` elements, so MuJoCo's collision pipeline tests exactly the
+pairs the torch checker tests (no parent/child or same-body filtering surprises).
+Geom names are ``<arm>_<box>`` for arm boxes and the obstacle's name for obstacles;
+body names are ``<arm>`` for the base and ``<arm>_<frame>`` for each frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dm_control import mjcf
+
+from mammrl.scene.spec import BASE_FRAME, SceneSpec
+
+__all__ = ["build_mjcf", "geom_name", "mat_to_quat"]
+
+_ARM_RGBA = [(0.9, 0.6, 0.2, 1), (0.2, 0.6, 0.9, 1), (0.4, 0.8, 0.4, 1), (0.8, 0.4, 0.8, 1)]
+
+
+def mat_to_quat(rot) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+    import mujoco
+
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(rot, dtype=np.float64).reshape(-1))
+    return quat
+
+
+def geom_name(arm: str, box: str) -> str:
+    return f"{arm}_{box}"
+
+
+def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
+    """The scene as an ``mjcf.RootElement``; joint order in qpos equals the scene's dof order."""
+    root = mjcf.RootElement(model=spec.name)
+    root.compiler.angle = "radian"
+    root.option.gravity = (0, 0, 0)
+    root.visual.headlight.ambient = (0.4, 0.4, 0.4)
+    root.asset.add(
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        width=256,
+        height=256,
+        rgb1=(0.85, 0.85, 0.85),
+        rgb2=(0.7, 0.7, 0.7),
+    )
+    root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8))
+    root.worldbody.add("light", pos=(0.3, 0.2, 1.5), dir=(0, 0, -1), directional=True)
+    root.worldbody.add(
+        "camera", name="overview", pos=(1.1, -0.9, 0.9), xyaxes=(0.65, 0.76, 0, -0.4, 0.34, 0.85)
+    )
+
+    geoms: dict[str, object] = {}
+    for o in spec.obstacles:
+        geoms[o.name] = root.worldbody.add(
+            "geom",
+            name=o.name,
+            type="box",
+            pos=o.center,
+            size=np.asarray(o.size) / 2,
+            quat=mat_to_quat(o.rot),
+            contype=0,
+            conaffinity=0,
+            rgba=(0.55, 0.35, 0.2, 1),
+            **({"material": "grid"} if o.name == "floor" else {}),
+        )
+
+    arm_geoms: list[list] = []
+    for ai, arm in enumerate(spec.arms):
+        at = spec.arm_types[arm.type]
+        rgba = _ARM_RGBA[ai % len(_ARM_RGBA)]
+        bodies = {
+            BASE_FRAME: root.worldbody.add("body", name=arm.name, pos=arm.pos, quat=mat_to_quat(arm.rot))
+        }
+        parent = bodies[BASE_FRAME]
+        for f in at.frames:
+            body = parent.add("body", name=f"{arm.name}_{f.name}", pos=f.pos, quat=mat_to_quat(f.rot))
+            if f.joint is not None:
+                body.add(
+                    "joint",
+                    name=f"{arm.name}_{f.name}",
+                    type="hinge",
+                    axis=f.joint.axis,
+                    range=(f.joint.low, f.joint.high),
+                    limited=True,
+                    damping=0.1,
+                )
+            bodies[f.name] = parent = body
+        arm_geoms.append(
+            [
+                bodies[b.frame].add(
+                    "geom",
+                    name=geom_name(arm.name, b.name),
+                    type="box",
+                    pos=b.center,
+                    size=np.asarray(b.size) / 2,
+                    contype=0,
+                    conaffinity=0,
+                    rgba=rgba,
+                    mass=0.1,
+                )
+                for b in at.boxes
+            ]
+        )
+
+    def pair(g1, g2):
+        root.contact.add("pair", geom1=g1, geom2=g2)
+
+    for ai, arm in enumerate(spec.arms):
+        for i, j in spec.arm_types[arm.type].self_pairs:
+            pair(arm_geoms[ai][i], arm_geoms[ai][j])
+    for ai in range(len(spec.arms)):
+        for bi in range(ai + 1, len(spec.arms)):
+            for ga in arm_geoms[ai]:
+                for gb in arm_geoms[bi]:
+                    pair(ga, gb)
+    for gs in arm_geoms:
+        for g in gs:
+            for o in spec.obstacles:
+                pair(g, geoms[o.name])
+    return root

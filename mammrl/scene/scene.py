@@ -1,0 +1,349 @@
+"""The :class:`Scene`: limits, box poses, batched collision checking and segment validation.
+
+Data flow of a collision query on a batch of configurations ``q`` (B, dof):
+forward kinematics -> world boxes (B, K) -> per checked pair, an AABB broad phase ->
+the 15-axis separating-axis test on the surviving (configuration, pair) entries only.
+Pairs that cannot touch for any q inside the joint limits (their reachable AABBs, bounded
+by interval arithmetic, are disjoint) are left out of that fast path, and pairs of two
+static boxes (bases, obstacles) are tested once, when the scene is built. Configurations
+outside the limits are rare (the MDP rejects them first) and take an exact path that tests
+every pair, so ``in_collision`` is exact everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mammrl.scene.bounds import arm_box_aabbs
+from mammrl.scene.collision import obb_intersect
+from mammrl.scene.kinematics import Kinematics
+from mammrl.scene.spec import BASE_FRAME, SceneError, SceneSpec, load_scene_spec
+from mammrl.validation import as_batch
+
+__all__ = ["Scene", "load_scene"]
+
+_BROAD_MARGIN = 1e-5  # metres; keeps the broad phase conservative against the SAT's eps
+
+
+@dataclass(frozen=True)
+class BoxInfo:
+    name: str  # "arm1/link2" or an obstacle's name
+    arm: int  # arm index, -1 for obstacles
+    static: bool  # pose independent of q (arm bases before any joint, obstacles)
+
+
+class Scene:
+    """A multi-arm scene in torch: every method is batched over configurations (B, dof).
+
+    Boxes are ordered arm-major (each arm's boxes in its type's order), then obstacles.
+    """
+
+    def __init__(
+        self,
+        spec: SceneSpec,
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
+        chunk_size: int | None = None,
+    ):
+        self.spec, self.name = spec, spec.name
+        self.device, self.dtype = torch.device(device), dtype
+        # Small chunks keep the batch-last temporaries in cache on a CPU; a GPU wants big ones.
+        self.chunk_size = int(chunk_size or (8192 if self.device.type == "cpu" else 262144))
+        self.kinematics = Kinematics(spec, self.device, dtype)
+        self.dof = self.kinematics.dof
+        self.eps = spec.sat_eps
+
+        low, high, names = [], [], []
+        for arm in spec.arms:
+            for f in spec.arm_types[arm.type].frames:
+                if f.joint is not None:
+                    low.append(f.joint.low)
+                    high.append(f.joint.high)
+                    names.append(f"{arm.name}/{f.name}")
+        self.joint_names: list[str] = names
+        self.joint_low = torch.tensor(low, dtype=dtype, device=self.device)
+        self.joint_high = torch.tensor(high, dtype=dtype, device=self.device)
+        self.arm_names = [a.name for a in spec.arms]
+
+        self.box_info = self._box_table()
+        self.box_names = [b.name for b in self.box_info]
+        half = [np.asarray(b.size) / 2 for a in spec.arms for b in spec.arm_types[a.type].boxes]
+        half += [np.asarray(o.size) / 2 for o in spec.obstacles]
+        self.half_sizes = torch.tensor(np.array(half), dtype=dtype, device=self.device)
+        self.num_arm_boxes = len(self.box_info) - len(spec.obstacles)
+        self._half_t = self.half_sizes.T.contiguous()  # (3, K)
+        self._half_col = self.half_sizes[:, None, :, None]  # (K, 1, 3, 1)
+        self._obstacle_centres = torch.tensor(
+            np.array([o.center for o in spec.obstacles]).reshape(-1, 3, 1), dtype=dtype, device=self.device
+        )
+        self._obstacle_rots = torch.tensor(
+            np.array([o.rot for o in spec.obstacles]).reshape(-1, 3, 3, 1), dtype=dtype, device=self.device
+        )
+
+        self.pairs = self._checked_pairs()
+        self.pair_names = [(self.box_names[a], self.box_names[b]) for a, b in self.pairs]
+        self._check_static_pairs()
+        lo, hi = self._reachable_aabbs()
+        # The pairs that some q inside the limits can bring into contact: the only ones tested.
+        self.live_pairs = [
+            (a, b)
+            for a, b in self.pairs
+            if not (self.box_info[a].static and self.box_info[b].static) and self._can_touch(a, b, lo, hi)
+        ]
+        self._pa = torch.tensor([a for a, _ in self.live_pairs], dtype=torch.long, device=self.device)
+        self._pb = torch.tensor([b for _, b in self.live_pairs], dtype=torch.long, device=self.device)
+
+    # ------------------------------------------------------------------ construction helpers
+
+    def _box_table(self) -> list[BoxInfo]:
+        infos = []
+        for ai, arm in enumerate(self.spec.arms):
+            frames = self.spec.arm_types[arm.type].frames
+            first_joint = next(i for i, f in enumerate(frames) if f.joint is not None)
+            static = {BASE_FRAME, *(f.name for f in frames[:first_joint])}
+            for b in self.spec.arm_types[arm.type].boxes:
+                infos.append(BoxInfo(f"{arm.name}/{b.name}", ai, b.frame in static))
+        infos += [BoxInfo(o.name, -1, True) for o in self.spec.obstacles]
+        return infos
+
+    def _reachable_aabbs(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per box, conservative world AABBs over the joint range: (S, 3) lo and hi, one row per
+        sub-box of its arm's joint space (see :mod:`mammrl.scene.bounds`); one row for obstacles."""
+        lo, hi = [], []
+        for ai, arm in enumerate(self.spec.arms):
+            n = self.spec.arm_types[arm.type].dof
+            splits = max(2, round(4096 ** (1 / n)))
+            l, h = arm_box_aabbs(self.spec, ai, splits)
+            lo += list(l.transpose(1, 0, 2))
+            hi += list(h.transpose(1, 0, 2))
+        for o in self.spec.obstacles:
+            ext = np.abs(np.asarray(o.rot)) @ (np.asarray(o.size) / 2)
+            lo.append((np.asarray(o.center) - ext)[None])
+            hi.append((np.asarray(o.center) + ext)[None])
+        return lo, hi
+
+    def _checked_pairs(self) -> list[tuple[int, int]]:
+        """Each arm's self pairs, all box pairs of every two arms, every arm box x every obstacle."""
+        first, start = [], 0
+        for arm in self.spec.arms:
+            first.append(start)
+            start += len(self.spec.arm_types[arm.type].boxes)
+        pairs = [
+            (first[ai] + i, first[ai] + j)
+            for ai, arm in enumerate(self.spec.arms)
+            for i, j in self.spec.arm_types[arm.type].self_pairs
+        ]
+        arm_of = [b.arm for b in self.box_info[:start]]
+        pairs += [(a, b) for a in range(start) for b in range(a + 1, start) if arm_of[a] != arm_of[b]]
+        pairs += [(a, start + o) for a in range(start) for o in range(len(self.spec.obstacles))]
+        return pairs
+
+    def _can_touch(self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray]) -> bool:
+        """False only if boxes a and b are disjoint for every q inside the limits. Boxes of one
+        arm are compared sub-box by sub-box (same joints), others by their reachable hulls."""
+        same_arm = self.box_info[a].arm == self.box_info[b].arm >= 0
+        la, ha, lb, hb = lo[a], hi[a], lo[b], hi[b]
+        if not same_arm:
+            la, ha, lb, hb = la.min(0), ha.max(0), lb.min(0), hb.max(0)
+        overlap = ((la <= hb + _BROAD_MARGIN) & (lb <= ha + _BROAD_MARGIN)).all(-1)
+        return bool(np.any(overlap))
+
+    def _check_static_pairs(self) -> None:
+        static = [(a, b) for a, b in self.pairs if self.box_info[a].static and self.box_info[b].static]
+        if not static:
+            return
+        zero = torch.zeros(self.dof, 1, dtype=self.dtype, device=self.device)
+        hit = self._pair_test(*self._world_boxes_t(zero), [a for a, _ in static], [b for _, b in static])
+        if bool(hit.any()):
+            bad = [self.pair_names[self.pairs.index(static[i])] for i in torch.nonzero(hit).flatten()]
+            raise SceneError(f"scene {self.name!r} is in collision for every q: static boxes {bad} intersect")
+
+    # ------------------------------------------------------------------ public API
+
+    def to(self, device: torch.device | str) -> Scene:
+        """The same scene with its tensors on ``device``."""
+        return Scene(self.spec, device, self.dtype)
+
+    def _q(self, q: Any, name: str = "q") -> tuple[torch.Tensor, bool]:
+        return as_batch(q, self.dof, name=name, device=self.device, dtype=self.dtype)
+
+    def frames(self, q: Any) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per arm, world positions (B, F, 3) and rotations (B, F, 3, 3) of its frames."""
+        return self.kinematics.frames(self._q(q)[0])
+
+    def boxes(self, q: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """World centres (B, K, 3), rotations (B, K, 3, 3) and half sizes (K, 3) of all boxes
+        (arm boxes arm-major, then obstacles; names in ``box_names``)."""
+        q, _ = self._q(q)
+        c, r = self._world_boxes_t(q.T)
+        batch = q.shape[0]
+        return (
+            c.expand(-1, -1, batch).permute(2, 0, 1),
+            r.expand(-1, -1, -1, batch).permute(3, 0, 1, 2),
+            self.half_sizes,
+        )
+
+    def _world_boxes_t(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Batch-last world boxes for qt (dof, B): centres (K, 3, B), rotations (K, 3, 3, B)."""
+        centres, rots = self.kinematics.arm_boxes(qt)
+        if len(self.spec.obstacles):
+            batch = qt.shape[1]
+            centres = torch.cat((centres, self._obstacle_centres.expand(-1, -1, batch)))
+            rots = torch.cat((rots, self._obstacle_rots.expand(-1, -1, -1, batch)))
+        return centres, rots
+
+    def within_limits(self, q: Any) -> torch.Tensor:
+        """bool (B,): strictly inside the joint limits (a value on a limit is outside)."""
+        q, batched = self._q(q)
+        out = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
+        return out if batched else out[0]
+
+    def in_collision(self, q: Any) -> torch.Tensor:
+        """bool (B,) (or a 0-d bool for one (dof,) configuration): any checked box pair intersects."""
+        q, batched = self._q(q)
+        out = self._collide(q)
+        return out if batched else out[0]
+
+    def is_valid(self, q: Any) -> torch.Tensor:
+        """bool (B,): within the limits and collision-free."""
+        q, batched = self._q(q)
+        out = self._valid(q)
+        return out if batched else out[0]
+
+    def colliding_pairs(self, q: Any) -> list[list[tuple[str, str]]]:
+        """For each configuration, the names of the checked box pairs that intersect
+        (every pair tested, no culling: a slow path for diagnostics and tests)."""
+        q, _ = self._q(q)
+        centres, rots = self._world_boxes_t(q.T)
+        hit = self._pair_test(centres, rots, [a for a, _ in self.pairs], [b for _, b in self.pairs])
+        return [[self.pair_names[j] for j in torch.nonzero(row).flatten().tolist()] for row in hit.T]
+
+    def _pair_test(
+        self, centres: torch.Tensor, rots: torch.Tensor, ia: list[int], ib: list[int]
+    ) -> torch.Tensor:
+        """bool (P, B): the separating-axis test on listed pairs for every configuration."""
+        batch = centres.shape[-1]
+        ia_t, ib_t = torch.tensor(ia, device=self.device), torch.tensor(ib, device=self.device)
+
+        def side(idx):
+            c = centres[idx].permute(1, 0, 2).reshape(3, -1)
+            r = rots[idx].permute(1, 2, 0, 3).reshape(3, 3, -1)
+            h = self._half_t[:, idx].repeat_interleave(batch, dim=1)
+            return c, r, h
+
+        return obb_intersect(*side(ia_t), *side(ib_t), self.eps).reshape(len(ia), batch)
+
+    def segment_valid(self, q0: Any, q1: Any, max_step: float) -> torch.Tensor:
+        """bool (B,): every point of each straight segment q0 -> q1 is valid.
+
+        Each segment is checked at ``n + 1`` evenly spaced points, both ends included, with
+        ``n = ceil(||q1 - q0|| / max_step)`` so that the joint-space (L2) spacing is <= max_step.
+        """
+        if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
+            raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
+        a, batched = self._q(q0, "q0")
+        b, batched_b = self._q(q1, "q1")
+        if a.shape != b.shape:
+            raise ValueError(f"q0 and q1 must have the same shape, got {tuple(a.shape)} and {tuple(b.shape)}")
+        n = torch.ceil(torch.linalg.vector_norm(b - a, dim=-1) / max_step).clamp_(min=1).long()
+        counts = n + 1
+        out = torch.ones(a.shape[0], dtype=torch.bool, device=self.device)
+        # Group segments so that each group has about chunk_size points.
+        ends = torch.cumsum(counts, 0)
+        group = torch.div(ends - 1, self.chunk_size, rounding_mode="floor")
+        bounds = torch.searchsorted(group, torch.arange(int(group[-1]) + 2, device=self.device)).tolist()
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=False):
+            if lo == hi:
+                continue
+            c = counts[lo:hi]
+            seg = torch.repeat_interleave(torch.arange(lo, hi, device=self.device), c)
+            first = torch.cumsum(c, 0) - c
+            local = torch.arange(int(c.sum()), device=self.device) - torch.repeat_interleave(first, c)
+            t = (local.to(self.dtype) / n[seg].to(self.dtype)).unsqueeze(-1)
+            ok = self._valid(torch.lerp(a[seg], b[seg], t))
+            out[lo:hi] = (
+                torch.zeros(hi - lo, dtype=torch.bool, device=self.device)
+                .index_put_((seg[~ok] - lo,), torch.tensor(True, device=self.device))
+                .logical_not_()
+            )
+        return out if batched and batched_b else out[0]
+
+    def sample_uniform(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(n, dof) configurations uniform inside the joint limits."""
+        u = torch.rand(n, self.dof, generator=generator, device=self.device, dtype=self.dtype)
+        return self.joint_low + u * (self.joint_high - self.joint_low)
+
+    def mjcf_model(self):
+        """The scene as a dm_control ``mjcf.RootElement`` (see :mod:`mammrl.scene.mjcf`)."""
+        from mammrl.scene.mjcf import build_mjcf
+
+        return build_mjcf(self.spec)
+
+    # ------------------------------------------------------------------ kernels
+
+    def _valid(self, q: torch.Tensor) -> torch.Tensor:
+        inside = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
+        return inside & ~self._collide(q)
+
+    def _collide(self, q: torch.Tensor) -> torch.Tensor:
+        qt = q.T.contiguous()
+        n = self.chunk_size
+        out = torch.cat([self._collide_chunk(qt[:, i : i + n]) for i in range(0, qt.shape[1], n)])
+        # The culled pairs are unreachable only inside the limits (closed): test all pairs outside.
+        outside = ((q < self.joint_low) | (q > self.joint_high)).any(-1)
+        if bool(outside.any()):
+            rows = torch.nonzero(outside).flatten()
+            for i in range(0, len(rows), n):
+                r = rows[i : i + n]
+                centres, rots = self._world_boxes_t(q[r].T)
+                out[r] = self._pair_test(
+                    centres, rots, [a for a, _ in self.pairs], [b for _, b in self.pairs]
+                ).any(0)
+        return out
+
+    def _broad(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Boxes (batch-last) and the broad phase: bool (P_live, B), True where the world AABBs
+        of a live pair overlap (a necessary condition for the boxes to intersect)."""
+        c, r = self._world_boxes_t(qt)
+        ext = (r.abs() * self._half_col).sum(2)  # (K, 3, B): |R| h
+        lo, hi = c - ext - _BROAD_MARGIN, c + ext
+        pa, pb = self._pa, self._pb
+        ov = (lo.index_select(0, pa) <= hi.index_select(0, pb)) & (
+            lo.index_select(0, pb) <= hi.index_select(0, pa)
+        )
+        return c, r, ov[:, 0] & ov[:, 1] & ov[:, 2]
+
+    def _collide_chunk(self, qt: torch.Tensor) -> torch.Tensor:
+        c, r, near = self._broad(qt)
+        pair, cfg = torch.nonzero(near, as_tuple=True)
+        out = torch.zeros(qt.shape[1], dtype=torch.bool, device=self.device)
+        if pair.numel():
+            ia, ib = self._pa[pair], self._pb[pair]
+            ct, rt = c.transpose(0, 1), r.permute(1, 2, 0, 3)  # (3, K, B), (3, 3, K, B)
+            hit = obb_intersect(
+                ct[:, ia, cfg], rt[:, :, ia, cfg], self._half_t[:, ia],
+                ct[:, ib, cfg], rt[:, :, ib, cfg], self._half_t[:, ib], self.eps,
+            )  # fmt: skip
+            out.index_put_((cfg[hit],), torch.tensor(True, device=self.device))
+        return out
+
+
+def load_scene(
+    name_or_path: str | Path | SceneSpec,
+    device: torch.device | str = "cpu",
+    dtype: torch.dtype = torch.float32,
+    chunk_size: int | None = None,
+) -> Scene:
+    """A :class:`Scene` from a name under ``conf/scene``, a path to a YAML file, or a spec.
+
+    ``chunk_size`` bounds how many configurations one batched pass holds in memory
+    (default 8192 on CPU, where it keeps temporaries in cache, 262144 on CUDA).
+    """
+    spec = name_or_path if isinstance(name_or_path, SceneSpec) else load_scene_spec(name_or_path)
+    return Scene(spec, device=device, dtype=dtype, chunk_size=chunk_size)
