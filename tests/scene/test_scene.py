@@ -1,0 +1,218 @@
+"""The Scene API: agreement with MuJoCo, known cases, limits, segments and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mammrl.scene import load_scene
+from mammrl.scene.reference import MujocoChecker
+from tests.conftest import SCENES
+
+HOME = [0.0, -math.pi / 2, math.pi / 2]  # link 2 up, link 3 forward: free for both arms
+BAR_ANGLE = math.atan2(0.18, 0.25)  # arm 1's base -> the bar's axis
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_torch_checker_agrees_with_mujoco(name):
+    scene = load_scene(name)
+    ref = MujocoChecker(scene.spec)
+    q = scene.sample_uniform(20_000, torch.Generator().manual_seed(7))
+    ours = scene.in_collision(q).numpy()
+    theirs = ref.in_collision(q)
+    disagree = np.nonzero(ours != theirs)[0]
+    rate = 1 - len(disagree) / len(q)
+    print(f"{name}: agreement {rate:.5f} on {len(q)} configurations, {theirs.mean():.3f} in collision")
+    if len(disagree):
+        dist = ref.min_distance(q[disagree])
+        assert np.all(np.abs(dist) < 1e-4), f"{name}: disagreements away from contact, distances {dist[:5]}"
+    assert 0.2 < theirs.mean() < 0.7  # the check is not trivially all-free or all-colliding
+
+
+@pytest.mark.parametrize("name", ["dual_arm", "dual_arm_4dof"])
+def test_checker_is_exact_outside_the_limits(name):
+    """Pairs culled as unreachable inside the limits are still tested beyond them."""
+    scene = load_scene(name)
+    ref = MujocoChecker(scene.spec)
+    g = torch.Generator().manual_seed(8)
+    q = (torch.rand(5000, scene.dof, generator=g) * 2 - 1) * math.pi
+    assert (~scene.within_limits(q)).float().mean() > 0.9
+    ours, theirs = scene.in_collision(q).numpy(), ref.in_collision(q)
+    disagree = np.nonzero(ours != theirs)[0]
+    if len(disagree):
+        assert np.all(np.abs(ref.min_distance(q[disagree])) < 1e-4)
+    # self-collisions (all culled inside the limits of dual_arm) are found out here
+    assert any(a.split("/")[0] == b.split("/")[0] for row in scene.colliding_pairs(q[:500]) for a, b in row)
+
+
+def test_dual_arm_collision_fraction_matches_reference(dual_arm):
+    """The reference: about 36% of uniform configurations collide."""
+    q = dual_arm.sample_uniform(100_000, torch.Generator().manual_seed(0))
+    frac = dual_arm.in_collision(q).float().mean().item()
+    assert 0.34 < frac < 0.40
+
+
+@pytest.mark.parametrize(
+    "q,pairs",
+    [
+        (HOME + HOME, []),
+        ([0.0, -1.0, 1.5] + [0.3, -2.0, 2.0], []),
+        ([BAR_ANGLE] + HOME[1:] + HOME, [("arm1/gripper", "bar")]),
+        (HOME + [math.atan2(0.18 - 0.35, 0.25)] + HOME[1:], [("arm2/gripper", "bar")]),
+        (HOME + [math.pi / 2] + HOME[1:], []),  # arm 2 turned away from the bar
+        ([0.0, -0.8, 2.6] + HOME, [("arm1/gripper", "floor")]),
+    ],
+)
+def test_known_configurations(dual_arm64, q, pairs):
+    ref = MujocoChecker(dual_arm64.spec)
+    assert dual_arm64.within_limits(q)
+    assert dual_arm64.colliding_pairs(q)[0] == pairs
+    assert bool(dual_arm64.in_collision(q)) == bool(pairs) == bool(ref.in_collision([q])[0])
+
+
+def test_arms_facing_each_other_collide_only_with_each_other(dual_arm64):
+    q = [math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2]
+    found = dual_arm64.colliding_pairs(q)[0]
+    assert found and all(a.startswith("arm1/") and b.startswith("arm2/") for a, b in found)
+    assert ("arm1/gripper", "arm2/gripper") in found
+
+
+def test_self_collision_only():
+    """The paper's limits keep an arm clear of itself; the unlocked wrist can fold into the base."""
+    scene = load_scene("dual_arm_4dof", dtype=torch.float64)
+    q = [0.0, -math.pi / 2, 2.5, 1.9] + [0.0, -math.pi / 2, math.pi / 2, 0.0]
+    assert scene.within_limits(q)
+    found = scene.colliding_pairs(q)[0]
+    assert found and all(a.startswith("arm1/") and b.startswith("arm1/") for a, b in found)
+    assert ("arm1/base", "arm1/gripper") in found
+    assert MujocoChecker(scene.spec).in_collision([q])[0]
+    # In the 3-DOF scene the same fold needs q3 beyond its limit: link 3 folded back over link 2.
+    dual = load_scene("dual_arm", dtype=torch.float64)
+    q3 = [0.0, 0.0, -math.radians(150)] + HOME
+    assert not dual.within_limits(q3)
+    assert dual.colliding_pairs(q3)[0] == [("arm1/link1", "arm1/gripper"), ("arm1/link2", "arm1/gripper")]
+    assert dual.in_collision(q3)
+
+
+def test_within_limits_is_strict(dual_arm):
+    low, high = dual_arm.joint_low, dual_arm.joint_high
+    mid = (low + high) / 2
+    assert dual_arm.within_limits(mid)
+    for j in range(dual_arm.dof):
+        for edge in (low[j], high[j]):
+            q = mid.clone()
+            q[j] = edge
+            assert not dual_arm.within_limits(q)
+    q = torch.stack([mid, low, high])
+    assert dual_arm.within_limits(q).tolist() == [True, False, False]
+
+
+def test_is_valid_combines_limits_and_collision(dual_arm):
+    q = torch.tensor([HOME + HOME, [BAR_ANGLE] + HOME[1:] + HOME, [0.0, -0.5, 1.0] + HOME])
+    assert dual_arm.is_valid(q).tolist() == [True, False, False]  # free, bar, q2 above its limit
+
+
+def test_segment_through_the_bar(dual_arm):
+    """Both ends free, the middle sweeps arm 1's gripper through the bar."""
+    q0 = torch.tensor([-0.5] + HOME[1:] + HOME)
+    q1 = torch.tensor([1.6] + HOME[1:] + HOME)
+    assert dual_arm.is_valid(torch.stack([q0, q1])).all()
+    assert not dual_arm.segment_valid(q0, q1, max_step=0.05)
+    # a spacing coarser than the bar's angular width skips it
+    assert dual_arm.segment_valid(q0, q1, max_step=10.0)
+    q_far = torch.tensor([-1.0] + HOME[1:] + HOME)
+    assert dual_arm.segment_valid(q0, q_far, max_step=0.05)
+
+
+def test_segment_valid_matches_dense_sampling(dual_arm):
+    g = torch.Generator().manual_seed(3)
+    q0, q1 = dual_arm.sample_uniform(300, g), dual_arm.sample_uniform(300, g)
+    step = 0.02
+    got = dual_arm.segment_valid(q0, q1, step)
+    n = torch.ceil(torch.linalg.vector_norm(q1 - q0, dim=-1) / step).long()
+    for i in range(len(q0)):
+        t = torch.linspace(0, 1, int(n[i]) + 1).unsqueeze(-1)
+        dense = dual_arm.is_valid(q0[i] + t * (q1[i] - q0[i])).all()
+        assert bool(got[i]) == bool(dense)
+    assert 0 < got.float().mean() < 1
+
+
+def test_segment_valid_chunks_long_batches():
+    scene = load_scene("dual_arm", chunk_size=256)
+    g = torch.Generator().manual_seed(4)
+    q0, q1 = scene.sample_uniform(200, g), scene.sample_uniform(200, g)
+    big = load_scene("dual_arm")
+    assert torch.equal(scene.segment_valid(q0, q1, 0.05), big.segment_valid(q0, q1, 0.05))
+
+
+def test_unbatched_inputs(dual_arm):
+    q = torch.tensor(HOME + HOME)
+    assert dual_arm.in_collision(q).shape == ()
+    assert dual_arm.in_collision(q.numpy()).shape == ()
+    assert dual_arm.in_collision([HOME + HOME]).shape == (1,)
+    assert dual_arm.segment_valid(q, q, 0.1).shape == ()
+
+
+@pytest.mark.parametrize(
+    "bad,error,message",
+    [
+        (torch.zeros(4, 5), ValueError, r"q must have shape \(B, 6\) or \(6,\), got \(4, 5\)"),
+        (torch.zeros(2, 3, 6), ValueError, r"got \(2, 3, 6\)"),
+        (torch.tensor([[0.0, 0, 0, 0, 0, float("nan")]]), ValueError, r"q contains NaN or inf \(rows \[0\]"),
+        (np.array([[0.0] * 6, [0.0, 0, 0, float("inf"), 0, 0]]), ValueError, r"rows \[1\]"),
+        ("0 0 0 0 0 0", TypeError, r"q must be numeric"),
+        ([["a"] * 6], TypeError, r"q must be numeric"),
+        (torch.zeros(6, dtype=torch.bool), TypeError, r"floating-point"),
+        (None, TypeError, r"q must be numeric"),
+    ],
+)
+def test_bad_configurations(dual_arm, bad, error, message):
+    for method in (dual_arm.in_collision, dual_arm.within_limits, dual_arm.is_valid, dual_arm.boxes):
+        with pytest.raises(error, match=message):
+            method(bad)
+
+
+def test_bad_segments(dual_arm):
+    q = torch.zeros(3, 6)
+    with pytest.raises(ValueError, match=r"q0 and q1 must have the same shape"):
+        dual_arm.segment_valid(q, torch.zeros(2, 6), 0.1)
+    with pytest.raises(ValueError, match=r"max_step must be a positive finite number, got 0"):
+        dual_arm.segment_valid(q, q, 0)
+    with pytest.raises(ValueError, match=r"got nan"):
+        dual_arm.segment_valid(q, q, float("nan"))
+    with pytest.raises(ValueError, match=r"q1 contains NaN"):
+        dual_arm.segment_valid(q, torch.full((3, 6), float("nan")), 0.1)
+
+
+def test_culling_never_drops_a_colliding_pair(dual_arm):
+    """Pairs dropped at build time (unreachable) never intersect on sampled configurations."""
+    q = dual_arm.sample_uniform(20_000, torch.Generator().manual_seed(11))
+    dropped = set(dual_arm.pairs) - set(dual_arm.live_pairs)
+    assert len(dropped) > 20
+    dropped_names = {dual_arm.pair_names[dual_arm.pairs.index(p)] for p in dropped}
+    hit = {p for row in dual_arm.colliding_pairs(q) for p in row}
+    assert not (hit & dropped_names)
+
+
+def test_mjcf_model_has_the_scene_pairs_and_joint_order(dual_arm):
+    model = dual_arm.mjcf_model()
+    pairs = model.contact.get_children("pair")
+    assert len(pairs) == len(dual_arm.pairs)
+    joints = [j.name for j in model.find_all("joint")]
+    assert joints == [n.replace("/", "_") for n in dual_arm.joint_names]
+    assert all(g.contype == 0 and g.conaffinity == 0 for g in model.find_all("geom"))
+
+
+def test_to_device_and_dtype():
+    scene = load_scene("dual_arm", dtype=torch.float64).to("cpu")
+    assert scene.joint_low.dtype == torch.float64 and scene.in_collision(torch.zeros(2, 6)).shape == (2,)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_cuda_matches_cpu():
+    cpu, gpu = load_scene("dual_arm"), load_scene("dual_arm", device="cuda")
+    q = cpu.sample_uniform(50_000, torch.Generator().manual_seed(5))
+    assert torch.equal(cpu.in_collision(q), gpu.in_collision(q.cuda()).cpu())
+    q0, q1 = q[:500], q[500:1000]
+    assert torch.equal(cpu.segment_valid(q0, q1, 0.05), gpu.segment_valid(q0.cuda(), q1.cuda(), 0.05).cpu())
