@@ -1,0 +1,3 @@
+from mammrl.bench import main
+
+main()

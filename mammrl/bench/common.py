@@ -1,0 +1,79 @@
+"""Shared benchmark plumbing: the machine line, median timing, and the Markdown table."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+import torch
+
+__all__ = ["machine_line", "median_time", "print_table"]
+
+
+def _cpu_model() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def machine_line(device: torch.device) -> str:
+    import mujoco
+
+    from mammrl.runtime import tune_malloc
+
+    parts = [
+        f"{platform.system()} {platform.machine()}",
+        f"{_cpu_model()} ({os.cpu_count()} cores)",
+        f"python {platform.python_version()}",
+        f"torch {torch.__version__} ({torch.get_num_threads()} threads)",
+        f"mujoco {mujoco.__version__}",
+        f"malloc tuning {'on' if tune_malloc() else 'off'}",
+    ]
+    if device.type == "cuda":
+        parts.append(torch.cuda.get_device_name(device))
+    return ", ".join(parts)
+
+
+def median_time(
+    fn: Callable[[], object], repeats: int, device: torch.device, min_time: float = 0.05
+) -> float:
+    """Median over ``repeats`` of the seconds per call of ``fn``; each repeat loops ``fn``
+    until ``min_time`` has passed, so that tiny calls are timed over many runs."""
+
+    def sync():
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+
+    fn()
+    sync()
+    times = []
+    for _ in range(repeats):
+        n, start = 0, time.perf_counter()
+        while True:
+            fn()
+            n += 1
+            sync()
+            elapsed = time.perf_counter() - start
+            if elapsed >= min_time:
+                break
+        times.append(elapsed / n)
+    return statistics.median(times)
+
+
+def print_table(title: str, device: torch.device, header: list[str], rows: list[list[str]]) -> None:
+    print(f"## {title}\n")
+    print(f"machine: {machine_line(device)}")
+    print(f"command: {' '.join(['python -m mammrl.bench', *sys.argv[1:]])}\n")
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("---" for _ in header) + "|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print()
