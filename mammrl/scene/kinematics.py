@@ -52,6 +52,9 @@ class _Group:
     frames: list[_Frame]
     box_frame: list[int]  # per box: frame index, -1 for the base frame
     box_center: torch.Tensor  # (nb, 3)
+    # The hot path: per moving frame that carries boxes, its index, the boxes' local
+    # indices, centres (nb_f, 3) and half sizes (nb_f, 3).
+    box_frames: list[tuple[int, list[int], torch.Tensor, torch.Tensor]]
 
 
 class Kinematics:
@@ -86,6 +89,15 @@ class Kinematics:
                     _Frame(tensor(f.pos), None if np.allclose(pre, np.eye(3)) else tensor(pre), post, joint)
                 )
             names = [f.name for f in arm_type.frames]
+            first_joint = next(i for i, f in enumerate(arm_type.frames) if f.joint is not None)
+            box_frames = []
+            for j in range(first_joint, len(names)):
+                local = [k for k, b in enumerate(arm_type.boxes) if b.frame == names[j]]
+                if local:
+                    sizes = [np.asarray(arm_type.boxes[k].size) / 2 for k in local]
+                    box_frames.append(
+                        (j, local, tensor([arm_type.boxes[k].center for k in local]), tensor(sizes))
+                    )
             self.groups.append(
                 _Group(
                     arms=arms,
@@ -97,9 +109,22 @@ class Kinematics:
                     frames=frames,
                     box_frame=[-1 if b.frame == BASE_FRAME else names.index(b.frame) for b in arm_type.boxes],
                     box_center=tensor([b.center for b in arm_type.boxes]),
+                    box_frames=box_frames,
                 )
             )
         self.num_arms = len(spec.arms)
+        # Moving boxes in hot-path order (group, arm, frame, box): (arm index, local box index),
+        # and for each the row of its frame in moving_boxes()'s frame rotations.
+        self.moving_boxes: list[tuple[int, int]] = []
+        frame_row, offset = [], 0
+        for g in self.groups:
+            nf = len(g.box_frames)
+            for j, arm in enumerate(g.arms):
+                for fi, (_, local, _, _) in enumerate(g.box_frames):
+                    self.moving_boxes += [(arm, k) for k in local]
+                    frame_row += [offset + j * nf + fi] * len(local)
+            offset += len(g.arms) * nf
+        self.moving_box_frame = torch.tensor(frame_row, dtype=torch.long, device=self.device)
 
     def _group_frames(self, g: _Group, qt: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
         """Frame poses of one group, batch-last: per frame (m_g, 3, B) and (m_g, 3, 3, B).
@@ -137,6 +162,23 @@ class Kinematics:
                 out[arm] = (pos, rot)
         return out
 
+    def moving_box_geometry(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The collision hot path, batch-last, for qt (dof, B): centres (D, 3, B) and world
+        AABB half extents (D, 3, B) of the moving boxes (order: ``moving_boxes``), and the
+        rotations (F, 3, 3, B) of their frames (row of each box: ``moving_box_frame``)."""
+        centres, extents, rots = [], [], []
+        for g in self.groups:
+            poss, frame_rots = self._group_frames(g, qt)
+            cs, es = zip(
+                *(_frame_boxes(frame_rots[j], poss[j], c, h) for j, _, c, h in g.box_frames), strict=True
+            )
+            centres.append(torch.cat(cs, dim=1).flatten(0, 1))
+            extents.append(torch.cat(es, dim=1).flatten(0, 1))
+            rots.append(torch.stack([frame_rots[j] for j, _, _, _ in g.box_frames], dim=1).flatten(0, 1))
+        if len(self.groups) == 1:
+            return centres[0], extents[0], rots[0]
+        return torch.cat(centres), torch.cat(extents), torch.cat(rots)
+
     def arm_boxes(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """World centres (K_arm, 3, B) and rotations (K_arm, 3, 3, B) of all arm boxes, batch-last,
         arm-major (each arm's boxes in its type's order). ``qt`` is (dof, B)."""
@@ -156,6 +198,15 @@ class Kinematics:
             for j, arm in enumerate(g.arms):
                 per_arm[arm] = (cen_t[j], rot_t[j])
         return torch.cat([c for c, _ in per_arm]), torch.cat([r for _, r in per_arm])
+
+
+def _frame_boxes(rot: torch.Tensor, pos: torch.Tensor, centre: torch.Tensor, half: torch.Tensor):
+    """Centres and AABB half extents of the boxes of one frame, for all arms of a group:
+    rot (m, 3, 3, B), pos (m, 3, B), centre and half (nb, 3) -> (m, nb, 3, B) each."""
+    c = centre[None, :, None, :, None]
+    h = half[None, :, None, :, None]
+    r = rot.unsqueeze(1)
+    return pos.unsqueeze(1) + (r * c).sum(3), (r.abs() * h).sum(3)
 
 
 def _rot_vec(rot: torch.Tensor, v: torch.Tensor) -> torch.Tensor:

@@ -26,12 +26,7 @@ class MujocoChecker:
         self.spec = spec
         self.physics = mjcf.Physics.from_mjcf_model(build_mjcf(spec))
         self.model, self.data = self.physics.model.ptr, self.physics.data.ptr
-        names = [
-            f"{arm.name}_{f.name}"
-            for arm in spec.arms
-            for f in spec.arm_types[arm.type].frames
-            if f.joint is not None
-        ]
+        names = [name.replace("/", "_") for name, _, _ in spec.joints()]
         self.qpos_adr = np.array(
             [
                 self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)]

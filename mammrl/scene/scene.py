@@ -59,14 +59,8 @@ class Scene:
         self.dof = self.kinematics.dof
         self.eps = spec.sat_eps
 
-        low, high, names = [], [], []
-        for arm in spec.arms:
-            for f in spec.arm_types[arm.type].frames:
-                if f.joint is not None:
-                    low.append(f.joint.low)
-                    high.append(f.joint.high)
-                    names.append(f"{arm.name}/{f.name}")
-        self.joint_names: list[str] = names
+        names, low, high = zip(*spec.joints(), strict=True)
+        self.joint_names: list[str] = list(names)
         self.joint_low = torch.tensor(low, dtype=dtype, device=self.device)
         self.joint_high = torch.tensor(high, dtype=dtype, device=self.device)
         self.arm_names = [a.name for a in spec.arms]
@@ -78,7 +72,6 @@ class Scene:
         self.half_sizes = torch.tensor(np.array(half), dtype=dtype, device=self.device)
         self.num_arm_boxes = len(self.box_info) - len(spec.obstacles)
         self._half_t = self.half_sizes.T.contiguous()  # (3, K)
-        self._half_col = self.half_sizes[:, None, :, None]  # (K, 1, 3, 1)
         self._obstacle_centres = torch.tensor(
             np.array([o.center for o in spec.obstacles]).reshape(-1, 3, 1), dtype=dtype, device=self.device
         )
@@ -96,8 +89,50 @@ class Scene:
             for a, b in self.pairs
             if not (self.box_info[a].static and self.box_info[b].static) and self._can_touch(a, b, lo, hi)
         ]
-        self._pa = torch.tensor([a for a, _ in self.live_pairs], dtype=torch.long, device=self.device)
-        self._pb = torch.tensor([b for _, b in self.live_pairs], dtype=torch.long, device=self.device)
+        # Of those, pairs whose AABB overlap already decides intersection skip the SAT.
+        self.aabb_exact_pairs = [(a, b) for a, b in self.live_pairs if self._aabb_is_exact(a, b, lo, hi)]
+        sat = [p for p in self.live_pairs if p not in self.aabb_exact_pairs]
+
+        def index(pairs, k):
+            return torch.tensor([p[k] for p in pairs], dtype=torch.long, device=self.device)
+
+        self._init_hot_path()
+        self._pa, self._pb = index(self._internal_pairs(sat), 0), index(self._internal_pairs(sat), 1)
+        exact = self._internal_pairs(self.aabb_exact_pairs)
+        self._ea, self._eb = index(exact, 0), index(exact, 1)
+
+    def _init_hot_path(self) -> None:
+        """The collision kernel's own box order: the moving boxes (in the kinematics' hot-path
+        order), then the static ones (bases, obstacles), whose geometry is computed once here."""
+        first, start = [], 0
+        for arm in self.spec.arms:
+            first.append(start)
+            start += len(self.spec.arm_types[arm.type].boxes)
+        moving = [first[arm] + k for arm, k in self.kinematics.moving_boxes]
+        assert all(not self.box_info[i].static for i in moving)
+        static = [i for i in range(len(self.box_info)) if i not in set(moving)]
+        order = moving + static
+        self._num_moving = len(moving)
+        self._internal = {public: internal for internal, public in enumerate(order)}
+        order_t = torch.tensor(order, dtype=torch.long, device=self.device)
+        self._half_internal = self.half_sizes[order_t].T.contiguous()  # (3, K)
+        centres, rots, _ = self.boxes(torch.zeros(1, self.dof, dtype=self.dtype, device=self.device))
+        sc, sr = centres[0, order_t[len(moving) :]], rots[0, order_t[len(moving) :]]  # (S, 3), (S, 3, 3)
+        self._static_centre = sc.unsqueeze(-1)  # (S, 3, 1)
+        self._static_ext = (
+            (sr.abs() * self.half_sizes[order_t[len(moving) :]].unsqueeze(-2)).sum(-1).unsqueeze(-1)
+        )
+        self._static_rot = sr.permute(1, 2, 0).contiguous()  # (3, 3, S)
+        frame = self.kinematics.moving_box_frame
+        self._box_frame = torch.cat((frame, torch.zeros(len(static), dtype=torch.long, device=self.device)))
+
+    def _internal_pairs(self, pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """Public box pairs in the kernel's order, the moving box first."""
+        out = []
+        for a, b in pairs:
+            ia, ib = self._internal[a], self._internal[b]
+            out.append((ia, ib) if ia < self._num_moving else (ib, ia))
+        return out
 
     # ------------------------------------------------------------------ construction helpers
 
@@ -153,6 +188,20 @@ class Scene:
             la, ha, lb, hb = la.min(0), ha.max(0), lb.min(0), hb.max(0)
         overlap = ((la <= hb + _BROAD_MARGIN) & (lb <= ha + _BROAD_MARGIN)).all(-1)
         return bool(np.any(overlap))
+
+    def _aabb_is_exact(self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray]) -> bool:
+        """True if box a meets obstacle b exactly when their world AABBs overlap: b is
+        world-aligned and, on two axes, contains everything a can reach. Then a's AABB
+        overlapping b on the third axis means a point of a (convex, so its projection on
+        that axis is its AABB's interval) lies at a height inside b and above b's footprint."""
+        if self.box_info[b].arm != -1 or self.box_info[a].static:
+            return False
+        obstacle = self.spec.obstacles[b - self.num_arm_boxes]
+        if not np.allclose(obstacle.rot, np.eye(3)):
+            return False
+        reach_lo, reach_hi = lo[a].min(0), hi[a].max(0)
+        inside = (reach_lo >= lo[b][0]) & (reach_hi <= hi[b][0])
+        return int(inside.sum()) >= 2
 
     def _check_static_pairs(self) -> None:
         static = [(a, b) for a, b in self.pairs if self.box_info[a].static and self.box_info[b].static]
@@ -287,14 +336,21 @@ class Scene:
 
     # ------------------------------------------------------------------ kernels
 
+    def collide_unchecked(self, q: torch.Tensor) -> torch.Tensor:
+        """``in_collision`` for callers that already hold a finite (B, dof) tensor of the scene's
+        dtype and device with every row inside the joint limits (the environment's hot path)."""
+        return self._collide(q, exact_outside_limits=False)
+
     def _valid(self, q: torch.Tensor) -> torch.Tensor:
         inside = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
-        return inside & ~self._collide(q)
+        return inside & ~self._collide(q, exact_outside_limits=False)  # outside rows are invalid anyway
 
-    def _collide(self, q: torch.Tensor) -> torch.Tensor:
+    def _collide(self, q: torch.Tensor, exact_outside_limits: bool = True) -> torch.Tensor:
         qt = q.T.contiguous()
         n = self.chunk_size
         out = torch.cat([self._collide_chunk(qt[:, i : i + n]) for i in range(0, qt.shape[1], n)])
+        if not exact_outside_limits:
+            return out
         # The culled pairs are unreachable only inside the limits (closed): test all pairs outside.
         outside = ((q < self.joint_low) | (q > self.joint_high)).any(-1)
         if bool(outside.any()):
@@ -307,31 +363,45 @@ class Scene:
                 ).any(0)
         return out
 
-    def _broad(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Boxes (batch-last) and the broad phase: bool (P_live, B), True where the world AABBs
-        of a live pair overlap (a necessary condition for the boxes to intersect)."""
-        c, r = self._world_boxes_t(qt)
-        ext = (r.abs() * self._half_col).sum(2)  # (K, 3, B): |R| h
-        lo, hi = c - ext - _BROAD_MARGIN, c + ext
-        pa, pb = self._pa, self._pb
-        ov = (lo.index_select(0, pa) <= hi.index_select(0, pb)) & (
-            lo.index_select(0, pb) <= hi.index_select(0, pa)
-        )
-        return c, r, ov[:, 0] & ov[:, 1] & ov[:, 2]
+    def _broad(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Boxes (batch-last, kernel order) and the broad phase. Returns centres (K, 3, B),
+        the moving frames' rotations (F, 3, 3, B), bool (P_sat, B): where the world AABBs of
+        a SAT pair overlap (a necessary condition), and bool (B,): configurations decided
+        as colliding by an AABB-exact pair."""
+        centre, ext, frame_rot = self.kinematics.moving_box_geometry(qt)
+        batch = qt.shape[1]
+        c = torch.cat((centre, self._static_centre.expand(-1, -1, batch)))
+        e = torch.cat((ext, self._static_ext.expand(-1, -1, batch)))
+        lo, hi = c - e, c + e
+        decided = _overlap(lo, hi, self._ea, self._eb).any(0)
+        near = _overlap(lo - _BROAD_MARGIN, hi, self._pa, self._pb)
+        return c, frame_rot, near, decided
 
     def _collide_chunk(self, qt: torch.Tensor) -> torch.Tensor:
-        c, r, near = self._broad(qt)
+        c, frame_rot, near, out = self._broad(qt)
+        near &= ~out  # configurations already known to collide need no SAT
         pair, cfg = torch.nonzero(near, as_tuple=True)
-        out = torch.zeros(qt.shape[1], dtype=torch.bool, device=self.device)
         if pair.numel():
-            ia, ib = self._pa[pair], self._pb[pair]
-            ct, rt = c.transpose(0, 1), r.permute(1, 2, 0, 3)  # (3, K, B), (3, 3, K, B)
+            ia, ib = self._pa[pair], self._pb[pair]  # ia is always a moving box
+            ct, rt = c.transpose(0, 1), frame_rot.permute(1, 2, 0, 3)  # (3, K, B), (3, 3, F, B)
+            rb = rt[:, :, self._box_frame[ib], cfg]
+            static_b = ib >= self._num_moving
+            if bool(static_b.any()):
+                rb = torch.where(static_b, self._static_rot[:, :, (ib - self._num_moving).clamp(min=0)], rb)
             hit = obb_intersect(
-                ct[:, ia, cfg], rt[:, :, ia, cfg], self._half_t[:, ia],
-                ct[:, ib, cfg], rt[:, :, ib, cfg], self._half_t[:, ib], self.eps,
+                ct[:, ia, cfg], rt[:, :, self._box_frame[ia], cfg], self._half_internal[:, ia],
+                ct[:, ib, cfg], rb, self._half_internal[:, ib], self.eps,
             )  # fmt: skip
             out.index_put_((cfg[hit],), torch.tensor(True, device=self.device))
         return out
+
+
+def _overlap(lo: torch.Tensor, hi: torch.Tensor, ia: torch.Tensor, ib: torch.Tensor) -> torch.Tensor:
+    """bool (P, B): AABBs [lo, hi] (K, 3, B) of the pairs (ia, ib) overlap on all three axes."""
+    ov = (lo.index_select(0, ia) <= hi.index_select(0, ib)) & (
+        lo.index_select(0, ib) <= hi.index_select(0, ia)
+    )
+    return ov[:, 0] & ov[:, 1] & ov[:, 2]
 
 
 def load_scene(

@@ -105,6 +105,15 @@ class SceneSpec:
     def dof(self) -> int:
         return sum(self.arm_types[a.type].dof for a in self.arms)
 
+    def joints(self) -> list[tuple[str, float, float]]:
+        """(name ``<arm>/<frame>``, low, high) of every joint, in the order of q."""
+        return [
+            (f"{arm.name}/{f.name}", f.joint.low, f.joint.high)
+            for arm in self.arms
+            for f in self.arm_types[arm.type].frames
+            if f.joint is not None
+        ]
+
 
 # --------------------------------------------------------------------------- parsing helpers
 

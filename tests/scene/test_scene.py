@@ -216,3 +216,47 @@ def test_cuda_matches_cpu():
     assert torch.equal(cpu.in_collision(q), gpu.in_collision(q.cuda()).cpu())
     q0, q1 = q[:500], q[500:1000]
     assert torch.equal(cpu.segment_valid(q0, q1, 0.05), gpu.segment_valid(q0.cuda(), q1.cuda(), 0.05).cpu())
+
+
+def test_kernel_geometry_matches_public_boxes(dual_arm64):
+    q = dual_arm64.sample_uniform(64, torch.Generator().manual_seed(9))
+    centres, rots, half = dual_arm64.boxes(q)
+    kc, ke, kr = dual_arm64.kinematics.moving_box_geometry(q.T.contiguous())
+    first = {0: 0, 1: 6}
+    for row, (arm, k) in enumerate(dual_arm64.kinematics.moving_boxes):
+        i = first[arm] + k
+        torch.testing.assert_close(kc[row].T, centres[:, i])
+        torch.testing.assert_close(
+            kr[dual_arm64.kinematics.moving_box_frame[row]].permute(2, 0, 1), rots[:, i]
+        )
+        torch.testing.assert_close(ke[row].T, (rots[:, i].abs() * half[i]).sum(-1))
+
+
+def test_mixed_arm_types_in_one_scene():
+    """Arms of different types (3 and 4 joints) in one scene: kinematics groups them per type."""
+    import yaml
+
+    from mammrl.paths import conf_dir
+    from mammrl.scene import parse_scene_spec
+
+    three = yaml.safe_load((conf_dir() / "scene" / "dual_arm.yaml").read_text())
+    four = yaml.safe_load((conf_dir() / "scene" / "dual_arm_4dof.yaml").read_text())
+    three["arm_types"]["omx4"] = four["arm_types"]["omx4"]
+    three["arms"] = [
+        {"name": "left", "type": "omx4", "pos": [0, 0, 0]},
+        three["arms"][1],
+        {"name": "far", "type": "omx3", "pos": [0.6, 0.0, 0.0], "rpy": [0, 0, 3.14159]},
+    ]
+    scene = load_scene(parse_scene_spec(three, "mixed"))
+    assert scene.dof == 10 and len(scene.kinematics.groups) == 2
+    ref = MujocoChecker(scene.spec)
+    q = scene.sample_uniform(5000, torch.Generator().manual_seed(10))
+    ours, theirs = scene.in_collision(q).numpy(), ref.in_collision(q)
+    disagree = np.nonzero(ours != theirs)[0]
+    if len(disagree):
+        assert np.all(np.abs(ref.min_distance(q[disagree])) < 1e-4)
+    assert 0.2 < theirs.mean() < 0.9
+    frames = scene.frames(q[:20].double())
+    pos, _ = frames[0]
+    mpos, _ = ref.body_pose(q[:20], "left_F3")
+    np.testing.assert_allclose(pos[:, 3].numpy(), mpos, atol=1e-5)
