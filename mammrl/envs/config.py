@@ -1,0 +1,69 @@
+"""The MDP's constants, with the paper's values from ``conf/env/paper.yaml`` as defaults."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import yaml
+
+from mammrl.paths import conf_dir
+
+__all__ = ["EnvConfig"]
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    alpha: float = 0.3813
+    eta: float = 0.2
+    noise_std: float = 0.002
+    substeps: int = 5
+    max_steps: int = 100
+    exact_check_step: float | None = None
+
+    def __post_init__(self):
+        def check(name, ok, expected):
+            value = getattr(self, name)
+            if not ok(value):
+                raise ValueError(f"env config: {name}={value!r} is invalid; expected {expected}")
+
+        def pos_float(x):
+            return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+        def pos_int(x):
+            return isinstance(x, int) and not isinstance(x, bool) and x >= 1
+
+        check("alpha", pos_float, "a positive number")
+        check("eta", pos_float, "a positive number")
+        check("noise_std", lambda x: x == 0 or pos_float(x), "a number >= 0")
+        check("substeps", pos_int, "an integer >= 1")
+        check("max_steps", pos_int, "an integer >= 1")
+        check("exact_check_step", lambda x: x is None or pos_float(x), "null or a positive number")
+
+    @property
+    def goal_tolerance(self) -> float:
+        """eta * alpha: the goal test's radius in joint space."""
+        return self.eta * self.alpha
+
+    @classmethod
+    def from_file(cls, name: str = "paper", **overrides: Any) -> EnvConfig:
+        """``conf/env/<name>.yaml`` with keyword overrides; an unknown key is an error."""
+        path = conf_dir() / "env" / f"{name}.yaml"
+        if not path.is_file():
+            options = sorted(p.stem for p in path.parent.glob("*.yaml"))
+            raise ValueError(f"unknown env config {name!r}; expected one of {options}")
+        values = yaml.safe_load(path.read_text()) or {}
+        return cls.from_dict({**values, **overrides})
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> EnvConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown env option(s) {unknown}; expected some of {sorted(known)}")
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> EnvConfig:
+        return dataclasses.replace(self, **changes)

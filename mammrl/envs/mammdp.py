@@ -1,0 +1,197 @@
+"""The multi-arm manipulator MDP (MAMMDP) as a batched TorchRL environment.
+
+N independent episodes are stepped in one set of tensor operations with the scene's torch
+checker. One step, per episode (shared/scene-reference.md):
+
+1. project the action onto the unit L2 ball: a <- a / max(1, ||a||);
+2. q_hat = q + alpha * a + N(0, noise_std^2 I);
+3. check the move at ``substeps`` evenly spaced points ending at q_hat (limits and
+   collision); optionally also the whole segment at ``exact_check_step`` spacing;
+4. if any check fails the arm stays at q (``blocked``), else q <- q_hat;
+5. reward 0 and ``terminated`` when ||q - q_goal|| <= eta * alpha, else -1;
+   ``truncated`` after ``max_steps`` steps without reaching the goal.
+
+Each step also reports ``success`` (the goal test) and ``path_length`` (the geometric
+length of the path executed so far in this episode), so that a finished episode's entry
+carries its success and its path length.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from mammrl.envs.config import EnvConfig
+from mammrl.envs.queries import check_queries
+from mammrl.envs.sampling import TRAIN_STREAM, sample_queries, stream_generator
+from mammrl.scene import Scene
+
+__all__ = ["MAMEnv"]
+
+
+class MAMEnv(EnvBase):
+    """Batched MAMMDP: ``batch_size=[num_envs]``, everything on ``scene.device``."""
+
+    batch_locked = True
+
+    def __init__(self, scene: Scene, num_envs: int = 1, config: EnvConfig | None = None, seed: int = 0):
+        if not (isinstance(num_envs, int) and num_envs >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        super().__init__(device=scene.device, batch_size=torch.Size([num_envs]))
+        self.scene, self.config = scene, config or EnvConfig()
+        self.num_envs, self.dof = num_envs, scene.dof
+        n, d, dev, dt = num_envs, scene.dof, scene.device, scene.dtype
+        self._q = torch.zeros(n, d, dtype=dt, device=dev)
+        self._goal = torch.zeros(n, d, dtype=dt, device=dev)
+        self._steps = torch.zeros(n, dtype=torch.long, device=dev)
+        self._path = torch.zeros(n, dtype=dt, device=dev)
+        self._done = torch.zeros(n, 3, dtype=torch.bool, device=dev)  # done, terminated, truncated
+        self._pending: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._fractions = (
+            torch.arange(1, self.config.substeps + 1, dtype=dt, device=dev) / self.config.substeps
+        )
+        self._make_specs()
+        self._set_seed(seed)
+
+    # ------------------------------------------------------------------ specs and seeding
+
+    def _make_specs(self) -> None:
+        n, d, dev, dt = self.num_envs, self.dof, self.device, self.scene.dtype
+        low, high = self.scene.joint_low.expand(n, d), self.scene.joint_high.expand(n, d)
+
+        def joint_box():
+            return Bounded(low=low.clone(), high=high.clone(), shape=(n, d), dtype=dt, device=dev)
+
+        def flag():
+            return Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev)
+
+        self.observation_spec = Composite(
+            observation=joint_box(),
+            achieved_goal=joint_box(),
+            desired_goal=joint_box(),
+            path_length=Unbounded(shape=(n, 1), dtype=dt, device=dev),
+            success=flag(),
+            blocked=flag(),
+            shape=(n,),
+            device=dev,
+        )
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(n, d), dtype=dt, device=dev)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=dt, device=dev)
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=dev)
+
+    def _set_seed(self, seed: int | None) -> None:
+        """Seed the reset draws and the transition noise (the training stream of ``seed``)."""
+        self._generator = stream_generator(0 if seed is None else seed, TRAIN_STREAM, self.device)
+
+    # ------------------------------------------------------------------ reset
+
+    def reset_to(self, start: Any, goal: Any) -> TensorDictBase:
+        """Reset every episode to the given queries, (N, dof) tensors or arrays each.
+
+        Raises ``ValueError`` for a wrong shape, a start or goal outside the limits or in
+        collision, or a goal already within eta * alpha of its start.
+        """
+        s, g = check_queries(self.scene, start, goal, self.config.goal_tolerance, source="reset_to")
+        if s.shape[0] != self.num_envs:
+            raise ValueError(f"reset_to: expected {self.num_envs} queries (num_envs), got {s.shape[0]}")
+        self._pending = (s, g)
+        try:
+            return self.reset()
+        finally:
+            self._pending = None
+
+    def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if self._pending is not None:
+            idx = torch.arange(self.num_envs, device=self.device)
+            start, goal = self._pending
+        else:
+            idx = (
+                torch.arange(self.num_envs, device=self.device)
+                if mask is None
+                else torch.nonzero(mask.reshape(-1)).flatten()
+            )
+            start, goal = sample_queries(self.scene, idx.numel(), self._generator, self.config.goal_tolerance)
+        self._q[idx], self._goal[idx] = start, goal
+        self._steps[idx] = 0
+        self._path[idx] = 0
+        self._done[idx] = False
+        blocked = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        return self._output(blocked, reward=None)
+
+    # ------------------------------------------------------------------ step
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        a = tensordict.get("action")
+        if a.shape != (self.num_envs, self.dof):
+            raise ValueError(f"action must have shape ({self.num_envs}, {self.dof}), got {tuple(a.shape)}")
+        a = a.to(self.scene.dtype)
+        bad = ~torch.isfinite(a).all(-1)
+        if bad.any():
+            rows = torch.nonzero(bad).flatten()[:10].tolist()
+            raise ValueError(f"action contains NaN or inf (rows {rows}, first: {a[rows[0]].tolist()})")
+        cfg = self.config
+        a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
+        q = self._q
+        q_hat = q + cfg.alpha * a
+        if cfg.noise_std > 0:
+            q_hat = q_hat + cfg.noise_std * torch.randn(
+                q.shape, generator=self._generator, device=self.device, dtype=q.dtype
+            )
+        move = q_hat - q
+        ok = self._move_valid(q, move)
+        self._q = torch.where(ok.unsqueeze(-1), q_hat, q)
+        self._path = self._path + torch.where(ok, torch.linalg.vector_norm(move, dim=-1), 0.0)
+        self._steps = self._steps + 1
+        reached = torch.linalg.vector_norm(self._q - self._goal, dim=-1) <= cfg.goal_tolerance
+        truncated = (self._steps >= cfg.max_steps) & ~reached
+        self._done = torch.stack((reached | truncated, reached, truncated), dim=-1)
+        reward = torch.where(reached, 0.0, -1.0).to(q.dtype)
+        return self._output(~ok, reward)
+
+    def _move_valid(self, q: torch.Tensor, move: torch.Tensor) -> torch.Tensor:
+        """bool (N,): all ``substeps`` points of each move are valid (and, with
+        ``exact_check_step``, the whole segment). Cheap tests run first and each later test
+        only sees the moves still alive: the limits at every point, then collision at the end
+        point, then collision at the intermediate points. The answer is the same as checking
+        every point; the work is not."""
+        scene, cfg = self.scene, self.config
+        points = q.unsqueeze(1) + self._fractions[:, None] * move.unsqueeze(1)  # (N, K, dof), last = q_hat
+        ok = ((points > scene.joint_low) & (points < scene.joint_high)).all(-1).all(-1)
+        for cols in ([-1], list(range(cfg.substeps - 1))):
+            rows = torch.nonzero(ok).flatten()
+            if not cols or rows.numel() == 0:
+                continue
+            pts = points[rows][:, cols].reshape(-1, self.dof)
+            # inside the limits by now, and finite: the kernel needs neither check again
+            free = ~scene.collide_unchecked(pts).reshape(rows.numel(), len(cols)).any(-1)
+            ok[rows] = free
+        if cfg.exact_check_step is not None and ok.any():
+            rows = torch.nonzero(ok).flatten()
+            ok[rows] = scene.segment_valid(q[rows], q[rows] + move[rows], cfg.exact_check_step)
+        return ok
+
+    def _output(self, blocked: torch.Tensor, reward: torch.Tensor | None) -> TensorDictBase:
+        reached = self._done[:, 1:2]
+        out = {
+            "observation": self._q.clone(),
+            "achieved_goal": self._q.clone(),
+            "desired_goal": self._goal.clone(),
+            "path_length": self._path.unsqueeze(-1).clone(),
+            "success": reached.clone(),
+            "blocked": blocked.unsqueeze(-1),
+            "done": self._done[:, 0:1].clone(),
+            "terminated": reached.clone(),
+            "truncated": self._done[:, 2:3].clone(),
+        }
+        if reward is not None:
+            out["reward"] = reward.unsqueeze(-1)
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    @property
+    def goal_tolerance(self) -> float:
+        return self.config.goal_tolerance

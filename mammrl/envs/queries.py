@@ -1,0 +1,116 @@
+"""Fixed query sets: (start, goal) pairs for evaluation, saved as ``.npz``.
+
+File format: arrays ``start`` and ``goal``, float64, shape (B, dof); optional scalars
+``seed`` and ``scene`` (the scene's name) record where the set came from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mammrl.envs.sampling import EVAL_STREAM, sample_queries, stream_generator
+from mammrl.scene import Scene
+from mammrl.validation import as_batch
+
+__all__ = ["QuerySet", "check_queries", "make_query_set"]
+
+
+def _rows(mask: torch.Tensor) -> list[int]:
+    return torch.nonzero(mask).flatten()[:10].tolist()
+
+
+def check_queries(scene: Scene, start: Any, goal: Any, min_distance: float = 0.0, source: str = "queries"):
+    """Validate (start, goal) batches against the scene; return them as (B, dof) tensors.
+
+    Raises ``ValueError`` naming the offending rows for a shape mismatch, a configuration
+    outside the limits or in collision, or a goal within ``min_distance`` of its start.
+    """
+    s, _ = as_batch(start, scene.dof, name=f"{source}: start", device=scene.device, dtype=scene.dtype)
+    g, _ = as_batch(goal, scene.dof, name=f"{source}: goal", device=scene.device, dtype=scene.dtype)
+    if s.shape != g.shape:
+        raise ValueError(
+            f"{source}: start and goal must have the same shape, got {tuple(s.shape)} and {tuple(g.shape)}"
+        )
+    for name, q in (("start", s), ("goal", g)):
+        outside = ~scene.within_limits(q)
+        if outside.any():
+            rows = _rows(outside)
+            raise ValueError(
+                f"{source}: {name} rows {rows} are outside the joint limits (strict) "
+                f"[{scene.joint_low.tolist()}, {scene.joint_high.tolist()}]; first: {q[rows[0]].tolist()}"
+            )
+        hit = scene.in_collision(q)
+        if hit.any():
+            rows = _rows(hit)
+            pairs = scene.colliding_pairs(q[rows[0]])[0]
+            raise ValueError(f"{source}: {name} rows {rows} are in collision (row {rows[0]}: {pairs})")
+    if min_distance > 0:
+        close = torch.linalg.vector_norm(s - g, dim=-1) <= min_distance
+        if close.any():
+            raise ValueError(
+                f"{source}: goal rows {_rows(close)} are within {min_distance:.4g} rad of their start "
+                "(already solved at reset)"
+            )
+    return s, g
+
+
+@dataclass
+class QuerySet:
+    """A batch of (start, goal) pairs, (B, dof) each."""
+
+    start: torch.Tensor
+    goal: torch.Tensor
+    seed: int | None = None
+    scene: str | None = None
+
+    def __len__(self) -> int:
+        return self.start.shape[0]
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        extra = {k: v for k, v in (("seed", self.seed), ("scene", self.scene)) if v is not None}
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, start=self.start.cpu().double().numpy(), goal=self.goal.cpu().double().numpy(), **extra)
+        tmp.replace(path)  # atomic: a crash never leaves a half-written query file
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, scene: Scene, min_distance: float = 0.0) -> QuerySet:
+        """Read and validate a query file against ``scene``."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"query file {str(path)!r} does not exist")
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"query file {path}: not a readable .npz file ({e})") from None
+        with data:
+            missing = [k for k in ("start", "goal") if k not in data.files]
+            if missing:
+                raise ValueError(
+                    f"query file {path}: missing array(s) {missing}; expected arrays 'start' and 'goal' "
+                    f"of shape (B, {scene.dof}), found {sorted(data.files)}"
+                )
+            start, goal = data["start"], data["goal"]
+            seed = int(data["seed"]) if "seed" in data.files else None
+            name = str(data["scene"]) if "scene" in data.files else None
+        for key, arr in (("start", start), ("goal", goal)):
+            if arr.ndim != 2 or arr.shape[1] != scene.dof:
+                raise ValueError(
+                    f"query file {path}: {key!r} must have shape (B, {scene.dof}), got {arr.shape}"
+                )
+        s, g = check_queries(scene, start, goal, min_distance, source=f"query file {path}")
+        return cls(s, g, seed, name)
+
+
+def make_query_set(scene: Scene, n: int, seed: int, min_distance: float) -> QuerySet:
+    """A seeded evaluation set, drawn like the environment's resets but from the evaluation
+    stream of ``seed``, so it is disjoint from anything training draws."""
+    start, goal = sample_queries(scene, n, stream_generator(seed, EVAL_STREAM, scene.device), min_distance)
+    return QuerySet(start, goal, seed, scene.name)

@@ -1,0 +1,112 @@
+"""Query sets: seeded generation, the .npz format, validation, disjointness from training."""
+
+import numpy as np
+import pytest
+import torch
+
+from mammrl.envs import QuerySet, make_env, make_query_set
+from mammrl.scene import load_scene
+
+TOL = 0.2 * 0.3813
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("dual_arm")
+
+
+def test_query_set_is_seeded_and_valid(scene):
+    a, b = (
+        make_query_set(scene, 300, seed=4, min_distance=TOL),
+        make_query_set(scene, 300, seed=4, min_distance=TOL),
+    )
+    assert torch.equal(a.start, b.start) and torch.equal(a.goal, b.goal)
+    assert not torch.equal(a.start, make_query_set(scene, 300, seed=5, min_distance=TOL).start)
+    assert scene.is_valid(a.start).all() and scene.is_valid(a.goal).all()
+    assert (torch.linalg.vector_norm(a.goal - a.start, dim=-1) > TOL).all()
+
+
+def test_evaluation_set_is_disjoint_from_training_draws(scene):
+    """Same seed: the evaluation stream shares no configuration with the training resets."""
+    queries = make_query_set(scene, 500, seed=0, min_distance=TOL)
+    env = make_env(scene, num_envs=5000, seed=0)
+    drawn = torch.cat([env.reset()[k] for k in ("observation", "desired_goal")] * 1)
+    evals = torch.cat([queries.start, queries.goal])
+    nearest = torch.cdist(evals.double(), drawn.double()).min(dim=1).values
+    assert nearest.min() > 1e-3
+
+
+def test_save_load_round_trip(tmp_path, scene):
+    qs = make_query_set(scene, 50, seed=1, min_distance=TOL)
+    path = qs.save(tmp_path / "sub" / "queries.npz")
+    with np.load(path) as data:
+        assert sorted(data.files) == ["goal", "scene", "seed", "start"]
+        assert data["start"].shape == (50, 6) and data["start"].dtype == np.float64
+    back = QuerySet.load(path, scene)
+    torch.testing.assert_close(back.start, qs.start)
+    assert back.seed == 1 and back.scene == "dual_arm" and len(back) == 50
+    assert not list(tmp_path.glob("sub/*.tmp*"))
+
+
+def test_env_resets_to_a_query_file(tmp_path, scene):
+    qs = make_query_set(scene, 16, seed=2, min_distance=TOL)
+    env = make_env(scene, num_envs=16)
+    loaded = QuerySet.load(qs.save(tmp_path / "q.npz"), env.scene, env.goal_tolerance)
+    td = env.reset_to(loaded.start, loaded.goal)
+    torch.testing.assert_close(td["observation"], qs.start)
+    torch.testing.assert_close(td["desired_goal"], qs.goal)
+
+
+def _write(path, **arrays):
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize(
+    "arrays,message",
+    [
+        (
+            {"start": np.zeros((3, 6))},
+            r"missing array\(s\) \['goal'\]; expected arrays 'start' and 'goal' of shape \(B, 6\)",
+        ),
+        (
+            {"begin": np.zeros((3, 6)), "goal": np.zeros((3, 6))},
+            r"missing array\(s\) \['start'\].*found \['begin', 'goal'\]",
+        ),
+        (
+            {"start": np.zeros((3, 5)), "goal": np.zeros((3, 5))},
+            r"'start' must have shape \(B, 6\), got \(3, 5\)",
+        ),
+        ({"start": np.zeros(6), "goal": np.zeros(6)}, r"'start' must have shape \(B, 6\), got \(6,\)"),
+        ({"start": np.zeros((3, 6)), "goal": np.zeros((2, 6))}, r"start and goal must have the same shape"),
+        (
+            {"start": np.zeros((2, 6)), "goal": np.zeros((2, 6))},
+            r"start rows \[0, 1\] are outside the joint limits",
+        ),
+    ],
+)
+def test_bad_query_files(tmp_path, scene, arrays, message):
+    with pytest.raises(ValueError, match=message):
+        QuerySet.load(_write(tmp_path / "bad.npz", **arrays), scene)
+
+
+def test_query_file_with_colliding_or_trivial_rows(tmp_path, scene):
+    qs = make_query_set(scene, 4, seed=3, min_distance=TOL)
+    start = qs.start.double().numpy().copy()
+    start[2] = [0.624, -np.pi / 2, np.pi / 2, 0.0, -np.pi / 2, np.pi / 2]  # arm 1's gripper in the bar
+    with pytest.raises(
+        ValueError, match=r"start rows \[2\] are in collision \(row 2: \[\('arm1/gripper', 'bar'\)\]\)"
+    ):
+        QuerySet.load(_write(tmp_path / "c.npz", start=start, goal=qs.goal.double().numpy()), scene)
+    goal = qs.start.double().numpy().copy()
+    with pytest.raises(ValueError, match=r"goal rows \[0, 1, 2, 3\] are within"):
+        QuerySet.load(_write(tmp_path / "t.npz", start=qs.start.double().numpy(), goal=goal), scene, TOL)
+
+
+def test_unreadable_and_missing_query_files(tmp_path, scene):
+    bad = tmp_path / "junk.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable .npz file"):
+        QuerySet.load(bad, scene)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        QuerySet.load(tmp_path / "none.npz", scene)
