@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(PY) -m mammrl.bench collision --scene dual_arm
+	$(PY) -m mammrl.bench env --scene dual_arm
 
 test: $(STAMP)
 	$(PY) -m ruff check .
@@ -27,8 +28,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .
 
-bench: $(STAMP)
-	$(PY) -m mammrl.bench collision --scene dual_arm
+bench: run
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -6,7 +6,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHMARKS = {"collision": "mammrl.bench.collision"}
+BENCHMARKS = {"collision": "mammrl.bench.collision", "env": "mammrl.bench.env"}
 
 
 def main(argv: list[str] | None = None) -> None:

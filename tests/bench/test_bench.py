@@ -22,7 +22,17 @@ def test_collision_benchmark_prints_table(capsys):
 
 
 def test_unknown_benchmark_and_command():
-    with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision\}.*got 'nope'"):
+    with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision,env\}.*got 'nope'"):
         bench_main(["nope"])
     with pytest.raises(SystemExit, match=r"usage: mammrl \{bench\}.*got 'trian'"):
         cli_main(["trian"])
+
+
+def test_env_benchmark_prints_table(capsys):
+    from mammrl.bench import env
+
+    figures = env.run("dual_arm", sizes=(1, 8), repeats=1)
+    out = capsys.readouterr().out
+    assert "| dm_control (MuJoCo checks) | 1 |" in out
+    assert re.search(r"torch at N=8: [\d,]+ steps/s .*, \d+x dm_control", out)
+    assert figures["ratio"] == pytest.approx(figures["torch@8"] / figures["dm_control@1"])
