@@ -12,6 +12,16 @@ from mammrl.scene import available_scenes, load_scene  # noqa: E402
 
 SCENES = ["dual_arm", "dual_arm_free", "dual_arm_4dof", "triple_arm"]
 
+# Lines that tests want in the run's summary (for example, checker agreement rates).
+REPORT: list[str] = []
+
+
+def pytest_terminal_summary(terminalreporter):
+    if REPORT:
+        terminalreporter.section("mammrl figures")
+        for line in REPORT:
+            terminalreporter.write_line(line)
+
 
 @pytest.fixture(scope="session")
 def dual_arm():

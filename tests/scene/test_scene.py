@@ -8,7 +8,7 @@ import torch
 
 from mammrl.scene import load_scene
 from mammrl.scene.reference import MujocoChecker
-from tests.conftest import SCENES
+from tests.conftest import REPORT, SCENES
 
 HOME = [0.0, -math.pi / 2, math.pi / 2]  # link 2 up, link 3 forward: free for both arms
 BAR_ANGLE = math.atan2(0.18, 0.25)  # arm 1's base -> the bar's axis
@@ -23,7 +23,10 @@ def test_torch_checker_agrees_with_mujoco(name):
     theirs = ref.in_collision(q)
     disagree = np.nonzero(ours != theirs)[0]
     rate = 1 - len(disagree) / len(q)
-    print(f"{name}: agreement {rate:.5f} on {len(q)} configurations, {theirs.mean():.3f} in collision")
+    REPORT.append(
+        f"torch vs MuJoCo checker on {name}: agreement {rate:.5f} on {len(q):,} configurations "
+        f"({len(disagree)} disagreements, {theirs.mean():.3f} in collision)"
+    )
     if len(disagree):
         dist = ref.min_distance(q[disagree])
         assert np.all(np.abs(dist) < 1e-4), f"{name}: disagreements away from contact, distances {dist[:5]}"
