@@ -136,6 +136,14 @@ class _Ctx:
             return default
         return d[key]
 
+    def nonempty_list(self, d: Any, key: str, where: str, what: str) -> list:
+        value = self.get(d, key, where)
+        if not isinstance(value, list) or not value:
+            raise self.fail(
+                f"{where}.{key}" if where != "top level" else key, f"expected a non-empty list of {what}"
+            )
+        return value
+
     def vec(self, value: Any, where: str, n: int = 3, positive: bool = False) -> tuple:
         try:
             arr = np.asarray(value, dtype=np.float64)
@@ -191,9 +199,7 @@ def _name(ctx: _Ctx, d: Any, where: str, seen: set[str]) -> str:
 
 def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     where = f"arm_types.{type_name}"
-    frames_raw = ctx.get(d, "frames", where)
-    if not isinstance(frames_raw, list) or not frames_raw:
-        raise ctx.fail(f"{where}.frames", "expected a non-empty list of frames")
+    frames_raw = ctx.nonempty_list(d, "frames", where, "frames")
     names: set[str] = {BASE_FRAME}
     frames = []
     for i, f in enumerate(frames_raw):
@@ -216,9 +222,7 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     if not any(f.joint for f in frames):
         raise ctx.fail(f"{where}.frames", "an arm type needs at least one joint")
 
-    boxes_raw = ctx.get(d, "boxes", where)
-    if not isinstance(boxes_raw, list) or not boxes_raw:
-        raise ctx.fail(f"{where}.boxes", "expected a non-empty list of boxes")
+    boxes_raw = ctx.nonempty_list(d, "boxes", where, "boxes")
     box_names: set[str] = set()
     boxes = []
     for i, b in enumerate(boxes_raw):
@@ -266,9 +270,7 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
         raise ctx.fail("arm_types", "expected a non-empty mapping of arm type name -> definition")
     arm_types = {k: _parse_arm_type(ctx, k, v) for k, v in types_raw.items()}
 
-    arms_raw = ctx.get(data, "arms", "top level")
-    if not isinstance(arms_raw, list) or not arms_raw:
-        raise ctx.fail("arms", "expected a non-empty list of arms")
+    arms_raw = ctx.nonempty_list(data, "arms", "top level", "arms")
     seen: set[str] = set()
     arms = []
     for i, a in enumerate(arms_raw):
