@@ -1,10 +1,11 @@
-"""The ``mammrl`` command: ``mammrl bench <name> [options]`` (more subcommands as they land)."""
+"""The ``mammrl`` command: ``mammrl bench <name> [options]``, ``mammrl plan RUN ...``.
+Training is ``python -m mammrl.train`` (or the ``mammrl-train`` script): a Hydra app."""
 
 from __future__ import annotations
 
 import sys
 
-COMMANDS = {"bench": "mammrl.bench"}
+COMMANDS = {"bench": "mammrl.bench", "plan": "mammrl.plan"}
 
 
 def main(argv: list[str] | None = None) -> None:

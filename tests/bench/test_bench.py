@@ -24,7 +24,7 @@ def test_collision_benchmark_prints_table(capsys):
 def test_unknown_benchmark_and_command():
     with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision,env\}.*got 'nope'"):
         bench_main(["nope"])
-    with pytest.raises(SystemExit, match=r"usage: mammrl \{bench\}.*got 'trian'"):
+    with pytest.raises(SystemExit, match=r"usage: mammrl \{bench,plan\}.*got 'trian'"):
         cli_main(["trian"])
 
 

@@ -1,0 +1,2 @@
+# No experiment tracker: only the CSV metrics in the run directory.
+backend: none

@@ -1,0 +1,29 @@
+"""Agents: goal-conditioned networks, HER, and the algorithms that share one training loop.
+
+An algorithm is a small module beside its config dataclass; ``ALGORITHMS`` maps the
+``algo=<name>`` of the Hydra config to both.
+"""
+
+from mammrl.agents.base import Algorithm
+from mammrl.agents.her import HERConfig, HindsightReplay
+from mammrl.agents.networks import NetworkConfig
+from mammrl.agents.sac import SAC, SACConfig
+from mammrl.agents.sac_no_entropy import SACNoEntropy, SACNoEntropyConfig
+from mammrl.agents.td3 import TD3, TD3Config
+
+ALGORITHMS = {
+    "sac": (SAC, SACConfig),
+    "sac_no_entropy": (SACNoEntropy, SACNoEntropyConfig),
+    "td3": (TD3, TD3Config),
+}
+
+__all__ = ["ALGORITHMS", "Algorithm", "HERConfig", "HindsightReplay", "NetworkConfig", "make_algorithm"]
+
+
+def make_algorithm(name: str, scene, alpha: float, action_spec, net: NetworkConfig, **algo_cfg) -> Algorithm:
+    """Build ``ALGORITHMS[name]`` with its config from keyword arguments."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; expected one of {list(ALGORITHMS)}")
+    cls, cfg_cls = ALGORITHMS[name]
+    cfg = cfg_cls(**{"name": name, **algo_cfg})
+    return cls(scene, alpha, action_spec, net, cfg)

@@ -1,0 +1,90 @@
+"""SAC with a state-value network (the paper's variant): V, a soft-updated target V, twin Q,
+fixed temperature beta. The V target uses the *current* Q networks (``delay_qvalue=False``),
+as in Algorithm 1, line 27; Q regresses on r + gamma * V_target(s')."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+
+from mammrl.agents.base import Algorithm, adam
+from mammrl.agents.networks import NetworkConfig, make_qvalue, make_stochastic_actor, make_value
+
+__all__ = ["SAC", "SACConfig", "NoEntropySACLoss"]
+
+
+@dataclass
+class SACConfig:
+    name: str = "sac"
+    beta: float = 0.2  # entropy temperature, fixed
+    gamma: float = 0.98
+    tau: float = 0.005  # soft-update rate of the target V
+    lr: float = 3e-4
+    grad_clip: float | None = None
+
+    def __post_init__(self):
+        if not (self.beta >= 0 and 0 < self.gamma <= 1 and 0 < self.tau <= 1 and self.lr > 0):
+            raise ValueError(
+                f"invalid SAC config {self}: need beta >= 0, 0 < gamma <= 1, 0 < tau <= 1, lr > 0"
+            )
+
+
+class NoEntropySACLoss(SACLoss):
+    """SACLoss with beta = 0 exactly: alpha is a constant zero, so no loss has an entropy
+    term (TorchRL's ``alpha_init=0`` would fail on log(0)) and the alpha loss is zero."""
+
+    @property
+    def _alpha(self):
+        return torch.zeros((), device=self.log_alpha.device)
+
+    def _alpha_loss(self, log_prob: torch.Tensor) -> torch.Tensor:
+        return torch.zeros_like(log_prob)
+
+
+class SAC(Algorithm):
+    name = "sac"
+
+    def __init__(self, scene, alpha: float, action_spec, net: NetworkConfig, cfg: SACConfig):
+        super().__init__(cfg.grad_clip)
+        self.cfg = cfg
+        self.actor = make_stochastic_actor(scene, alpha, net, action_spec)
+        qvalue, value = make_qvalue(scene, alpha, net), make_value(scene, alpha, net)
+        loss_cls = NoEntropySACLoss if cfg.beta == 0 else SACLoss
+        self.loss_module = loss_cls(
+            self.actor,
+            qvalue,
+            value_network=value,
+            num_qvalue_nets=2,
+            loss_function="l2",
+            fixed_alpha=True,
+            alpha_init=cfg.beta if cfg.beta > 0 else 1.0,
+            delay_actor=False,
+            delay_qvalue=False,
+            delay_value=True,
+            action_spec=action_spec,
+        )
+        self.loss_module.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.target_updater = SoftUpdate(self.loss_module, tau=cfg.tau)
+        lm = self.loss_module
+        self.optimizers = {
+            "actor": adam(lm.actor_network_params.values(True, True), cfg.lr),
+            "qvalue": adam(lm.qvalue_network_params.values(True, True), cfg.lr),
+            "value": adam(lm.value_network_params.values(True, True), cfg.lr),
+        }
+        self.exploration_policy = self.actor
+
+    def update(self, batch) -> dict[str, float]:
+        out = self.loss_module(batch)
+        loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_value"]
+        self._step(loss, ["actor", "qvalue", "value"])
+        self.target_updater.step()
+        self.num_updates += 1
+        return {
+            "loss/actor": out["loss_actor"].item(),
+            "loss/qvalue": out["loss_qvalue"].item(),
+            "loss/value": out["loss_value"].item(),
+            "train/entropy": out["entropy"].item(),
+            "train/alpha": float(out["alpha"]),
+        }

@@ -1,0 +1,24 @@
+"""Entropy-free SAC: the paper's ablation with beta = 0 exactly (same networks and loop)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mammrl.agents.sac import SAC, SACConfig
+
+__all__ = ["SACNoEntropy", "SACNoEntropyConfig"]
+
+
+@dataclass
+class SACNoEntropyConfig(SACConfig):
+    name: str = "sac_no_entropy"
+    beta: float = 0.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.beta != 0:
+            raise ValueError(f"sac_no_entropy has beta = 0 by definition, got beta={self.beta}; use algo=sac")
+
+
+class SACNoEntropy(SAC):
+    name = "sac_no_entropy"

@@ -1,0 +1,78 @@
+"""TD3 with HER: twin Q, target-policy smoothing, delayed actor updates, Gaussian exploration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tensordict.nn import TensorDictSequential
+from torchrl.modules import AdditiveGaussianModule
+from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+
+from mammrl.agents.base import Algorithm, adam
+from mammrl.agents.networks import NetworkConfig, make_deterministic_actor, make_qvalue
+
+__all__ = ["TD3", "TD3Config"]
+
+
+@dataclass
+class TD3Config:
+    name: str = "td3"
+    gamma: float = 0.98
+    tau: float = 0.005
+    lr: float = 3e-4
+    policy_delay: int = 2  # actor and target updates every this many critic updates
+    policy_noise: float = 0.2  # target-policy smoothing noise (action units)
+    noise_clip: float = 0.5
+    exploration_noise: float = 0.2  # std of the Gaussian added to the action while collecting
+    grad_clip: float | None = None
+
+    def __post_init__(self):
+        if not (0 < self.gamma <= 1 and 0 < self.tau <= 1 and self.lr > 0 and self.policy_delay >= 1):
+            raise ValueError(f"invalid TD3 config {self}")
+        if min(self.policy_noise, self.noise_clip, self.exploration_noise) < 0:
+            raise ValueError(f"invalid TD3 config {self}: noise scales must be >= 0")
+
+
+class TD3(Algorithm):
+    name = "td3"
+
+    def __init__(self, scene, alpha: float, action_spec, net: NetworkConfig, cfg: TD3Config):
+        super().__init__(cfg.grad_clip)
+        self.cfg = cfg
+        self.actor = make_deterministic_actor(scene, alpha, net, action_spec)
+        qvalue = make_qvalue(scene, alpha, net)
+        self.loss_module = TD3Loss(
+            self.actor,
+            qvalue,
+            action_spec=action_spec,
+            num_qvalue_nets=2,
+            policy_noise=cfg.policy_noise,
+            noise_clip=cfg.noise_clip,
+            loss_function="l2",
+            delay_actor=True,
+            delay_qvalue=True,
+        )
+        self.loss_module.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.target_updater = SoftUpdate(self.loss_module, tau=cfg.tau)
+        lm = self.loss_module
+        self.optimizers = {
+            "actor": adam(lm.actor_network_params.values(True, True), cfg.lr),
+            "qvalue": adam(lm.qvalue_network_params.values(True, True), cfg.lr),
+        }
+        noise = AdditiveGaussianModule(
+            spec=action_spec, sigma_init=cfg.exploration_noise, sigma_end=cfg.exploration_noise
+        )
+        self.exploration_policy = TensorDictSequential(self.actor, noise)
+        self._last_actor_loss = float("nan")
+
+    def update(self, batch) -> dict[str, float]:
+        out = self.loss_module(batch)
+        self._step(out["loss_qvalue"], ["qvalue"])
+        self.num_updates += 1
+        if self.num_updates % self.cfg.policy_delay == 0:
+            # recompute with the updated critic, then step the actor and the targets
+            actor_loss = self.loss_module.actor_loss(batch)[0]
+            self._step(actor_loss, ["actor"])
+            self.target_updater.step()
+            self._last_actor_loss = actor_loss.item()
+        return {"loss/actor": self._last_actor_loss, "loss/qvalue": out["loss_qvalue"].item()}

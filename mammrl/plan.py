@@ -1,0 +1,70 @@
+"""``python -m mammrl.plan RUN_DIR (--start Q --goal Q | --queries FILE.npz) [--out PATH.json]``
+
+Plans with a trained run's actor and prints (or writes) the result as JSON:
+``{"run": ..., "time_s": ..., "queries": [{"start", "goal", "success", "cost", "reason",
+"path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+
+def _vector(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected numbers separated by spaces or commas, got {text!r}"
+        ) from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    from mammrl.envs import QuerySet
+    from mammrl.planners import PolicyPlanner
+
+    p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
+    p.add_argument("run", help="a training run directory or a checkpoint file")
+    p.add_argument("--start", type=_vector, help="start configuration, dof numbers")
+    p.add_argument("--goal", type=_vector, help="goal configuration, dof numbers")
+    p.add_argument("--queries", type=Path, help="an .npz with arrays start and goal, (B, dof)")
+    p.add_argument("--out", type=Path, help="write the JSON here instead of printing it")
+    p.add_argument("--device", default="cpu")
+    a = p.parse_args(argv)
+    if (a.queries is None) == (a.start is None or a.goal is None):
+        p.error("give either --start and --goal, or --queries")
+
+    planner = PolicyPlanner.from_run(a.run, device=a.device)
+    if a.queries is not None:
+        qs = QuerySet.load(a.queries, planner.scene)
+        start, goal = qs.start, qs.goal
+    else:
+        start, goal = [a.start], [a.goal]
+    result = planner.plan(start, goal)
+    rows = []
+    for i in range(len(result.success)):
+        rows.append({
+            "start": [float(x) for x in (start[i].tolist() if hasattr(start[i], "tolist") else start[i])],
+            "goal": [float(x) for x in (goal[i].tolist() if hasattr(goal[i], "tolist") else goal[i])],
+            "success": bool(result.success[i]),
+            "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
+            "reason": result.reason[i],
+            "path": None if result.paths[i] is None else result.paths[i].tolist(),
+        })  # fmt: skip
+    text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
+    if a.out:
+        a.out.write_text(text)
+    else:
+        print(text)
+    return 0 if result.success.all() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

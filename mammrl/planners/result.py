@@ -1,0 +1,54 @@
+"""The result type every planner returns, and the path checks every planner shares."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from mammrl.scene import Scene
+
+__all__ = ["PlanResult", "path_cost", "validate_paths"]
+
+
+@dataclass
+class PlanResult:
+    """Batched planning outcome. ``paths[i]`` runs from exactly start[i] to exactly goal[i]
+    (an (L_i, dof) float64 array) or is None on failure; ``cost`` is inf on failure."""
+
+    success: np.ndarray  # bool (B,)
+    paths: list[np.ndarray | None]
+    cost: np.ndarray  # (B,) joint-space length in radians
+    time_s: float  # wall time of the call
+    reason: list[str] = field(default_factory=list)  # per query: "" on success, else why it failed
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.success)) if len(self.success) else float("nan")
+
+
+def path_cost(path: np.ndarray) -> float:
+    """Sum of the Euclidean lengths of the path's segments over the whole joint vector."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def validate_paths(scene: Scene, paths: list[np.ndarray | None], max_step: float) -> np.ndarray:
+    """bool (B,): every segment of each path is valid at joint-space spacing <= max_step
+    (one batched ``segment_valid`` call over all segments of all paths). None is False."""
+    ok = np.zeros(len(paths), dtype=bool)
+    idx = [i for i, p in enumerate(paths) if p is not None]
+    if not idx:
+        return ok
+    segs0 = np.concatenate([paths[i][:-1] for i in idx])
+    segs1 = np.concatenate([paths[i][1:] for i in idx])
+    owner = np.concatenate([[i] * (len(paths[i]) - 1) for i in idx]).astype(int)
+    if len(segs0):
+        valid = scene.segment_valid(torch.as_tensor(segs0), torch.as_tensor(segs1), max_step).cpu().numpy()
+    else:
+        valid = np.zeros(0, dtype=bool)
+    ends = scene.is_valid(torch.as_tensor(np.stack([paths[i][0] for i in idx] + [paths[i][-1] for i in idx])))
+    ends = ends.cpu().numpy().reshape(2, -1).all(0)
+    for j, i in enumerate(idx):
+        ok[i] = bool(ends[j]) and bool(valid[owner == i].all())
+    return ok

@@ -1,0 +1,159 @@
+"""Each algorithm learns something in a smoke run; beta = 0 really removes the entropy terms."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from mammrl.agents import ALGORITHMS, HERConfig, HindsightReplay, NetworkConfig, make_algorithm
+from mammrl.envs import make_env
+
+SMALL = NetworkConfig(actor=[64, 64], critic=[64, 64])
+
+
+def _params(module):
+    return {k: v.detach().clone() for k, v in module.state_dict().items() if v.dtype.is_floating_point}
+
+
+@pytest.mark.parametrize("name", list(ALGORITHMS))
+def test_smoke_run_losses_finite_weights_change(name):
+    torch.manual_seed(0)
+    env = make_env("dual_arm", num_envs=16, seed=0, max_steps=20)
+    algo = make_algorithm(name, env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
+    her = HindsightReplay(16, 20, env.goal_tolerance, 50_000, 128, HERConfig("future", 4))
+    before = _params(algo.loss_module)
+    collector = Collector(env, algo.exploration_policy, frames_per_batch=16 * 10, total_frames=16 * 10 * 8)
+    metrics, successes = [], 0
+    for batch in collector:
+        for f in her.extend(batch):
+            successes += int(f["success"].sum())
+        if len(her) >= 128:
+            for _ in range(10):
+                metrics.append(algo.update(her.sample()))
+    collector.shutdown()
+    assert her.episodes_written >= 16 * 3  # the success counters move: episodes finish
+    assert metrics and all(math.isfinite(v) for m in metrics for v in m.values() if not math.isnan(v))
+    after = _params(algo.loss_module)
+    changed = [k for k in before if not torch.equal(before[k], after[k])]
+    assert any("actor" in k for k in changed) and any("qvalue" in k for k in changed)
+    if name.startswith("sac"):
+        assert any(k.startswith("value_network_params") for k in changed)
+        assert any(k.startswith("target_value_network_params") for k in changed)  # soft update ran
+    assert algo.num_updates == len(metrics)
+
+
+def _batch(env, n=64):
+    td = env.rollout(4).reshape(-1)[:n]
+    return td
+
+
+def test_beta_zero_removes_the_entropy_terms():
+    torch.manual_seed(1)
+    env = make_env("dual_arm", num_envs=16, seed=1)
+    algo = make_algorithm("sac_no_entropy", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
+    lm = algo.loss_module
+    batch = _batch(env)
+    out = lm(batch.clone())
+    assert out["alpha"].item() == 0.0 and out["loss_alpha"].item() == 0.0
+    for k in ("loss_actor", "loss_qvalue", "loss_value"):
+        assert torch.isfinite(out[k])
+
+    # Recompute both entropy-carrying terms with the same reparameterised action and check
+    # that they are exactly -min Q (actor) and min Q (value target): no log-prob left.
+    torch.manual_seed(5)
+    loss_actor, meta = lm.actor_loss(batch.clone())
+    torch.manual_seed(5)
+    with set_exploration_type(ExplorationType.RANDOM):
+        dist = lm.actor_network.get_dist(batch.clone())
+        action = dist.rsample()
+    q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
+    torch.testing.assert_close(loss_actor, (-q).mean())
+    assert meta["log_prob"].abs().sum() > 0  # the log-probs exist; they just carry weight 0
+
+    # With beta = 0.2 the same terms do include the entropy: the losses differ.
+    sac = make_algorithm("sac", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
+    sac.loss_module.load_state_dict(lm.state_dict() | {"log_alpha": sac.loss_module.log_alpha})
+    torch.manual_seed(5)
+    loss_actor_sac, meta_sac = sac.loss_module.actor_loss(batch.clone())
+    torch.testing.assert_close(loss_actor_sac, (0.2 * meta_sac["log_prob"] - q).mean(), rtol=1e-4, atol=1e-5)
+
+
+def _q(lm, i, batch, action):
+    td = batch.select("observation", "desired_goal").clone().set("action", action)
+    params = lm.qvalue_network_params[i]
+    with params.to_module(lm.qvalue_network):
+        return lm.qvalue_network(td)["state_action_value"].squeeze(-1)
+
+
+def test_beta_zero_value_target_is_min_q():
+    torch.manual_seed(2)
+    env = make_env("dual_arm", num_envs=16, seed=2)
+    lm = make_algorithm(
+        "sac_no_entropy", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL
+    ).loss_module
+    batch = _batch(env)
+    torch.manual_seed(7)
+    loss_value, _ = lm.value_loss(batch.clone())
+    torch.manual_seed(7)
+    td = batch.select("observation", "desired_goal").clone()
+    with lm.value_network_params.to_module(lm.value_network):
+        v = lm.value_network(td.clone())["state_value"].squeeze(-1)
+    with (
+        set_exploration_type(ExplorationType.RANDOM),
+        lm.target_actor_network_params.to_module(lm.actor_network),
+    ):
+        action = lm.actor_network.get_dist(td.clone()).rsample()
+    q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
+    torch.testing.assert_close(loss_value, ((v - q) ** 2).mean(), rtol=1e-4, atol=1e-6)  # l2: no 1/2
+
+
+def test_td3_updates_the_actor_every_policy_delay_steps():
+    torch.manual_seed(3)
+    env = make_env("dual_arm", num_envs=16, seed=3)
+    algo = make_algorithm(
+        "td3", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL, policy_delay=3
+    )
+    batch = _batch(env)
+    actor_before = _params(algo.actor)
+    algo.update(batch.clone())
+    algo.update(batch.clone())
+    assert all(torch.equal(actor_before[k], v) for k, v in _params(algo.actor).items())
+    algo.update(batch.clone())
+    assert not all(torch.equal(actor_before[k], v) for k, v in _params(algo.actor).items())
+
+
+@pytest.mark.parametrize(
+    "name,kwargs,message",
+    [
+        ("sac", {"beta": -0.1}, r"invalid SAC config"),
+        ("sac_no_entropy", {"beta": 0.2}, r"beta = 0 by definition, got beta=0.2"),
+        ("td3", {"policy_delay": 0}, r"invalid TD3 config"),
+        ("ppo", {}, r"unknown algorithm 'ppo'; expected one of \['sac', 'sac_no_entropy', 'td3'\]"),
+    ],
+)
+def test_bad_algorithm_configs(name, kwargs, message):
+    env = make_env("dual_arm", num_envs=2)
+    with pytest.raises(ValueError, match=message):
+        make_algorithm(name, env.scene, 0.38, env.action_spec_unbatched, SMALL, **kwargs)
+
+
+def test_bad_network_config():
+    with pytest.raises(ValueError, match=r"network.features \['q', 'velocity'\] is invalid"):
+        NetworkConfig(features=["q", "velocity"])
+    with pytest.raises(ValueError, match=r"network.actor \[0\] is invalid"):
+        NetworkConfig(actor=[0])
+    with pytest.raises(ValueError, match=r"network.activation 'gelu2' is unknown"):
+        NetworkConfig(activation="gelu2")
+
+
+def test_deterministic_actor_output_is_tanh_of_the_mean():
+    env = make_env("dual_arm", num_envs=4)
+    algo = make_algorithm("sac", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
+    td = env.reset()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = algo.actor(td.clone())
+    torch.testing.assert_close(out["action"], torch.tanh(out["loc"]))
+    assert isinstance(out, TensorDict)

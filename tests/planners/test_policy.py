@@ -1,0 +1,119 @@
+"""The learned planner's rollout and validation, driven by a scripted straight-line actor."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from mammrl.envs import EnvConfig, make_query_set
+from mammrl.planners import PolicyPlanner, path_cost, validate_paths
+from mammrl.scene import load_scene
+
+HOME = [0.0, -math.pi / 2, math.pi / 2]
+
+
+class StraightLine(nn.Module):
+    """Heads straight for the goal: a = (goal - q) / alpha (the env projects onto the ball)."""
+
+    def __init__(self, alpha):
+        super().__init__()
+        self.alpha = alpha
+
+    def forward(self, q, goal):
+        return (goal - q) / self.alpha
+
+
+def planner(scene, **env):
+    cfg = EnvConfig(**{"noise_std": 0.0, **env})
+    actor = TensorDictModule(
+        StraightLine(cfg.alpha), in_keys=["observation", "desired_goal"], out_keys=["action"]
+    )
+    return PolicyPlanner(actor, scene, cfg)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("dual_arm")
+
+
+def test_free_straight_lines_are_planned_exactly(scene):
+    qs = make_query_set(scene, 64, seed=0, min_distance=0.0763)
+    free = scene.segment_valid(qs.start, qs.goal, 0.01)
+    result = planner(scene).plan(qs.start, qs.goal)
+    assert free.sum() > 30
+    for i in torch.nonzero(free).flatten().tolist():
+        assert result.success[i], result.reason[i]
+        path = result.paths[i]
+        np.testing.assert_array_equal(path[0], qs.start[i].double().numpy())
+        np.testing.assert_array_equal(path[-1], qs.goal[i].double().numpy())
+        straight = float(torch.linalg.vector_norm(qs.goal[i].double() - qs.start[i].double()))
+        assert result.cost[i] == pytest.approx(straight, rel=1e-5)
+        assert result.cost[i] == pytest.approx(path_cost(path))
+    assert np.all(np.isinf(result.cost[~result.success]))
+    assert all(result.paths[i] is None and result.reason[i] for i in np.nonzero(~result.success)[0])
+
+
+def test_blocked_straight_line_fails_and_is_not_returned(scene):
+    start = [-0.5] + HOME[1:] + HOME
+    goal = [1.6] + HOME[1:] + HOME  # arm 1's gripper sweeps through the bar
+    result = planner(scene).plan([start], [goal])
+    assert not result.success[0] and result.paths[0] is None
+    assert "not reached" in result.reason[0]
+
+
+def test_a_path_that_skips_over_the_bar_fails_validation(scene):
+    """One big step checked only at its end point lets the env jump the bar; the planner's
+    fine validation of every segment catches it and reports a failure."""
+    start = [-0.5] + HOME[1:] + HOME
+    goal = [1.6] + HOME[1:] + HOME
+    result = planner(scene, alpha=2.2, substeps=1).plan([start], [goal])
+    assert not result.success[0] and result.paths[0] is None
+    assert "failed validation" in result.reason[0]
+    assert not validate_paths(scene, [np.array([start, goal])], 0.01)[0]
+
+
+def test_trivial_query_is_the_straight_segment(scene):
+    start = torch.tensor(HOME + HOME)
+    goal = start + 0.01
+    result = planner(scene).plan(start, goal)
+    assert result.success[0] and len(result.paths[0]) == 2
+    assert result.cost[0] == pytest.approx(0.01 * math.sqrt(6), rel=1e-4)
+
+
+def test_query_in_collision_or_outside_limits_is_an_error(scene):
+    bar = [math.atan2(0.18, 0.25)] + HOME[1:] + HOME
+    with pytest.raises(ValueError, match=r"plan: start rows \[0\] are in collision"):
+        planner(scene).plan([bar], [HOME + HOME])
+    with pytest.raises(ValueError, match=r"plan: goal rows \[0\] are outside the joint limits"):
+        planner(scene).plan([HOME + HOME], [[0.0, 0.0, 0.0] + HOME])
+    with pytest.raises(ValueError, match=r"plan: start must have shape \(B, 6\) or \(6,\)"):
+        planner(scene).plan([[0.0] * 5], [HOME + HOME])
+
+
+def test_plan_command_writes_json(tmp_path):
+    """python -m mammrl.plan on a (tiny) trained run, with a query file and --out."""
+    import json
+
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path / "run"
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    qs = make_query_set(load_scene("dual_arm"), 3, seed=1, min_distance=0.0763)
+    qs.save(tmp_path / "q.npz")
+    from mammrl.plan import main
+
+    code = main([str(run), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "p.json")])
+    out = json.loads((tmp_path / "p.json").read_text())
+    assert len(out["queries"]) == 3 and code in (0, 1)
+    for row, s in zip(out["queries"], qs.start, strict=True):
+        np.testing.assert_allclose(row["start"], s.double().numpy())
+        assert (row["path"] is None) == (not row["success"]) == (row["cost"] is None)
+        if row["success"]:
+            np.testing.assert_allclose(row["path"][0], row["start"])
+            np.testing.assert_allclose(row["path"][-1], row["goal"])
+    with pytest.raises(SystemExit):
+        main([str(run), "--start", "0 0 0"])  # no goal
