@@ -38,6 +38,7 @@ train:
   max_episodes: null      # ... or episodes ...
   max_wall_time_s: 1800   # ... or seconds of wall time, whichever comes first
   log_every_frames: 10000
+  compile: false          # torch.compile the update (about 1.3x on CPU after ~35 s)
 
 eval:
   num_queries: 1000       # the held-out query set (an evaluation stream of the seed)

@@ -75,11 +75,18 @@ class SAC(Algorithm):
         }
         self.exploration_policy = self.actor
 
-    def update(self, batch) -> dict[str, float]:
+    def _update(self, batch):
         out = self.loss_module(batch)
         loss = out["loss_actor"] + out["loss_qvalue"] + out["loss_value"]
         self._step(loss, ["actor", "qvalue", "value"])
         self.target_updater.step()
+        return out.detach()
+
+    def compile(self) -> None:
+        self._update = torch.compile(self._update)
+
+    def update(self, batch) -> dict[str, float]:
+        out = self._update(batch)
         self.num_updates += 1
         return {
             "loss/actor": out["loss_actor"].item(),

@@ -6,7 +6,11 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHMARKS = {"collision": "mammrl.bench.collision", "env": "mammrl.bench.env"}
+BENCHMARKS = {
+    "collision": "mammrl.bench.collision",
+    "env": "mammrl.bench.env",
+    "learning": "mammrl.bench.learning",
+}
 
 
 def main(argv: list[str] | None = None) -> None:

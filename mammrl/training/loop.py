@@ -114,6 +114,8 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
     random.seed(seed)
 
     algo, scene, env_cfg = build_algorithm(config, device)
+    if cfg.train.get("compile", False):
+        algo.compile()
     env = MAMEnv(scene, int(cfg.collector.num_envs), env_cfg, seed)
     replay = HindsightReplay(
         env.num_envs, env_cfg.max_steps, env_cfg.goal_tolerance, int(cfg.replay.capacity),

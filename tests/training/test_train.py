@@ -170,3 +170,12 @@ def test_paper_preset_is_table_2():
     )
     assert cfg.env.noise_std == 0.002 and cfg.env.alpha == 0.3813 and cfg.env.eta == 0.2
     assert cfg.train.max_episodes == 300_000 and cfg.her.strategy == "future" and cfg.her.k == 4
+
+
+def test_wandb_offline_run_holds_the_metrics(tmp_path):
+    train(config("logger=wandb", "train.max_frames=256"), tmp_path)
+    runs = list((tmp_path / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert len(runs) == 1
+    data = runs[0].read_bytes()
+    for name in (b"eval/success_rate", b"train/episode_reward", b"loss/qvalue", b"time/fps"):
+        assert name in data

@@ -1,0 +1,113 @@
+"""Learning targets: train each algorithm with a preset for a wall-clock budget, then report
+success on the held-out queries against wall time and frames, and planning time per query.
+
+Target (issue 4): ``preset=fast algo=sac`` on dual_arm reaches >= 95% success on 1,000
+held-out queries within 30 minutes on the 2-core CPU; sac_no_entropy and td3 get the same
+budget. Runs go to ``<out>/<algo>`` (a normal run directory each: metrics.csv, checkpoints).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mammrl.bench.common import print_table
+
+TARGET = 0.95
+
+
+def _compose(overrides: list[str]):
+    from hydra import compose, initialize_config_dir
+
+    from mammrl.paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def curve(run_dir: Path) -> list[tuple[int, float, float]]:
+    """(frames, wall time s, eval success) of a run, from its metrics.csv."""
+    with open(run_dir / "metrics.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["metric"] == "eval/success_rate"]
+    return [(int(r["frames"]), float(r["time_s"]), float(r["value"])) for r in rows]
+
+
+def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50) -> tuple[float, float]:
+    """Median seconds per query planned one at a time, and per query in one batch of ``queries``."""
+    from mammrl.envs import make_query_set
+    from mammrl.planners import PolicyPlanner
+
+    planner = PolicyPlanner.from_run(run_dir)
+    qs = make_query_set(planner.scene, queries, seed=123, min_distance=planner.env_config.goal_tolerance)
+    planner.plan(qs.start[:1], qs.goal[:1])
+    single = statistics.median(
+        planner.plan(qs.start[i : i + 1], qs.goal[i : i + 1]).time_s for i in range(singles)
+    )
+    t = time.perf_counter()
+    planner.plan(qs.start, qs.goal)
+    return single, (time.perf_counter() - t) / queries
+
+
+def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extra: list[str] | None = None):
+    from mammrl.training.loop import train
+
+    rows, results = [], {}
+    for algo in algos:
+        run_dir = out / algo
+        overrides = [f"algo={algo}", f"preset={preset}", "logger=none", f"train.max_wall_time_s={budget_s}",
+                     "train.max_frames=null", *(extra or [])]  # fmt: skip
+        cfg = _compose(overrides)
+        final = train(cfg, run_dir)
+        pts = curve(run_dir)
+        reach = next(((f, t) for f, t, s in pts if s >= TARGET), None)
+        single, batched = planning_times(run_dir)
+        results[algo] = {"final": final, "curve": pts, "single_s": single, "batched_s": batched}
+        success, cost = (
+            final.get("eval/success_rate", float("nan")),
+            final.get("eval/path_cost", float("nan")),
+        )
+        rows.append([
+            algo, f"{success:.3f}", f"{cost:.3f}",
+            f"{pts[-1][0]:,}" if pts else "-", f"{pts[-1][1]:.0f}" if pts else "-",
+            f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
+            f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}",
+        ])  # fmt: skip
+    import torch
+
+    print_table(
+        f"learning on dual_arm, preset={preset}, {budget_s:.0f} s per algorithm, 1,000 held-out queries",
+        torch.device("cpu"),
+        [
+            "algo",
+            "success",
+            "mean cost (rad)",
+            "frames",
+            "wall s",
+            f"first >= {TARGET:.0%} (time / frames)",
+            "plan ms/query (single)",
+            "plan ms/query (batch 1,000)",
+        ],  # fmt: skip
+        rows,
+    )
+    for algo, r in results.items():
+        print(f"{algo}: success against wall time and frames")
+        for f, t, s in r["curve"]:
+            print(f"  {t:7.0f} s  {f:>10,} frames  {s:.3f}")
+    return results
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="mammrl bench learning", description=__doc__)
+    p.add_argument("--algos", default="sac,sac_no_entropy,td3")
+    p.add_argument("--budget", type=float, default=1800.0, help="wall-clock seconds per algorithm")
+    p.add_argument("--preset", default="fast")
+    p.add_argument("--out", type=Path, default=Path("outputs/bench_learning"))
+    p.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
+    a = p.parse_args(argv)
+    np.set_printoptions(precision=3)
+    run(a.algos.split(","), a.budget, a.out, a.preset, a.overrides)
