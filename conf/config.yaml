@@ -45,6 +45,7 @@ eval:
   query_file: null        # or an .npz with start/goal arrays (B, dof)
   every_frames: 100000
   noise_std: null         # env noise during evaluation rollouts; null: the env's
+  attempts: 1             # 1: the paper's deterministic rollout; k: + k-1 stochastic, shortest valid path
 
 checkpoint:
   every_frames: 200000

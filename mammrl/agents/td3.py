@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
@@ -65,14 +66,25 @@ class TD3(Algorithm):
         self.exploration_policy = TensorDictSequential(self.actor, noise)
         self._last_actor_loss = float("nan")
 
+    def _critic_update(self, batch):
+        loss = self.loss_module.value_loss(batch)[0]
+        self._step(loss, ["qvalue"])
+        return loss.detach()
+
+    def _actor_update(self, batch):
+        loss = self.loss_module.actor_loss(batch)[0]
+        self._step(loss, ["actor"])
+        self.target_updater.step()
+        return loss.detach()
+
+    def compile(self) -> None:
+        self._critic_update = torch.compile(self._critic_update)
+        self._actor_update = torch.compile(self._actor_update)
+
     def update(self, batch) -> dict[str, float]:
-        out = self.loss_module(batch)
-        self._step(out["loss_qvalue"], ["qvalue"])
+        critic_loss = self._critic_update(batch)
         self.num_updates += 1
         if self.num_updates % self.cfg.policy_delay == 0:
-            # recompute with the updated critic, then step the actor and the targets
-            actor_loss = self.loss_module.actor_loss(batch)[0]
-            self._step(actor_loss, ["actor"])
-            self.target_updater.step()
-            self._last_actor_loss = actor_loss.item()
-        return {"loss/actor": self._last_actor_loss, "loss/qvalue": out["loss_qvalue"].item()}
+            # with the critic just updated: the actor step, then the targets
+            self._last_actor_loss = self._actor_update(batch).item()
+        return {"loss/actor": self._last_actor_loss, "loss/qvalue": critic_loss.item()}

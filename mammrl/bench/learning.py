@@ -53,34 +53,36 @@ def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50) -> tup
     return single, (time.perf_counter() - t) / queries
 
 
-def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extra: list[str] | None = None):
-    from mammrl.training.loop import train
+def summarize(run_dir: Path) -> tuple[list[str], dict]:
+    """The table row and the raw figures of one finished run directory."""
+    from mammrl.training.checkpoint import load_checkpoint
 
-    rows, results = [], {}
-    for algo in algos:
-        run_dir = out / algo
-        overrides = [f"algo={algo}", f"preset={preset}", "logger=none", f"train.max_wall_time_s={budget_s}",
-                     "train.max_frames=null", *(extra or [])]  # fmt: skip
-        cfg = _compose(overrides)
-        final = train(cfg, run_dir)
-        pts = curve(run_dir)
-        reach = next(((f, t) for f, t, s in pts if s >= TARGET), None)
-        single, batched = planning_times(run_dir)
-        results[algo] = {"final": final, "curve": pts, "single_s": single, "batched_s": batched}
-        success, cost = (
-            final.get("eval/success_rate", float("nan")),
-            final.get("eval/path_cost", float("nan")),
-        )
-        rows.append([
-            algo, f"{success:.3f}", f"{cost:.3f}",
-            f"{pts[-1][0]:,}" if pts else "-", f"{pts[-1][1]:.0f}" if pts else "-",
-            f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
-            f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}",
-        ])  # fmt: skip
+    state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    algo = state["config"]["algo"]["name"]
+    pts = curve(run_dir)
+    frames, wall, success = pts[-1] if pts else (0, 0.0, float("nan"))
+    with open(run_dir / "metrics.csv") as f:
+        costs = [float(r["value"]) for r in csv.DictReader(f) if r["metric"] == "eval/path_cost"]
+    reach = next(((f, t) for f, t, s in pts if s >= TARGET), None)
+    single, batched, success8 = planning_times(run_dir)
+    row = [
+        algo, f"{success:.3f}", f"{costs[-1]:.3f}" if costs else "-", f"{frames:,}", f"{wall:.0f}",
+        f"{state['counters']['updates']:,}", f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
+        f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}", f"{success8:.3f}",
+    ]  # fmt: skip
+    return row, {"algo": algo, "curve": pts, "single_s": single, "batched_s": batched, "success8": success8}
+
+
+def report(run_dirs: list[Path], title: str) -> list[dict]:
     import torch
 
+    rows, figures = [], []
+    for d in run_dirs:
+        row, fig = summarize(d)
+        rows.append(row)
+        figures.append(fig)
     print_table(
-        f"learning on dual_arm, preset={preset}, {budget_s:.0f} s per algorithm, 1,000 held-out queries",
+        title,
         torch.device("cpu"),
         [
             "algo",
@@ -88,17 +90,33 @@ def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extr
             "mean cost (rad)",
             "frames",
             "wall s",
+            "updates",
             f"first >= {TARGET:.0%} (time / frames)",
             "plan ms/query (single)",
             "plan ms/query (batch 1,000)",
+            "success, 8 attempts (other queries)",
         ],  # fmt: skip
         rows,
     )
-    for algo, r in results.items():
-        print(f"{algo}: success against wall time and frames")
-        for f, t, s in r["curve"]:
+    for fig in figures:
+        print(f"{fig['algo']}: held-out success against wall time and frames")
+        for f, t, s in fig["curve"]:
             print(f"  {t:7.0f} s  {f:>10,} frames  {s:.3f}")
-    return results
+    return figures
+
+
+def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extra: list[str] | None = None):
+    """Train each algorithm for ``budget_s`` seconds of wall time, then report them."""
+    from mammrl.training.loop import train
+
+    dirs = []
+    for algo in algos:
+        overrides = [f"algo={algo}", f"preset={preset}", "logger=none", f"train.max_wall_time_s={budget_s}",
+                     "train.max_frames=null", *(extra or [])]  # fmt: skip
+        train(_compose(overrides), out / algo)
+        dirs.append(out / algo)
+    title = f"learning on dual_arm, preset={preset}, {budget_s:.0f} s per algorithm, 1,000 held-out queries"
+    return report(dirs, title)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -107,7 +125,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--budget", type=float, default=1800.0, help="wall-clock seconds per algorithm")
     p.add_argument("--preset", default="fast")
     p.add_argument("--out", type=Path, default=Path("outputs/bench_learning"))
+    p.add_argument(
+        "--runs", nargs="+", type=Path, help="report these finished run directories, train nothing"
+    )
     p.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     a = p.parse_args(argv)
     np.set_printoptions(precision=3)
-    run(a.algos.split(","), a.budget, a.out, a.preset, a.overrides)
+    if a.runs:
+        report(a.runs, "learning: finished runs, 1,000 held-out queries")
+    else:
+        run(a.algos.split(","), a.budget, a.out, a.preset, a.overrides)

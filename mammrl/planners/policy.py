@@ -27,6 +27,11 @@ __all__ = ["PolicyPlanner"]
 
 
 class PolicyPlanner:
+    """Plans with a trained actor. ``attempts=1`` (the default) is the paper's procedure: one
+    deterministic rollout. With ``attempts=k`` it also rolls out k - 1 samples of the
+    stochastic policy for every query and keeps the shortest path that passes validation.
+    """
+
     def __init__(
         self,
         actor: TensorDictModuleBase,
@@ -34,9 +39,12 @@ class PolicyPlanner:
         env_config: EnvConfig,
         validate_step: float = 0.01,
         seed: int = 0,
+        attempts: int = 1,
     ):
+        if not (isinstance(attempts, int) and attempts >= 1):
+            raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
         self.actor, self.scene, self.env_config = actor, scene, env_config
-        self.validate_step, self.seed = float(validate_step), seed
+        self.validate_step, self.seed, self.attempts = float(validate_step), seed, attempts
         self._envs: dict[int, MAMEnv] = {}
 
     @classmethod
@@ -52,6 +60,31 @@ class PolicyPlanner:
             self._envs = {n: MAMEnv(self.scene, n, self.env_config, self.seed)}
         return self._envs[n]
 
+    def _rollout(
+        self, s: torch.Tensor, g: torch.Tensor, exploration: ExplorationType
+    ) -> list[np.ndarray | None]:
+        """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached."""
+        n = s.shape[0]
+        env = self._env(n)
+        td = env.reset_to(s, g)
+        done = np.zeros(n, dtype=bool)
+        steps = np.zeros(n, dtype=int)
+        traj = [s.cpu().double().numpy()]
+        with set_exploration_type(exploration):
+            for _ in range(self.env_config.max_steps):
+                td = self.actor(td)
+                out = env.step(td)["next"]
+                hit = out["terminated"].reshape(-1).cpu().numpy() & ~done
+                steps[~done] += 1
+                done |= hit
+                q = out["observation"].cpu().double().numpy()
+                traj.append(np.where((done & ~hit)[:, None], traj[-1], q))
+                if done.all():
+                    break
+                td = out.select("observation", "achieved_goal", "desired_goal")
+        arr = np.stack(traj, 1)  # (n, L, dof)
+        return [arr[i, : steps[i] + 1] if done[i] else None for i in range(n)]
+
     @torch.no_grad()
     def plan(self, start: Any, goal: Any) -> PlanResult:
         """Plan B queries at once: start and goal (B, dof) or (dof,), tensors or arrays.
@@ -64,47 +97,37 @@ class PolicyPlanner:
         # the path's end points are exactly the caller's start and goal, in float64
         s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
         g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
-        b, tol = s.shape[0], self.env_config.goal_tolerance
-        trivial = (torch.linalg.vector_norm(s - g, dim=-1) <= tol).cpu().numpy()
-        reached = trivial.copy()
-        steps = np.zeros(b, dtype=int)
+        b, k = s.shape[0], self.attempts
+        trivial = (torch.linalg.vector_norm(s - g, dim=-1) <= self.env_config.goal_tolerance).cpu().numpy()
         todo = np.nonzero(~trivial)[0]
+        candidates: list[list[np.ndarray]] = [[] for _ in range(b)]  # per query, the paths to validate
+        for i in np.nonzero(trivial)[0]:
+            candidates[i].append(np.stack([s64[i], g64[i]]))
         if len(todo):
-            env = self._env(len(todo))
-            td = env.reset_to(s[todo], g[todo])
-            sub_done = np.zeros(len(todo), dtype=bool)
-            sub_traj = [s[todo].cpu().double().numpy()]
-            with set_exploration_type(ExplorationType.DETERMINISTIC):
-                for _ in range(self.env_config.max_steps):
-                    td = self.actor(td)
-                    out = env.step(td)["next"]
-                    q = out["observation"].cpu().double().numpy()
-                    hit = out["terminated"].reshape(-1).cpu().numpy() & ~sub_done
-                    reached[todo[hit]] = True
-                    steps[todo[~sub_done]] += 1
-                    sub_done |= hit
-                    sub_traj.append(np.where(sub_done[:, None] & ~hit[:, None], sub_traj[-1], q))
-                    if sub_done.all():
-                        break
-                    td = out.select("observation", "achieved_goal", "desired_goal")
-            traj_arr = np.stack(sub_traj, 1)  # (n, L, dof)
+            idx = torch.as_tensor(todo, device=s.device)
+            rollouts = self._rollout(s[idx], g[idx], ExplorationType.DETERMINISTIC)
+            if k > 1:
+                rep = idx.repeat(k - 1)
+                rollouts += self._rollout(s[rep], g[rep], ExplorationType.RANDOM)
+            for j, pts in enumerate(rollouts):
+                i = int(todo[j % len(todo)])
+                if pts is not None:
+                    pts = pts.copy()
+                    pts[0] = s64[i]
+                    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
+                    candidates[i].append(np.concatenate([pts[keep], g64[i][None]]))
+        flat = [p for c in candidates for p in c]
+        valid = iter(validate_paths(self.scene, flat, self.validate_step)) if flat else iter(())
         paths: list[np.ndarray | None] = [None] * b
         reason = ["" for _ in range(b)]
-        for i in range(b):
-            if trivial[i]:
-                paths[i] = np.stack([s64[i], g64[i]])
-            elif reached[i]:
-                j = int(np.nonzero(todo == i)[0][0])
-                pts = traj_arr[j, : steps[i] + 1].copy()
-                pts[0] = s64[i]
-                keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
-                paths[i] = np.concatenate([pts[keep], g64[i][None]])
+        for i, cands in enumerate(candidates):
+            ok = [p for p in cands if next(valid)]
+            if ok:
+                paths[i] = min(ok, key=path_cost)
+            elif cands:
+                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
             else:
                 reason[i] = f"goal not reached in {self.env_config.max_steps} steps"
-        valid = validate_paths(self.scene, paths, self.validate_step)
-        for i in range(b):
-            if paths[i] is not None and not valid[i]:
-                paths[i], reason[i] = None, f"path failed validation at spacing {self.validate_step} rad"
         success = np.array([p is not None for p in paths])
         cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
         return PlanResult(success, paths, cost, time.perf_counter() - t0, reason)

@@ -128,7 +128,9 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
     eval_env_cfg = (
         env_cfg if cfg.eval.noise_std is None else env_cfg.replace(noise_std=float(cfg.eval.noise_std))
     )
-    planner = PolicyPlanner(algo.actor, scene, eval_env_cfg, seed=seed)
+    planner = PolicyPlanner(
+        algo.actor, scene, eval_env_cfg, seed=seed, attempts=int(cfg.eval.get("attempts", 1))
+    )
 
     c = Counters()
     if resume_state is not None:

@@ -117,3 +117,29 @@ def test_plan_command_writes_json(tmp_path):
             np.testing.assert_allclose(row["path"][-1], row["goal"])
     with pytest.raises(SystemExit):
         main([str(run), "--start", "0 0 0"])  # no goal
+
+
+def test_attempts_keep_the_shortest_valid_path(scene):
+    """With a stochastic actor, more attempts can only keep or shorten each successful path."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import ProbabilisticActor, TanhNormal
+
+    class NoisyStraight(nn.Module):
+        def forward(self, q, goal):
+            loc = torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
+            return loc, torch.full_like(loc, 0.3)
+
+    module = TensorDictModule(
+        NoisyStraight(), in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"]
+    )
+    actor = ProbabilisticActor(module, in_keys=["loc", "scale"], distribution_class=TanhNormal)
+    qs = make_query_set(scene, 32, seed=4, min_distance=0.0763)
+    cfg = EnvConfig(noise_std=0.0)
+    one = PolicyPlanner(actor, scene, cfg).plan(qs.start, qs.goal)
+    many = PolicyPlanner(actor, scene, cfg, attempts=4).plan(qs.start, qs.goal)
+    assert many.success.sum() >= one.success.sum()
+    both = one.success & many.success
+    assert np.all(many.cost[both] <= one.cost[both] + 1e-9)
+    assert validate_paths(scene, [p for p in many.paths if p is not None], 0.01).all()
+    with pytest.raises(ValueError, match="attempts must be an integer >= 1, got 0"):
+        PolicyPlanner(actor, scene, cfg, attempts=0)

@@ -32,6 +32,7 @@ TINY = [
     "eval.every_frames=256",
     "checkpoint.every_frames=256",
     "env.max_steps=20",
+    "train.compile=false",
 ]
 
 
@@ -179,3 +180,13 @@ def test_wandb_offline_run_holds_the_metrics(tmp_path):
     data = runs[0].read_bytes()
     for name in (b"eval/success_rate", b"train/episode_reward", b"loss/qvalue", b"time/fps"):
         assert name in data
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_compiled_updates_train(tmp_path, algo):
+    """The fast preset compiles the update; the compiled path trains and checkpoints."""
+    metrics = train(config(f"algo={algo}", "train.compile=true", "train.max_frames=256"), tmp_path)
+    assert 0.0 <= metrics["eval/success_rate"] <= 1.0
+    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert state["algorithm"]["num_updates"] == 64
