@@ -1,6 +1,8 @@
 # Two commands do all the set-up on a fresh machine (each builds .venv when it is missing):
-#   make run    the main job on the default scene
+#   make run    the main job on the default scene: train the default preset (30 min on a
+#               2-core CPU), evaluate it on 1,000 held-out queries, print the results table
 #   make test   the test suite
+# make bench runs the speed benchmarks (collision checker, environment).
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
@@ -17,9 +19,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+RUN_DIR ?= outputs/main/sac
+
 run: $(STAMP)
-	$(PY) -m mammrl.bench collision --scene dual_arm
-	$(PY) -m mammrl.bench env --scene dual_arm
+	$(PY) -m mammrl.train hydra.run.dir=$(RUN_DIR)
+	$(PY) -m mammrl.bench learning --runs $(RUN_DIR)
 
 test: $(STAMP)
 	$(PY) -m ruff check .
@@ -28,7 +32,9 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .
 
-bench: run
+bench: $(STAMP)
+	$(PY) -m mammrl.bench collision --scene dual_arm
+	$(PY) -m mammrl.bench env --scene dual_arm
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

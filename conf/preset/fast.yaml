@@ -22,3 +22,4 @@ train:
 eval:
   num_queries: 1000
   every_frames: 100000
+  attempts: 4             # + 3 stochastic rollouts per query (docs/tuning.md); 1 = the paper's

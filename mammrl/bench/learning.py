@@ -30,19 +30,21 @@ def _compose(overrides: list[str]):
         return compose("config", overrides=overrides)
 
 
-def curve(run_dir: Path) -> list[tuple[int, float, float]]:
-    """(frames, wall time s, eval success) of a run, from its metrics.csv."""
+def curve(run_dir: Path, metric: str = "eval/success_rate") -> list[tuple[int, float, float]]:
+    """(frames, wall time s, value) of one metric of a run, from its metrics.csv."""
     with open(run_dir / "metrics.csv") as f:
-        rows = [r for r in csv.DictReader(f) if r["metric"] == "eval/success_rate"]
+        rows = [r for r in csv.DictReader(f) if r["metric"] == metric]
     return [(int(r["frames"]), float(r["time_s"]), float(r["value"])) for r in rows]
 
 
-def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50) -> tuple[float, float]:
-    """Median seconds per query planned one at a time, and per query in one batch of ``queries``."""
+def planning_times(
+    run_dir: Path, attempts: int, queries: int = 1000, singles: int = 50
+) -> tuple[float, float]:
+    """Median seconds per query planned one at a time, and seconds per query in one batch."""
     from mammrl.envs import make_query_set
     from mammrl.planners import PolicyPlanner
 
-    planner = PolicyPlanner.from_run(run_dir)
+    planner = PolicyPlanner.from_run(run_dir, attempts=attempts)
     qs = make_query_set(planner.scene, queries, seed=123, min_distance=planner.env_config.goal_tolerance)
     planner.plan(qs.start[:1], qs.goal[:1])
     single = statistics.median(
@@ -58,19 +60,23 @@ def summarize(run_dir: Path) -> tuple[list[str], dict]:
     from mammrl.training.checkpoint import load_checkpoint
 
     state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
-    algo = state["config"]["algo"]["name"]
-    pts = curve(run_dir)
+    cfg = state["config"]
+    attempts = int(cfg["eval"].get("attempts", 1))
+    pts, det = curve(run_dir), curve(run_dir, "eval/success_rate_deterministic")
+    cost = curve(run_dir, "eval/path_cost")
     frames, wall, success = pts[-1] if pts else (0, 0.0, float("nan"))
-    with open(run_dir / "metrics.csv") as f:
-        costs = [float(r["value"]) for r in csv.DictReader(f) if r["metric"] == "eval/path_cost"]
     reach = next(((f, t) for f, t, s in pts if s >= TARGET), None)
-    single, batched, success8 = planning_times(run_dir)
+    single, batched = planning_times(run_dir, attempts)
+    _, batched_det = planning_times(run_dir, 1, singles=1)
     row = [
-        algo, f"{success:.3f}", f"{costs[-1]:.3f}" if costs else "-", f"{frames:,}", f"{wall:.0f}",
-        f"{state['counters']['updates']:,}", f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
-        f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}", f"{success8:.3f}",
+        cfg["algo"]["name"], f"{success:.3f} ({attempts})", f"{det[-1][2]:.3f}" if det else "-",
+        f"{cost[-1][2]:.3f}" if cost else "-", f"{frames:,}", f"{wall:.0f}",
+        f"{state['counters']['updates']:,}",
+        f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
+        f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}", f"{batched_det * 1e3:.2f}",
     ]  # fmt: skip
-    return row, {"algo": algo, "curve": pts, "single_s": single, "batched_s": batched, "success8": success8}
+    return row, {"algo": cfg["algo"]["name"], "curve": pts, "deterministic": det, "single_s": single,
+                 "batched_s": batched}  # fmt: skip
 
 
 def report(run_dirs: list[Path], title: str) -> list[dict]:
@@ -99,9 +105,13 @@ def report(run_dirs: list[Path], title: str) -> list[dict]:
         rows,
     )
     for fig in figures:
-        print(f"{fig['algo']}: held-out success against wall time and frames")
+        print(
+            f"\n{fig['algo']}: held-out success against wall time and frames "
+            "(planner as configured, then deterministic)"
+        )
+        det = {f: s for f, _, s in fig["deterministic"]}
         for f, t, s in fig["curve"]:
-            print(f"  {t:7.0f} s  {f:>10,} frames  {s:.3f}")
+            print(f"  {t:7.0f} s  {f:>10,} frames  {s:.3f}  {det.get(f, float('nan')):.3f}")
     return figures
 
 

@@ -49,11 +49,12 @@ class PolicyPlanner:
 
     @classmethod
     def from_run(cls, path: str | Path, device: str | torch.device = "cpu", **kwargs: Any) -> PolicyPlanner:
-        """Load the actor of a training run (its directory) or of a checkpoint file."""
+        """Load the actor of a training run (its directory) or of a checkpoint file. The run's
+        ``eval.attempts`` is the default number of attempts; keyword arguments override."""
         from mammrl.training.restore import restore_actor
 
-        actor, scene, env_config = restore_actor(path, device)
-        return cls(actor, scene, env_config, **kwargs)
+        actor, scene, env_config, options = restore_actor(path, device)
+        return cls(actor, scene, env_config, **{**options, **kwargs})
 
     def _env(self, n: int) -> MAMEnv:
         if n not in self._envs:

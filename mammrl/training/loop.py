@@ -74,14 +74,26 @@ def _stop_reason(cfg: DictConfig, c: Counters) -> str | None:
 
 
 def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
-    """Deterministic rollouts on the held-out queries: success rate, mean path cost (rad)."""
+    """Plan the held-out queries: success rate and mean path cost (rad, over successes) of the
+    planner as configured (``eval.attempts``), and of the deterministic rollout alone when
+    attempts > 1 (``eval/success_rate_deterministic``, the paper's procedure)."""
     result = planner.plan(queries.start, queries.goal)
     cost = result.cost[result.success]
-    return {
+    metrics = {
         "eval/success_rate": result.success_rate,
         "eval/path_cost": float(cost.mean()) if len(cost) else float("nan"),
         "eval/time_s": result.time_s,
     }
+    if planner.attempts > 1:
+        attempts, planner.attempts = planner.attempts, 1
+        try:
+            det = planner.plan(queries.start, queries.goal)
+        finally:
+            planner.attempts = attempts
+        det_cost = det.cost[det.success]
+        metrics["eval/success_rate_deterministic"] = det.success_rate
+        metrics["eval/path_cost_deterministic"] = float(det_cost.mean()) if len(det_cost) else float("nan")
+    return metrics
 
 
 def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:

@@ -51,7 +51,7 @@ def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
 
 
 def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
-    """(actor, scene, env config) of a trained run, ready for planning."""
+    """(actor, scene, env config, planner options from the run's ``eval`` config)."""
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
     cfg = state["config"]
@@ -60,4 +60,5 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
     algo, scene, env_cfg = build_algorithm(cfg, device)
     load_algorithm_state(algo, state, ckpt)
     algo.actor.eval()
-    return algo.actor, scene, env_cfg
+    options = {"attempts": int(cfg.get("eval", {}).get("attempts", 1) or 1)}
+    return algo.actor, scene, env_cfg, options

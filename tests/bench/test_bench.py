@@ -36,3 +36,20 @@ def test_env_benchmark_prints_table(capsys):
     assert "| dm_control (MuJoCo checks) | 1 |" in out
     assert re.search(r"torch at N=8: [\d,]+ steps/s .*, \d+x dm_control", out)
     assert figures["ratio"] == pytest.approx(figures["torch@8"] / figures["dm_control@1"])
+
+
+def test_learning_report_of_a_finished_run(tmp_path, capsys):
+    from mammrl.bench import learning
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    train(config("eval.attempts=2", "train.max_frames=256"), tmp_path / "sac")
+    figures = learning.report([tmp_path / "sac"], "tiny")
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("| sac |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1].endswith("(2)")  # success with the run's 2 attempts
+    assert cells[7] == "not reached" or " s / " in cells[7]
+    assert figures[0]["curve"] and figures[0]["deterministic"]
+    assert figures[0]["single_s"] > 0 and figures[0]["batched_s"] > 0
+    assert "held-out success against wall time and frames" in out
