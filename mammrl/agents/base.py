@@ -34,6 +34,21 @@ class Algorithm(abc.ABC):
         self.grad_clip = grad_clip
         self.num_updates = 0
 
+    def _setup_loss(
+        self, loss_module: nn.Module, gamma: float, tau: float, lr: float, networks: list[str]
+    ) -> None:
+        """TD(0) targets with discount ``gamma``, soft target updates at rate ``tau``, and one
+        Adam optimiser per network (``actor`` -> ``loss_module.actor_network_params``, ...)."""
+        from torchrl.objectives import SoftUpdate, ValueEstimators
+
+        self.loss_module = loss_module
+        loss_module.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+        self.target_updater = SoftUpdate(loss_module, tau=tau)
+        self.optimizers = {
+            name: adam(getattr(loss_module, f"{name}_network_params").values(True, True), lr)
+            for name in networks
+        }
+
     @abc.abstractmethod
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """One gradient step on a replay batch; returns the logged losses (floats)."""

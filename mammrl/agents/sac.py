@@ -7,9 +7,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import SACLoss
 
-from mammrl.agents.base import Algorithm, adam
+from mammrl.agents.base import Algorithm
 from mammrl.agents.networks import NetworkConfig, make_qvalue, make_stochastic_actor, make_value
 
 __all__ = ["SAC", "SACConfig", "NoEntropySACLoss"]
@@ -52,7 +52,7 @@ class SAC(Algorithm):
         self.actor = make_stochastic_actor(scene, alpha, net, action_spec)
         qvalue, value = make_qvalue(scene, alpha, net), make_value(scene, alpha, net)
         loss_cls = NoEntropySACLoss if cfg.beta == 0 else SACLoss
-        self.loss_module = loss_cls(
+        loss = loss_cls(
             self.actor,
             qvalue,
             value_network=value,
@@ -65,14 +65,7 @@ class SAC(Algorithm):
             delay_value=True,
             action_spec=action_spec,
         )
-        self.loss_module.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
-        self.target_updater = SoftUpdate(self.loss_module, tau=cfg.tau)
-        lm = self.loss_module
-        self.optimizers = {
-            "actor": adam(lm.actor_network_params.values(True, True), cfg.lr),
-            "qvalue": adam(lm.qvalue_network_params.values(True, True), cfg.lr),
-            "value": adam(lm.value_network_params.values(True, True), cfg.lr),
-        }
+        self._setup_loss(loss, cfg.gamma, cfg.tau, cfg.lr, ["actor", "qvalue", "value"])
         self.exploration_policy = self.actor
 
     def _update(self, batch):

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.modules import AdditiveGaussianModule
-from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+from torchrl.objectives import TD3Loss
 
-from mammrl.agents.base import Algorithm, adam
+from mammrl.agents.base import Algorithm
 from mammrl.agents.networks import NetworkConfig, make_deterministic_actor, make_qvalue
 
 __all__ = ["TD3", "TD3Config"]
@@ -42,7 +42,7 @@ class TD3(Algorithm):
         self.cfg = cfg
         self.actor = make_deterministic_actor(scene, alpha, net, action_spec)
         qvalue = make_qvalue(scene, alpha, net)
-        self.loss_module = TD3Loss(
+        loss = TD3Loss(
             self.actor,
             qvalue,
             action_spec=action_spec,
@@ -53,13 +53,7 @@ class TD3(Algorithm):
             delay_actor=True,
             delay_qvalue=True,
         )
-        self.loss_module.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
-        self.target_updater = SoftUpdate(self.loss_module, tau=cfg.tau)
-        lm = self.loss_module
-        self.optimizers = {
-            "actor": adam(lm.actor_network_params.values(True, True), cfg.lr),
-            "qvalue": adam(lm.qvalue_network_params.values(True, True), cfg.lr),
-        }
+        self._setup_loss(loss, cfg.gamma, cfg.tau, cfg.lr, ["actor", "qvalue"])
         noise = AdditiveGaussianModule(
             spec=action_spec, sigma_init=cfg.exploration_noise, sigma_end=cfg.exploration_noise
         )
