@@ -1,0 +1,204 @@
+"""PRM, the paper's baseline: a roadmap in Q_free, k nearest neighbours, Dijkstra.
+
+Build (once per scene and parameters, cached on disk): ``n_samples`` valid configurations
+(batched rejection sampling), each joined to its ``k`` nearest neighbours (scipy's k-d
+tree) by the straight segments that pass ``scene.segment_valid`` at ``edge_step`` spacing
+(all edges in batched calls). Query: start and goal are joined to their k nearest roadmap
+nodes the same way, and the shortest path comes from scipy's Dijkstra on the roadmap plus
+the query nodes; a valid straight start-goal segment is used directly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
+
+from mammrl.envs import check_queries
+from mammrl.envs.sampling import sample_valid, stream_generator
+from mammrl.planners.result import PlanResult, path_cost
+from mammrl.scene import Scene
+from mammrl.validation import as_batch
+
+__all__ = ["PRMParams", "PRMPlanner", "Roadmap"]
+
+PRM_STREAM = 3
+_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PRMParams:
+    n_samples: int = 35_000
+    k: int = 10
+    edge_step: float = 0.01  # joint-space spacing of edge checks (rad)
+    seed: int = 0
+
+    def __post_init__(self):
+        if not (isinstance(self.n_samples, int) and self.n_samples >= 2):
+            raise ValueError(f"n_samples must be an integer >= 2, got {self.n_samples!r}")
+        if not (isinstance(self.k, int) and self.k >= 1):
+            raise ValueError(f"k must be an integer >= 1, got {self.k!r}")
+        if not self.edge_step > 0:
+            raise ValueError(f"edge_step must be > 0, got {self.edge_step!r}")
+
+
+@dataclass
+class Roadmap:
+    nodes: np.ndarray  # (N, dof) float64
+    graph: csr_matrix  # symmetric (N, N), weights = joint-space lengths
+    build_s: float
+    key: str
+
+    @property
+    def num_edges(self) -> int:
+        return self.graph.nnz // 2
+
+
+def _scene_fingerprint(scene: Scene) -> str:
+    return hashlib.sha256(json.dumps(asdict(scene.spec), sort_keys=True, default=str).encode()).hexdigest()[
+        :16
+    ]
+
+
+def _check_edges(scene: Scene, a: np.ndarray, b: np.ndarray, step: float, chunk: int = 20_000) -> np.ndarray:
+    out = np.empty(len(a), dtype=bool)
+    for i in range(0, len(a), chunk):
+        out[i : i + chunk] = (
+            scene.segment_valid(torch.as_tensor(a[i : i + chunk]), torch.as_tensor(b[i : i + chunk]), step)
+            .cpu()
+            .numpy()
+        )
+    return out
+
+
+class PRMPlanner:
+    """``PRMPlanner(scene, n_samples=..., k=..., seed=...).plan(start, goal)``."""
+
+    def __init__(self, scene: Scene, cache_dir: str | Path | None = "outputs/prm_cache", **params: Any):
+        self.scene = scene
+        self.params = PRMParams(**params)
+        self.cache_dir = None if cache_dir is None else Path(cache_dir)
+        self._roadmap: Roadmap | None = None
+        self._tree: cKDTree | None = None
+
+    # ------------------------------------------------------------------ roadmap
+
+    @property
+    def key(self) -> str:
+        """What the roadmap depends on: the scene's geometry and every build parameter."""
+        spec = {"version": _VERSION, "scene": _scene_fingerprint(self.scene), **asdict(self.params)}
+        return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
+
+    @property
+    def roadmap(self) -> Roadmap:
+        if self._roadmap is None:
+            self._roadmap = self._load() or self.build()
+            self._tree = cKDTree(self._roadmap.nodes)
+        return self._roadmap
+
+    def _cache_file(self) -> Path | None:
+        return None if self.cache_dir is None else self.cache_dir / f"{self.scene.name}-{self.key}.npz"
+
+    def _load(self) -> Roadmap | None:
+        path = self._cache_file()
+        if path is None or not path.is_file():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as d:
+                if str(d["key"]) != self.key:
+                    return None
+                n = len(d["nodes"])
+                graph = coo_matrix((d["w"], (d["i"], d["j"])), shape=(n, n)).tocsr()
+                return Roadmap(d["nodes"], graph + graph.T, float(d["build_s"]), self.key)
+        except (OSError, ValueError, KeyError):
+            return None  # a damaged cache file is rebuilt, never trusted
+
+    def build(self) -> Roadmap:
+        """Sample the roadmap and check its edges (and cache it when a cache_dir is set)."""
+        t0 = time.perf_counter()
+        p = self.params
+        gen = stream_generator(p.seed, PRM_STREAM, self.scene.device)
+        nodes = sample_valid(self.scene, p.n_samples, gen).cpu().double().numpy()
+        tree = cKDTree(nodes)
+        k = min(p.k, p.n_samples - 1)
+        dist, nbr = tree.query(nodes, k=k + 1)
+        i = np.repeat(np.arange(len(nodes)), k)
+        j = nbr[:, 1:].reshape(-1)
+        lo, hi = np.minimum(i, j), np.maximum(i, j)
+        pairs = np.unique(np.stack([lo, hi], 1), axis=0)
+        ok = _check_edges(self.scene, nodes[pairs[:, 0]], nodes[pairs[:, 1]], p.edge_step)
+        pairs = pairs[ok]
+        w = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
+        n = len(nodes)
+        half = coo_matrix((w, (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+        roadmap = Roadmap(nodes, half + half.T, time.perf_counter() - t0, self.key)
+        path = self._cache_file()
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(path.stem + ".tmp.npz")
+            np.savez(
+                tmp, nodes=nodes, i=pairs[:, 0], j=pairs[:, 1], w=w, key=self.key, build_s=roadmap.build_s
+            )
+            tmp.replace(path)
+        return roadmap
+
+    # ------------------------------------------------------------------ queries
+
+    def plan(self, start: Any, goal: Any) -> PlanResult:
+        """Plan B queries; the same result type as :class:`PolicyPlanner`. A start or goal
+        outside the limits or in collision is a ``ValueError``."""
+        check_queries(self.scene, start, goal, 0.0, source="plan")
+        s = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
+        g = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+        rm = self.roadmap
+        t0 = time.perf_counter()
+        b, n, step = len(s), len(rm.nodes), self.params.edge_step
+        k = min(self.params.k, n)
+        direct = _check_edges(self.scene, s, g, step)
+        # join every start and goal to its k nearest roadmap nodes (one batched edge check)
+        ends = np.concatenate([s, g])  # query node q_i gets graph index n + i
+        _, nbr = self._tree.query(ends, k=k)
+        nbr = nbr.reshape(len(ends), k)
+        a = np.repeat(np.arange(len(ends)), k)
+        c = nbr.reshape(-1)
+        ok = _check_edges(self.scene, ends[a], rm.nodes[c], step)
+        a, c = a[ok], c[ok]
+        w = np.linalg.norm(ends[a] - rm.nodes[c], axis=1)
+        m = n + len(ends)
+        extra = coo_matrix((w, (n + a, c)), shape=(m, m)).tocsr()
+        base = coo_matrix(rm.graph).tocsr()
+        base.resize((m, m))
+        graph = base + extra + extra.T
+        paths: list[np.ndarray | None] = [None] * b
+        reason = ["" for _ in range(b)]
+        for i in range(b):
+            if direct[i]:
+                paths[i] = np.stack([s[i], g[i]])
+        todo = [i for i in range(b) if not direct[i]]
+        for lo in range(0, len(todo), 64):
+            idx = todo[lo : lo + 64]
+            dist, pred = dijkstra(
+                graph, directed=False, indices=[n + i for i in idx], return_predecessors=True
+            )
+            for row, i in enumerate(idx):
+                target = n + b + i
+                if not np.isfinite(dist[row, target]):
+                    reason[i] = "start and goal are not connected by the roadmap"
+                    continue
+                chain = [target]
+                while chain[-1] != n + i:
+                    chain.append(pred[row, chain[-1]])
+                pts = [ends[v - n] if v >= n else rm.nodes[v] for v in reversed(chain)]
+                paths[i] = np.stack(pts)
+        success = np.array([p is not None for p in paths])
+        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
+        return PlanResult(success, paths, cost, time.perf_counter() - t0, reason)
