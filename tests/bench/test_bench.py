@@ -22,7 +22,7 @@ def test_collision_benchmark_prints_table(capsys):
 
 
 def test_unknown_benchmark_and_command():
-    with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision,env,learning\}.*got 'nope'"):
+    with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision,env,learning,prm\}.*got 'nope'"):
         bench_main(["nope"])
     with pytest.raises(SystemExit, match=r"usage: mammrl \{bench,plan\}.*got 'trian'"):
         cli_main(["trian"])
@@ -53,3 +53,12 @@ def test_learning_report_of_a_finished_run(tmp_path, capsys):
     assert figures[0]["curve"] and figures[0]["deterministic"]
     assert figures[0]["single_s"] > 0 and figures[0]["batched_s"] > 0
     assert "held-out success against wall time and frames" in out
+
+
+def test_prm_benchmark_prints_table(capsys):
+    from mammrl.bench import prm
+
+    figures = prm.run("dual_arm", n_samples=300, k=5, queries=4)
+    out = capsys.readouterr().out
+    assert "| roadmap build | 300 samples, k=5 |" in out and "query, batched" in out
+    assert figures["build_s"] > 0 and 0.0 <= figures["success"] <= 1.0
