@@ -50,14 +50,16 @@ def main(argv: list[str] | None = None) -> int:
     result = planner.plan(start, goal)
     rows = []
     for i in range(len(result.success)):
-        rows.append({
-            "start": [float(x) for x in (start[i].tolist() if hasattr(start[i], "tolist") else start[i])],
-            "goal": [float(x) for x in (goal[i].tolist() if hasattr(goal[i], "tolist") else goal[i])],
-            "success": bool(result.success[i]),
-            "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
-            "reason": result.reason[i],
-            "path": None if result.paths[i] is None else result.paths[i].tolist(),
-        })  # fmt: skip
+        rows.append(
+            {
+                "start": [float(x) for x in (start[i].tolist() if hasattr(start[i], "tolist") else start[i])],
+                "goal": [float(x) for x in (goal[i].tolist() if hasattr(goal[i], "tolist") else goal[i])],
+                "success": bool(result.success[i]),
+                "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
+                "reason": result.reason[i],
+                "path": None if result.paths[i] is None else result.paths[i].tolist(),
+            }
+        )
     text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
     if a.out:
         a.out.write_text(text)

@@ -50,8 +50,10 @@ def run(
     rows.append(["dm_control (MuJoCo checks)", "1", f"{1 / t_dm:,.0f}", "1.0"])
     print_table(
         f"environment steps per second on {scene} (median of {repeats})",
-        dev, ["backend", "num_envs", "env steps/s", "x dm_control"], rows,
-    )  # fmt: skip
+        dev,
+        ["backend", "num_envs", "env steps/s", "x dm_control"],
+        rows,
+    )
     big = max(sizes)
     ratio = figures[f"torch@{big}"] / figures["dm_control@1"]
     figures["ratio"] = ratio

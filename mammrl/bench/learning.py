@@ -69,14 +69,25 @@ def summarize(run_dir: Path) -> tuple[list[str], dict]:
     single, batched = planning_times(run_dir, attempts)
     _, batched_det = planning_times(run_dir, 1, singles=1)
     row = [
-        cfg["algo"]["name"], f"{success:.3f} ({attempts})", f"{det[-1][2]:.3f}" if det else "-",
-        f"{cost[-1][2]:.3f}" if cost else "-", f"{frames:,}", f"{wall:.0f}",
+        cfg["algo"]["name"],
+        f"{success:.3f} ({attempts})",
+        f"{det[-1][2]:.3f}" if det else "-",
+        f"{cost[-1][2]:.3f}" if cost else "-",
+        f"{frames:,}",
+        f"{wall:.0f}",
         f"{state['counters']['updates']:,}",
         f"{reach[1]:.0f} s / {reach[0]:,}" if reach else "not reached",
-        f"{single * 1e3:.1f}", f"{batched * 1e3:.2f}", f"{batched_det * 1e3:.2f}",
-    ]  # fmt: skip
-    return row, {"algo": cfg["algo"]["name"], "curve": pts, "deterministic": det, "single_s": single,
-                 "batched_s": batched}  # fmt: skip
+        f"{single * 1e3:.1f}",
+        f"{batched * 1e3:.2f}",
+        f"{batched_det * 1e3:.2f}",
+    ]
+    return row, {
+        "algo": cfg["algo"]["name"],
+        "curve": pts,
+        "deterministic": det,
+        "single_s": single,
+        "batched_s": batched,
+    }
 
 
 def report(run_dirs: list[Path], title: str) -> list[dict]:
@@ -101,7 +112,7 @@ def report(run_dirs: list[Path], title: str) -> list[dict]:
             "plan ms/query (single)",
             "plan ms/query (batch 1,000)",
             "success, 8 attempts (other queries)",
-        ],  # fmt: skip
+        ],
         rows,
     )
     for fig in figures:
@@ -121,8 +132,14 @@ def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extr
 
     dirs = []
     for algo in algos:
-        overrides = [f"algo={algo}", f"preset={preset}", "logger=none", f"train.max_wall_time_s={budget_s}",
-                     "train.max_frames=null", *(extra or [])]  # fmt: skip
+        overrides = [
+            f"algo={algo}",
+            f"preset={preset}",
+            "logger=none",
+            f"train.max_wall_time_s={budget_s}",
+            "train.max_frames=null",
+            *(extra or []),
+        ]
         train(_compose(overrides), out / algo)
         dirs.append(out / algo)
     title = f"learning on dual_arm, preset={preset}, {budget_s:.0f} s per algorithm, 1,000 held-out queries"

@@ -46,12 +46,14 @@ def run(
             f"{queries} queries",
             f"{batch.time_s / queries * 1e3:.1f} ms per query",
             f"success {batch.success_rate:.2f}",
-        ],  # fmt: skip
+        ],
     ]
     print_table(f"PRM on {scene_name}", torch.device("cpu"), ["what", "size", "time", "notes"], rows)
     ok = build < BUILD_TARGET_S and single < QUERY_TARGET_S
-    print(f"build {build:.1f} s (target < {BUILD_TARGET_S:.0f} s), query {single * 1e3:.1f} ms "
-          f"(target < {QUERY_TARGET_S * 1e3:.0f} ms): {'meets' if ok else 'MISSES'} the targets")  # fmt: skip
+    print(
+        f"build {build:.1f} s (target < {BUILD_TARGET_S:.0f} s), query {single * 1e3:.1f} ms "
+        f"(target < {QUERY_TARGET_S * 1e3:.0f} ms): {'meets' if ok else 'MISSES'} the targets"
+    )
     return {
         "build_s": build,
         "query_s": single,

@@ -95,7 +95,7 @@ class PRMPlanner:
     @property
     def key(self) -> str:
         """What the roadmap depends on: the scene's geometry and every build parameter."""
-        spec = {"version": _VERSION, "scene": _scene_fingerprint(self.scene), **asdict(self.params)}
+        spec = {"version": _VERSION, "scene": self.scene.spec.fingerprint(), **asdict(self.params)}
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
 
     @property

@@ -8,7 +8,9 @@ Units are metres and radians; rotations are 3x3 matrices (rows) or URDF ``rpy``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +101,12 @@ class SceneSpec:
     arms: tuple[ArmSpec, ...]
     obstacles: tuple[ObstacleSpec, ...]
     sat_eps: float = 1e-6  # added to |R| in the separating-axis test, against parallel edges
-    source: str = "<dict>"
+    source: str = field(default="<dict>", compare=False)  # where it was read from; not geometry
+
+    def fingerprint(self) -> str:
+        """A short hash of the geometry (everything but ``source``): equal scenes, equal hashes."""
+        data = {k: v for k, v in asdict(self).items() if k != "source"}
+        return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
     @property
     def dof(self) -> int:

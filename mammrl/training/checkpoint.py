@@ -41,8 +41,14 @@ def save_atomic(obj: Any, path: Path) -> Path:
 
 
 def save_checkpoint(path: Path, config: dict, algorithm: dict, counters: dict, rng: dict) -> Path:
-    state = {"format": FORMAT, "version": VERSION, "config": config, "algorithm": algorithm,
-             "counters": counters, "rng": rng}  # fmt: skip
+    state = {
+        "format": FORMAT,
+        "version": VERSION,
+        "config": config,
+        "algorithm": algorithm,
+        "counters": counters,
+        "rng": rng,
+    }
     return save_atomic(state, path)
 
 

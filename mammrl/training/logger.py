@@ -35,8 +35,16 @@ class RunLogger:
         for k, v in metrics.items():
             if v is None or (isinstance(v, float) and math.isnan(v)):
                 continue
-            self._csv.writerow({"frames": frames, "episodes": episodes, "updates": updates,
-                                "time_s": round(time_s, 3), "metric": k, "value": float(v)})  # fmt: skip
+            self._csv.writerow(
+                {
+                    "frames": frames,
+                    "episodes": episodes,
+                    "updates": updates,
+                    "time_s": round(time_s, 3),
+                    "metric": k,
+                    "value": float(v),
+                }
+            )
         self._file.flush()
         if self.wandb is not None:
             for k, v in metrics.items():

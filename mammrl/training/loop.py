@@ -49,9 +49,13 @@ class Counters:
 
 
 def _rng_state(env: MAMEnv, replay: HindsightReplay) -> dict[str, Any]:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),  # noqa: NPY002
-            "python": random.getstate(),
-            "env": env._generator.get_state(), "her": replay.generator.get_state()}  # fmt: skip
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": np.random.get_state(),  # noqa: NPY002
+        "python": random.getstate(),
+        "env": env._generator.get_state(),
+        "her": replay.generator.get_state(),
+    }
 
 
 def _set_rng_state(state: dict[str, Any], env: MAMEnv, replay: HindsightReplay) -> None:
@@ -130,9 +134,15 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
         algo.compile()
     env = MAMEnv(scene, int(cfg.collector.num_envs), env_cfg, seed)
     replay = HindsightReplay(
-        env.num_envs, env_cfg.max_steps, env_cfg.goal_tolerance, int(cfg.replay.capacity),
-        int(cfg.replay.batch_size), HERConfig(**cfg.her), device, stream_generator(seed, HER_STREAM, device),
-    )  # fmt: skip
+        env.num_envs,
+        env_cfg.max_steps,
+        env_cfg.goal_tolerance,
+        int(cfg.replay.capacity),
+        int(cfg.replay.batch_size),
+        HERConfig(**cfg.her),
+        device,
+        stream_generator(seed, HER_STREAM, device),
+    )
     if cfg.eval.query_file:
         queries = QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
     else:
@@ -164,10 +174,14 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
             f"collector.frames_per_batch={frames_per_batch} must be a multiple of num_envs={env.num_envs}"
         )
     collector = Collector(
-        env, algo.exploration_policy, frames_per_batch=frames_per_batch, total_frames=-1,
-        init_random_frames=max(0, int(cfg.collector.init_random_frames) - c.frames), device=device,
+        env,
+        algo.exploration_policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=-1,
+        init_random_frames=max(0, int(cfg.collector.init_random_frames) - c.frames),
+        device=device,
         auto_register_policy_transforms=False,
-    )  # fmt: skip
+    )
     exp_name = f"{cfg.algo.name}-{cfg.scene.name}-seed{seed}"
     logger = RunLogger(run_dir, dict(cfg.logger), config, exp_name)
     bar = tqdm(total=cfg.train.max_frames, initial=c.frames, unit="frame", dynamic_ncols=True, disable=None)
@@ -202,8 +216,10 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
                 metrics["time/updates_per_s"] = (c.updates - last["updates"]) / max(now - last["time"], 1e-9)
                 metrics["time/elapsed_s"] = c.elapsed_s
                 logger.log(metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
-                bar.set_postfix(success=f"{metrics.get('train/success_ratio', float('nan')):.2f}",
-                                fps=f"{metrics['time/fps']:.0f}")  # fmt: skip
+                bar.set_postfix(
+                    success=f"{metrics.get('train/success_ratio', float('nan')):.2f}",
+                    fps=f"{metrics['time/fps']:.0f}",
+                )
                 window, losses = [], {}
                 last = {"frames": c.frames, "time": now, "updates": c.updates}
                 c.next_log = c.frames + int(cfg.train.log_every_frames)

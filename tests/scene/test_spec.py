@@ -147,3 +147,13 @@ def test_rpy_and_matrix_rotations_agree():
 @pytest.mark.parametrize("name", SCENES)
 def test_shipped_scene_loads_by_path(name):
     assert load_scene(conf_dir() / "scene" / f"{name}.yaml").dof == load_scene(name).dof
+
+
+def test_fingerprint_ignores_the_source_but_not_the_geometry(tmp_path: Path):
+    a = load_scene_spec("dual_arm")
+    data = _dual_arm_dict()
+    b = parse_scene_spec(data, "elsewhere")
+    assert a == b and a.fingerprint() == b.fingerprint() and a.source != b.source
+    data["obstacles"][0]["center"] = [0.25, 0.18, 0.51]
+    c = parse_scene_spec(data, "moved bar")
+    assert c != a and c.fingerprint() != a.fingerprint()

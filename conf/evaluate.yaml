@@ -1,0 +1,31 @@
+# python -m mammrl.evaluate runs.sac=<run dir> [runs.td3=<run dir> ...] [queries.file=<npz>]
+# (another name: +runs.<name>=<run dir>)
+# Every planner plans the same queries; the outputs go to the Hydra run directory.
+scene: dual_arm           # the scene of the queries (each run must have been trained on it)
+runs:                     # learned planners: name -> training run directory (or checkpoint); null: skip
+  sac: null
+  sac_no_entropy: null
+  td3: null
+attempts: null            # rollouts per query for the learned planners; null: each run's eval.attempts
+prm:
+  enabled: true
+  n_samples: 35000
+  k: 10
+  seed: 0
+reference:                # near-optimal: straight segment, else dense PRM* + shortcutting
+  enabled: true
+  n_samples: 35000
+  seed: 0
+cache_dir: outputs/prm_cache
+queries:
+  num: 100                # as in the paper; drawn from the evaluation stream of the seed
+  seed: 0
+  file: null              # or an .npz with arrays start and goal, (B, dof)
+validate_step: 0.01       # rad: every returned path is validated at this spacing
+figures:
+  paths: 3                # queries drawn in fig11_paths.png
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

@@ -1,0 +1,97 @@
+"""``python -m mammrl.evaluate runs.sac=RUN [runs.td3=RUN ...]``: Table 3 and the figures.
+
+Plans one query set with every trained run, PRM and the near-optimal reference, validates
+every path, and writes ``table3.md``, ``table3.csv``, ``planner_<name>.json`` (every
+query's start, goal, success, cost, roughness, time and waypoints) and the PNG figures to
+the Hydra run directory (``conf/evaluate.yaml``).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from pathlib import Path  # noqa: E402
+
+import hydra  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+__all__ = ["run_evaluation"]
+
+
+def run_evaluation(cfg: DictConfig, out_dir: Path):
+    from mammrl.envs import EnvConfig, QuerySet, make_query_set
+    from mammrl.evaluation.core import evaluate_planners
+    from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
+    from mammrl.planners import PolicyPlanner, PRMPlanner
+    from mammrl.planners.reference import ReferencePlanner
+    from mammrl.runtime import tune_malloc
+    from mammrl.scene import load_scene
+
+    tune_malloc()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scene = load_scene(cfg.scene)
+    tol = EnvConfig.from_file().goal_tolerance
+    if cfg.queries.file:
+        queries = QuerySet.load(cfg.queries.file, scene)
+    else:
+        queries = make_query_set(scene, int(cfg.queries.num), int(cfg.queries.seed), tol)
+    planners = {}
+    runs = {name: run for name, run in (cfg.runs or {}).items() if run}
+    for name, run in runs.items():
+        kwargs = {} if cfg.attempts is None else {"attempts": int(cfg.attempts)}
+        planner = PolicyPlanner.from_run(run, **kwargs)
+        if planner.scene.spec != scene.spec:
+            raise ValueError(
+                f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r}"
+            )
+        planners[name] = planner
+    if cfg.prm.enabled:
+        planners["prm"] = PRMPlanner(
+            scene,
+            cache_dir=cfg.cache_dir,
+            n_samples=int(cfg.prm.n_samples),
+            k=int(cfg.prm.k),
+            seed=int(cfg.prm.seed),
+        )
+    if cfg.reference.enabled:
+        planners["reference"] = ReferencePlanner(
+            scene,
+            n_samples=int(cfg.reference.n_samples),
+            seed=int(cfg.reference.seed),
+            cache_dir=cfg.cache_dir,
+        )
+    if not planners:
+        raise ValueError(
+            "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
+        )
+    ev = evaluate_planners(planners, scene, queries, float(cfg.validate_step))
+    files = ev.write(out_dir)
+    arms, start = [], 0
+    for arm in scene.spec.arms:
+        n = scene.spec.arm_types[arm.type].dof
+        arms.append(slice(start, start + n))
+        start += n
+    common = [int(i) for i in ev.common.nonzero()[0][: int(cfg.figures.paths)]]
+    files["fig11"] = path_figure(ev.records, arms, out_dir / "fig11_paths.png", common)
+    for p in cost_figures(ev.records, out_dir):
+        files[p.stem] = p
+    runs = {name: Path(run) for name, run in runs.items() if Path(run).is_dir()}
+    if runs:
+        first = next(iter(runs.values()))
+        files["fig6_7"] = training_figure(first, out_dir / "fig6_7_training.png")
+        files["fig8"] = learning_curves(runs, out_dir / "fig8_learning_curves.png")
+    print(files["markdown"].read_text())
+    return ev, files
+
+
+@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_evaluation(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

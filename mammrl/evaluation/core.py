@@ -1,0 +1,201 @@
+"""Run planners on one query set, validate every path, take the Table 3 metrics.
+
+Every returned path is validated again here, whatever the planner did: it must start at
+exactly the query's start, end at exactly its goal, and every segment must pass
+``scene.segment_valid`` at ``validate_step``; a path that fails counts as a failure with the
+reason recorded. Costs and roughness are compared over the queries *all* planners solved.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from mammrl.envs import QuerySet
+from mammrl.planners import PlanResult, path_cost, validate_paths
+from mammrl.planners.metrics import roughness
+from mammrl.scene import Scene
+
+__all__ = ["PAPER_TABLE3", "Evaluation", "PlannerRecord", "evaluate_planners"]
+
+# Table 3 of the paper: average path cost (rad), cost percentage of PRM, roughness.
+PAPER_TABLE3 = {"prm": (3.4162, 100.0, 0.4153), "td3": (3.3402, 97.8, 0.0437), "sac": (3.0862, 90.3, 0.0206)}
+
+
+class Planner(Protocol):
+    def plan(self, start: Any, goal: Any) -> PlanResult: ...
+
+
+@dataclass
+class PlannerRecord:
+    """One planner's outcome on every query (arrays of length B)."""
+
+    name: str
+    success: np.ndarray
+    cost: np.ndarray
+    roughness: np.ndarray
+    time_s: np.ndarray
+    paths: list[np.ndarray | None]
+    reason: list[str]
+
+    def to_json(self, queries: QuerySet) -> dict:
+        rows = []
+        for i in range(len(self.success)):
+            rows.append(
+                {
+                    "index": i,
+                    "start": queries.start[i].double().tolist(),
+                    "goal": queries.goal[i].double().tolist(),
+                    "success": bool(self.success[i]),
+                    "cost": float(self.cost[i]) if self.success[i] else None,
+                    "roughness": float(self.roughness[i]) if self.success[i] else None,
+                    "time_s": float(self.time_s[i]),
+                    "reason": self.reason[i],
+                    "path": None if self.paths[i] is None else self.paths[i].tolist(),
+                }
+            )
+        return {"planner": self.name, "queries": rows}
+
+
+@dataclass
+class Evaluation:
+    queries: QuerySet
+    records: dict[str, PlannerRecord]
+    reference: str | None = None
+    baseline: str | None = "prm"
+    summary: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    @property
+    def common(self) -> np.ndarray:
+        """bool (B,): queries every planner solved (the reference included)."""
+        return np.all([r.success for r in self.records.values()], axis=0)
+
+    def summarize(self) -> dict[str, dict[str, float]]:
+        common = self.common
+        base = self.records.get(self.baseline) if self.baseline else None
+        ref = self.records.get(self.reference) if self.reference else None
+        out = {}
+        for name, r in self.records.items():
+            cost = float(np.mean(r.cost[common])) if common.any() else float("nan")
+            row = {
+                "success": float(np.mean(r.success)),
+                "path_cost": cost,
+                "roughness": float(np.mean(r.roughness[common])) if common.any() else float("nan"),
+                "time_ms_median": float(np.median(r.time_s) * 1e3),
+                "common_queries": int(common.sum()),
+            }
+            if base is not None and common.any():
+                row["cost_percent_of_prm"] = 100.0 * cost / float(np.mean(base.cost[common]))
+            if ref is not None and common.any():
+                row["gap_to_reference_percent"] = 100.0 * float(
+                    np.mean(r.cost[common] / ref.cost[common] - 1.0)
+                )
+            out[name] = row
+        self.summary = out
+        return out
+
+    def write(self, out_dir: Path) -> dict[str, Path]:
+        """table3.md, table3.csv and planner_<name>.json into ``out_dir``."""
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        summary = self.summary or self.summarize()
+        files = {"markdown": out_dir / "table3.md", "csv": out_dir / "table3.csv"}
+        files["markdown"].write_text(table3_markdown(summary, len(self.queries)))
+        cols = ["planner", "success", "path_cost", "cost_percent_of_prm", "roughness", "time_ms_median"]
+        cols += ["gap_to_reference_percent", "common_queries", "paper_path_cost", "paper_cost_percent"]
+        cols += ["paper_roughness"]
+        lines = [",".join(cols)]
+        for name, row in summary.items():
+            paper = PAPER_TABLE3.get(name, (None, None, None))
+            values = {
+                **row,
+                "planner": name,
+                "paper_path_cost": paper[0],
+                "paper_cost_percent": paper[1],
+                "paper_roughness": paper[2],
+            }
+            lines.append(",".join("" if values.get(c) is None else str(values.get(c)) for c in cols))
+        files["csv"].write_text("\n".join(lines) + "\n")
+        for name, r in self.records.items():
+            files[name] = out_dir / f"planner_{name}.json"
+            files[name].write_text(json.dumps(r.to_json(self.queries)))
+        return files
+
+
+def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int) -> str:
+    def fmt(x, spec):
+        return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, spec)
+
+    head = (
+        "| method | success | average path cost (rad) | cost % of PRM | roughness "
+        "| planning time (ms, median) | gap to reference | paper: cost | paper: % | paper: roughness |"
+    )
+    common = next(iter(summary.values()))["common_queries"] if summary else 0
+    title = (
+        f"Table 3 on {n_queries} queries (cost, % and roughness: the {common} queries all planners solved)"
+    )
+    lines = [title, "", head, "|" + "---|" * 10]
+    for name, r in summary.items():
+        paper = PAPER_TABLE3.get(name, (None, None, None))
+        lines.append(
+            f"| {name} | {fmt(r['success'], '.3f')} | {fmt(r['path_cost'], '.4f')} | "
+            f"{fmt(r.get('cost_percent_of_prm'), '.1f')} | {fmt(r['roughness'], '.4f')} | "
+            f"{fmt(r['time_ms_median'], '.1f')} | {fmt(r.get('gap_to_reference_percent'), '+.1f')}% | "
+            f"{fmt(paper[0], '.4f')} | {fmt(paper[1], '.1f')} | {fmt(paper[2], '.4f')} |"
+        )
+    lines += [
+        "",
+        "Roughness: the paper's mean squared second derivative, on the path resampled at 101 points of "
+        "uniform arc length (s in [0, 1]); the paper's own figures use its waypoint spacing.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def evaluate_planners(
+    planners: dict[str, Planner],
+    scene: Scene,
+    queries: QuerySet,
+    validate_step: float = 0.01,
+    reference: str | None = "reference",
+    baseline: str | None = "prm",
+) -> Evaluation:
+    """Plan every query with every planner one query at a time (timed), then validate."""
+    start = queries.start.double().cpu().numpy()
+    goal = queries.goal.double().cpu().numpy()
+    records = {}
+    for name, planner in planners.items():
+        paths, reason, times = [], [], []
+        for i in range(len(queries)):
+            t0 = time.perf_counter()
+            res = planner.plan(start[i : i + 1], goal[i : i + 1])
+            times.append(time.perf_counter() - t0)
+            paths.append(res.paths[0])
+            reason.append(res.reason[0] if res.reason else "")
+        ok = validate_paths(scene, paths, validate_step)
+        for i, p in enumerate(paths):
+            if p is None:
+                continue
+            exact = np.array_equal(p[0], start[i]) and np.array_equal(p[-1], goal[i])
+            if not ok[i] or not exact:
+                reason[i] = (
+                    "returned path failed validation"
+                    if exact
+                    else "path does not join start and goal exactly"
+                )
+                ok[i], paths[i] = False, None
+        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
+        rough = np.array([roughness(p) if p is not None else np.nan for p in paths])
+        records[name] = PlannerRecord(name, ok, cost, rough, np.array(times), paths, reason)
+    ev = Evaluation(
+        queries,
+        records,
+        reference if reference in records else None,
+        baseline if baseline in records else None,
+    )
+    ev.summarize()
+    return ev

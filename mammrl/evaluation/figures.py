@@ -1,0 +1,146 @@
+"""The paper's figures as PNG files (matplotlib, no display needed).
+
+- ``fig6_7_training.png``: success ratio and episode reward against episodes with moving
+  averages, from one run's metrics.csv (Figures 6 and 7);
+- ``fig8_learning_curves.png``: episode reward of several runs in one plot (Figure 8);
+- ``fig11_paths.png``: paths of each planner in each arm's joint space for a few queries;
+- ``fig12_costs.png``: per-query path cost of each planner;
+- ``fig13_cost_difference.png``: per-query cost minus PRM's cost.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["cost_figures", "learning_curves", "path_figure", "training_figure"]
+
+COLORS = {
+    "prm": "tab:red",
+    "td3": "tab:blue",
+    "sac": "tab:green",
+    "sac_no_entropy": "tab:orange",
+    "reference": "k",
+}
+
+
+def _series(run_dir: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    with open(Path(run_dir) / "metrics.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["metric"] == metric]
+    return np.array([int(r["episodes"]) for r in rows]), np.array([float(r["value"]) for r in rows])
+
+
+def _moving_average(y: np.ndarray, window: int) -> np.ndarray:
+    if len(y) < 2:
+        return y
+    window = max(1, min(window, len(y)))
+    kernel = np.ones(window) / window
+    return np.convolve(np.pad(y, (window - 1, 0), mode="edge"), kernel, mode="valid")
+
+
+def training_figure(run_dir: Path, out: Path, window: int = 10) -> Path:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, metric, label in zip(
+        axes, ["train/success_ratio", "train/episode_reward"], ["success ratio", "reward"], strict=True
+    ):
+        x, y = _series(run_dir, metric)
+        ax.plot(x, y, color="tab:green", alpha=0.35, lw=1)
+        ax.plot(x, _moving_average(y, window), color="tab:green", lw=2.5)
+        ax.set_xlabel("episodes")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_title("success ratio (Figure 6)")
+    axes[1].set_title("episode reward (Figure 7)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def learning_curves(runs: dict[str, Path], out: Path, window: int = 10) -> Path:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, run_dir in runs.items():
+        x, y = _series(run_dir, "train/episode_reward")
+        color = COLORS.get(name)
+        ax.plot(x, y, color=color, alpha=0.25, lw=1)
+        ax.plot(x, _moving_average(y, window), color=color, lw=2.5, label=name)
+    ax.set_xlabel("episodes")
+    ax.set_ylabel("episode reward")
+    ax.set_title("learning curves (Figure 8)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def path_figure(records: dict, arm_slices: list[slice], out: Path, queries: list[int]) -> Path:
+    """For each arm, its joints' 3-D space with the chosen queries' paths of every planner."""
+    fig = plt.figure(figsize=(6 * len(arm_slices), 5))
+    for a, sl in enumerate(arm_slices):
+        ax = fig.add_subplot(1, len(arm_slices), a + 1, projection="3d")
+        for name, r in records.items():
+            for j, i in enumerate(queries):
+                p = r.paths[i]
+                if p is None:
+                    continue
+                q = p[:, sl][:, :3]
+                ax.plot(
+                    q[:, 0], q[:, 1], q[:, 2], color=COLORS.get(name), lw=1.5, label=name if j == 0 else None
+                )
+                ax.scatter(*q[0], color="k", s=12)
+                ax.scatter(*q[-1], color="gold", s=18)
+        ax.set_xlabel("q1")
+        ax.set_ylabel("q2")
+        ax.set_zlabel("q3")
+        ax.set_title(f"arm {a + 1} (Figure 11)")
+        ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def cost_figures(records: dict, out_dir: Path, baseline: str = "prm") -> list[Path]:
+    out_dir = Path(out_dir)
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    for name, r in records.items():
+        cost = np.where(r.success, r.cost, np.nan)
+        ax.plot(np.arange(len(cost)), cost, "o-", ms=3, lw=1, color=COLORS.get(name), label=name)
+    ax.set_xlabel("query")
+    ax.set_ylabel("path cost (rad)")
+    ax.set_title("per-query path cost (Figure 12)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p12 = out_dir / "fig12_costs.png"
+    fig.savefig(p12, dpi=120)
+    plt.close(fig)
+    paths = [p12]
+    if baseline in records:
+        base = np.where(records[baseline].success, records[baseline].cost, np.nan)
+        fig, ax = plt.subplots(figsize=(9, 3.8))
+        for name, r in records.items():
+            if name == baseline:
+                continue
+            diff = np.where(r.success, r.cost, np.nan) - base
+            ax.bar(np.arange(len(diff)), diff, color=COLORS.get(name), alpha=0.6, label=name)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xlabel("query")
+        ax.set_ylabel(f"cost - {baseline} cost (rad)")
+        ax.set_title("path cost against PRM (Figure 13)")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        p13 = out_dir / "fig13_cost_difference.png"
+        fig.savefig(p13, dpi=120)
+        plt.close(fig)
+        paths.append(p13)
+    return paths

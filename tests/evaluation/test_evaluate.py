@@ -1,0 +1,136 @@
+"""The evaluation: validation before metrics, Table 3 numbers, the written files."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from mammrl.envs import QuerySet
+from mammrl.evaluation.core import evaluate_planners
+from mammrl.planners import PlanResult, path_cost
+from mammrl.scene import load_scene
+
+HOME = [0.0, -math.pi / 2, math.pi / 2]
+
+
+class Scripted:
+    """Returns a fixed path per query: straight, with a detour waypoint, or a bad one."""
+
+    def __init__(self, kind, detour=None):
+        self.kind, self.detour = kind, detour
+
+    def plan(self, start, goal):
+        s, g = np.asarray(start, float)[0], np.asarray(goal, float)[0]
+        if self.kind == "straight":
+            path = np.stack([s, g])
+        elif self.kind == "detour":
+            path = np.stack([s, (s + g) / 2 + self.detour, g])
+        elif self.kind == "through_bar":  # valid ends, the middle waypoint in the bar
+            bar = np.array([math.atan2(0.18, 0.25)] + HOME[1:] + HOME)
+            path = np.stack([s, bar, g])
+        else:  # misses the goal by a little
+            path = np.stack([s, g + 1e-3])
+        return PlanResult(np.array([True]), [path], np.array([path_cost(path)]), 0.0, [""])
+
+
+@pytest.fixture(scope="module")
+def setup():
+    scene = load_scene("dual_arm")
+    starts = [[-1.0] + HOME[1:] + HOME, [-0.5] + HOME[1:] + [0.5] + HOME[1:]]
+    goals = [[-0.6] + HOME[1:] + HOME, [-1.0, -1.3, 1.3] + [0.8] + HOME[1:]]
+    qs = QuerySet(torch.tensor(starts), torch.tensor(goals))
+    assert scene.segment_valid(qs.start, qs.goal, 0.01).all()
+    return scene, qs
+
+
+def test_metrics_against_hand_values(setup):
+    scene, qs = setup
+    up = np.array([0, 0, 0, 0, 0, 0.1])  # q6 is the same at both ends of both queries
+    planners = {"prm": Scripted("detour", up), "reference": Scripted("straight"), "sac": Scripted("straight")}
+    ev = evaluate_planners(planners, scene, qs, 0.01)
+    assert torch.equal(qs.start[:, 5], qs.goal[:, 5])
+    straight = np.linalg.norm((qs.goal - qs.start).double().numpy(), axis=1)
+    half = straight / 2
+    detour = 2 * np.sqrt(half**2 + 0.1**2)  # two legs, each the hypotenuse of half and 0.1
+    summary = ev.summary
+    assert summary["sac"]["success"] == 1.0 and summary["sac"]["common_queries"] == 2
+    assert summary["sac"]["path_cost"] == pytest.approx(straight.mean())
+    assert summary["prm"]["path_cost"] == pytest.approx(detour.mean())
+    assert summary["sac"]["cost_percent_of_prm"] == pytest.approx(100 * straight.mean() / detour.mean())
+    assert summary["prm"]["gap_to_reference_percent"] == pytest.approx(100 * np.mean(detour / straight - 1))
+    assert summary["sac"]["gap_to_reference_percent"] == pytest.approx(0.0)
+    assert summary["sac"]["roughness"] == pytest.approx(0.0, abs=1e-9)
+    assert summary["prm"]["roughness"] > 0
+
+
+def test_invalid_paths_are_failures_before_any_metric(setup):
+    scene, qs = setup
+    ev = evaluate_planners(
+        {"bad": Scripted("through_bar"), "off": Scripted("off"), "ok": Scripted("straight")}, scene, qs
+    )
+    bad, off = ev.records["bad"], ev.records["off"]
+    assert not bad.success.any() and all(p is None for p in bad.paths)
+    assert all("failed validation" in r for r in bad.reason)
+    assert not off.success.any() and all("exactly" in r for r in off.reason)
+    assert np.isinf(bad.cost).all() and ev.common.sum() == 0
+    assert ev.summary["ok"]["success"] == 1.0
+
+
+def test_files_are_written(setup, tmp_path):
+    scene, qs = setup
+    ev = evaluate_planners(
+        {"prm": Scripted("detour", np.array([0, 0, 0, 0, 0, 0.1])), "sac": Scripted("straight")}, scene, qs
+    )
+    files = ev.write(tmp_path)
+    md = files["markdown"].read_text()
+    assert "| sac | 1.000 |" in md and "3.0862" in md and "| prm |" in md  # ours beside the paper's
+    rows = files["csv"].read_text().splitlines()
+    assert rows[0].startswith("planner,success,path_cost") and len(rows) == 3
+    data = json.loads(files["sac"].read_text())
+    assert data["planner"] == "sac" and len(data["queries"]) == 2
+    q0 = data["queries"][0]
+    assert q0["success"] and q0["path"][0] == q0["start"] and q0["path"][-1] == q0["goal"]
+
+
+def test_evaluate_command_writes_table_and_figures(tmp_path):
+    from mammrl.evaluate import run_evaluation
+    from mammrl.paths import conf_dir
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path / "sac"
+    train(config("train.max_frames=256", "eval.every_frames=1000000"), run)
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                f"runs.sac={run}",
+                "queries.num=5",
+                "prm.n_samples=600",
+                "reference.n_samples=600",
+                f"cache_dir={tmp_path / 'cache'}",
+            ],
+        )
+    ev, files = run_evaluation(cfg, tmp_path / "eval")
+    assert set(ev.records) == {"sac", "prm", "reference"}
+    for name in (
+        "markdown",
+        "csv",
+        "sac",
+        "prm",
+        "reference",
+        "fig11",
+        "fig12_costs",
+        "fig13_cost_difference",
+        "fig6_7",
+        "fig8",
+    ):
+        assert files[name].is_file() and files[name].stat().st_size > 0
+    assert files["fig12_costs"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        bad = compose("evaluate", overrides=[f"queries.file={tmp_path / 'missing.npz'}", "prm.enabled=false"])
+    with pytest.raises(FileNotFoundError, match="missing.npz"):
+        run_evaluation(bad, tmp_path / "eval2")
