@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh machine (each builds .venv when it is missing):
 #   make run    the main job on the default scene: train the default preset (30 min on a
-#               2-core CPU), evaluate it on 1,000 held-out queries, print the results table
+#               2-core CPU), evaluate it against PRM on 100 queries, print Table 3
 #   make test   the test suite
 # make bench runs the speed benchmarks (collision checker, environment).
 PYTHON ?= python3
@@ -23,7 +23,7 @@ RUN_DIR ?= outputs/main/sac
 
 run: $(STAMP)
 	$(PY) -m mammrl.train hydra.run.dir=$(RUN_DIR)
-	$(PY) -m mammrl.bench learning --runs $(RUN_DIR)
+	$(PY) -m mammrl.evaluate runs.sac=$(RUN_DIR) hydra.run.dir=outputs/main/evaluate
 
 test: $(STAMP)
 	$(PY) -m ruff check .
@@ -35,6 +35,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m mammrl.bench collision --scene dual_arm
 	$(PY) -m mammrl.bench env --scene dual_arm
+	$(PY) -m mammrl.bench prm --scene dual_arm
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
