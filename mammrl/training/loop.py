@@ -9,6 +9,7 @@ and random states.
 
 from __future__ import annotations
 
+import json
 import logging
 import random
 import time
@@ -109,6 +110,11 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
     """
     tune_malloc()
     run_dir = Path(run_dir)
+    done_file = run_dir / "done.json"
+    if done_file.is_file() and not cfg.get("resume"):
+        # a finished run (e.g. a sweep job being rerun): keep it, do not train again
+        log.info("%s is finished (%s); skipping", run_dir, done_file.name)
+        return json.loads(done_file.read_text())["eval"]
     ckpt_dir = run_dir / "checkpoints"
     resume_state = None
     if cfg.get("resume"):
@@ -234,6 +240,8 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
                 checkpoint()
             if stop:
                 log.info("stopping: %s", stop)
+                done = {"reason": stop, "counters": asdict(c), "eval": eval_metrics}
+                (run_dir / "done.json").write_text(json.dumps(done, indent=1))
                 break
     finally:
         bar.close()

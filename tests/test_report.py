@@ -1,0 +1,63 @@
+"""python -m mammrl.report: per-algorithm means and bootstrap intervals over seeds."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from mammrl.report import aggregate, bootstrap_ci, main
+
+
+def test_bootstrap_interval():
+    mean, lo, hi = bootstrap_ci([1.0, 2.0, 3.0, 4.0])
+    assert mean == 2.5 and 1.0 <= lo < 2.5 < hi <= 4.0
+    assert bootstrap_ci([0.7, 0.7]) == (0.7, 0.7, 0.7)
+    assert bootstrap_ci([5.0]) == (5.0, 5.0, 5.0)
+    assert np.isnan(bootstrap_ci([])[0])
+    # independent check: the interval of a large normal sample is about mean +- 1.96 sd / sqrt(n)
+    x = np.random.default_rng(1).normal(10.0, 2.0, 400)
+    _, lo, hi = bootstrap_ci(list(x))
+    assert (hi - lo) / 2 == pytest.approx(1.96 * x.std() / np.sqrt(len(x)), rel=0.1)
+
+
+def _job(root, algo, seed, success, cost, done=True, prm=None):
+    job = root / algo / f"seed{seed}"
+    job.mkdir(parents=True)
+    (job / "config.yaml").write_text(yaml.safe_dump({"algo": {"name": algo}, "seed": seed}))
+    rows = ["frames,episodes,updates,time_s,metric,value"]
+    rows += [
+        f"1000,10,100,1.0,eval/success_rate,{success / 2}",
+        f"2000,20,200,2.0,eval/success_rate,{success}",
+    ]
+    rows += [f"2000,20,200,2.0,eval/path_cost,{cost}"]
+    (job / "metrics.csv").write_text("\n".join(rows) + "\n")
+    if done:
+        (job / "done.json").write_text(json.dumps({"eval": {}}))
+    if prm is not None:
+        (job / "evaluate").mkdir()
+        (job / "evaluate" / "table3.csv").write_text(f"planner,cost_percent_of_prm\n{algo},{prm}\nprm,100\n")
+
+
+def test_report_aggregates_seeds(tmp_path, capsys):
+    for seed, (s, c) in enumerate([(0.9, 3.0), (0.95, 3.2), (1.0, 3.4)]):
+        _job(tmp_path, "sac", seed, s, c, prm=90.0 + seed)
+    _job(tmp_path, "td3", 0, 0.8, 3.5)
+    _job(tmp_path, "td3", 1, 0.0, 9.9, done=False)
+    groups = aggregate(tmp_path)
+    assert groups["sac"]["stats"]["success"][0] == pytest.approx(0.95)
+    assert groups["sac"]["stats"]["cost"][0] == pytest.approx(3.2)
+    assert groups["sac"]["stats"]["prm"][0] == pytest.approx(91.0)
+    assert groups["td3"]["stats"]["success"] == (0.8, 0.8, 0.8)  # the unfinished seed is left out
+    assert main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| sac | 3/3 | 0.950 [" in out and "| td3 | 1/2 |" in out and "Unfinished jobs" in out
+    assert (tmp_path / "report.csv").read_text().startswith("algo,seeds,success_mean")
+    assert (tmp_path / "fig8_learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_bad_input(tmp_path):
+    with pytest.raises(SystemExit):
+        main([str(tmp_path / "nope")])
+    with pytest.raises(SystemExit):
+        main([str(tmp_path)])  # exists but holds no jobs
