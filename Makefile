@@ -14,6 +14,10 @@ export WANDB_MODE ?= offline
 .PHONY: run test lint bench clean
 
 $(STAMP): pyproject.toml
+	@# MuJoCo renders without a GPU through OSMesa (Debian's libosmesa6)
+	@ldconfig -p | grep -q libOSMesa || { if [ "$$(id -u)" = 0 ]; then \
+		apt-get update -qq && apt-get install -y -qq libosmesa6 >/dev/null; \
+		else echo "mammrl: rendering needs libosmesa6: sudo apt-get install libosmesa6"; fi; }
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'

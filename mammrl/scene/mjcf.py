@@ -51,7 +51,7 @@ def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
     root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8))
     root.worldbody.add("light", pos=(0.3, 0.2, 1.5), dir=(0, 0, -1), directional=True)
     root.worldbody.add(
-        "camera", name="overview", pos=(1.1, -0.9, 0.9), xyaxes=(0.65, 0.76, 0, -0.4, 0.34, 0.85)
+        "camera", name="overview", pos=(0.75, -0.55, 0.55), xyaxes=(0.757, 0.653, 0.0, -0.3, 0.348, 0.888)
     )
 
     geoms: dict[str, object] = {}
@@ -65,8 +65,11 @@ def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
             quat=mat_to_quat(o.rot),
             contype=0,
             conaffinity=0,
-            rgba=(0.55, 0.35, 0.2, 1),
-            **({"material": "grid"} if o.name == "floor" else {}),
+            **(
+                {"material": "grid", "rgba": (1, 1, 1, 1)}
+                if o.name == "floor"
+                else {"rgba": (0.55, 0.35, 0.2, 1)}
+            ),
         )
 
     arm_geoms: list[list] = []
