@@ -2,7 +2,9 @@
 
 Plans with a trained run's actor and prints (or writes) the result as JSON:
 ``{"run": ..., "time_s": ..., "queries": [{"start", "goal", "success", "cost", "reason",
-"path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians.
+"path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians. The exit
+status is 0 when every query was solved and 1 when some was not (the JSON is written either
+way); bad input (a query in collision, outside the limits, a bad run) is an error.
 """
 
 from __future__ import annotations

@@ -1,0 +1,113 @@
+"""The docs cannot rot: the site builds with --strict, and every command and code block of
+the quickstart and the tutorials runs, in order, with tiny settings appended."""
+
+import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.training.test_train import TINY
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [
+    "quickstart.md",
+    "tutorials/reproduce-table3.md",
+    "tutorials/sweeps.md",
+    "tutorials/new-scene.md",
+    "tutorials/planner-api.md",
+    "tutorials/new-algorithm.md",
+]
+TINY_TRAIN = [o for o in TINY if not o.startswith("train.max_frames")] + [
+    "train.max_frames=256",
+    "eval.attempts=1",
+]
+TINY_EVAL = ["queries.num=3", "prm.n_samples=300", "reference.n_samples=300", "attempts=1"]
+
+
+def _env():
+    return {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": "osmesa", "NO_MKDOCS_2_WARNING": "1"}
+
+
+def test_site_builds_strict(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert (tmp_path / "site" / "tutorials" / "planner-api" / "index.html").is_file()
+
+
+def blocks(page: str) -> list[tuple[str, str]]:
+    text = (ROOT / "docs" / page).read_text()
+    return re.findall(r"```(bash|python)\n(.*?)```", text, flags=re.S)
+
+
+def tiny(cmd: list[str], cwd: Path) -> list[str]:
+    """The documented command with tiny settings appended (later Hydra overrides win)."""
+    module = cmd[2]
+    cmd = [c.replace("device=cuda", "device=cpu").replace("+launcher=slurm", "+launcher=local") for c in cmd]
+    cmd = [c for c in cmd if not c.startswith("hydra.launcher.partition")]
+    if module == "mammrl.train":
+        extra = list(TINY_TRAIN)
+        if "--multirun" in cmd:
+            extra += [
+                "algo=sac",
+                "seed=0",
+                "hydra.launcher.cpus_per_task=1" if "+launcher=local" in cmd else "",
+            ]
+        return [sys.executable, *cmd[1:], *[e for e in extra if e]]
+    if module == "mammrl.evaluate":
+        return [sys.executable, *cmd[1:], *TINY_EVAL, f"cache_dir={cwd / 'cache'}"]
+    return [sys.executable, *cmd[1:]]
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    work = tmp_path_factory.mktemp("docs")
+    (work / "outputs").mkdir()
+    (work / "sweeps").symlink_to(ROOT / "sweeps")
+    return work
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", PAGES)
+def test_tutorial_runs(page, workdir):
+    assert blocks(page), f"{page} has no code blocks"
+    for kind, code in blocks(page):
+        if kind == "bash":
+            for line in code.strip().splitlines():
+                cmd = shlex.split(line)
+                assert cmd[:2] == ["python", "-m"], f"{page}: unexpected command {line!r}"
+                proc = subprocess.run(
+                    tiny(cmd, workdir), cwd=workdir, capture_output=True, text=True, env=_env(), timeout=600
+                )
+                if cmd[2] == "mammrl.plan" and proc.returncode == 1:
+                    # a tiny run rarely solves the query: exit 1 with the JSON written, as documented
+                    out = json.loads((workdir / cmd[cmd.index("--out") + 1]).read_text())
+                    assert not all(q["success"] for q in out["queries"])
+                    continue
+                if cmd[2] == "mammrl.render" and "--path" in cmd:
+                    src = json.loads((workdir / cmd[cmd.index("--path") + 1]).read_text())
+                    if src["queries"][0]["path"] is None:  # nothing to animate: a clear refusal
+                        assert proc.returncode != 0 and "has no path (planning failed)" in proc.stderr
+                        continue
+                assert proc.returncode == 0, f"{page}: {line}\n{proc.stderr[-3000:]}"
+        else:
+            proc = subprocess.run(
+                [sys.executable, "-c", code],
+                cwd=workdir,
+                capture_output=True,
+                text=True,
+                env={**_env(), "MUJOCO_GL": "disable"},
+                timeout=600,
+            )
+            assert proc.returncode == 0, f"{page}: python block failed\n{proc.stderr[-3000:]}"
