@@ -24,6 +24,13 @@ queries:
 validate_step: 0.01       # rad: every returned path is validated at this spacing
 figures:
   paths: 3                # queries drawn in fig11_paths.png
+logger:                   # the table and the figures also go to wandb (offline unless mode=online)
+  backend: wandb          # or none
+  project: mammrl
+  group: null
+  job_type: evaluate
+  name: null
+  mode: offline
 hydra:
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}

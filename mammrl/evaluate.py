@@ -84,8 +84,29 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         first = next(iter(runs.values()))
         files["fig6_7"] = training_figure(first, out_dir / "fig6_7_training.png")
         files["fig8"] = learning_curves(runs, out_dir / "fig8_learning_curves.png")
+    _log_to_tracker(cfg, out_dir, ev, files)
     print(files["markdown"].read_text())
     return ev, files
+
+
+def _log_to_tracker(cfg: DictConfig, out_dir: Path, ev, files: dict[str, Path]) -> None:
+    """Table 3 as a table and every figure as an image, to wandb (offline by default)."""
+    logger_cfg = dict(cfg.get("logger") or {})
+    if logger_cfg.get("backend", "none") != "wandb":
+        return
+    import wandb
+    from omegaconf import OmegaConf
+
+    from mammrl.training.logger import RunLogger
+
+    logger = RunLogger(out_dir, logger_cfg, OmegaConf.to_container(cfg, resolve=True), "evaluate")
+    try:
+        columns = ["planner", *next(iter(ev.summary.values())).keys()]
+        logger.log_table("eval/table3", columns, [[name, *row.values()] for name, row in ev.summary.items()])
+        images = {f"figures/{k}": wandb.Image(str(p)) for k, p in files.items() if p.suffix == ".png"}
+        logger.wandb.experiment.log(images)
+    finally:
+        logger.close()
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")

@@ -116,6 +116,10 @@ def test_evaluate_command_writes_table_and_figures(tmp_path):
         )
     ev, files = run_evaluation(cfg, tmp_path / "eval")
     assert set(ev.records) == {"sac", "prm", "reference"}
+    runs = list((tmp_path / "eval" / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert (
+        len(runs) == 1 and b"eval/table3" in runs[0].read_bytes() and b"figures/fig12" in runs[0].read_bytes()
+    )
     for name in (
         "markdown",
         "csv",
