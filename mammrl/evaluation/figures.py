@@ -44,6 +44,19 @@ def _moving_average(y: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(np.pad(y, (window - 1, 0), mode="edge"), kernel, mode="valid")
 
 
+def _finish(fig, ax, out: Path, xlabel: str, ylabel: str, title: str, legend: bool = True) -> Path:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    if legend:
+        ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def training_figure(run_dir: Path, out: Path, window: int = 10) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for ax, metric, label in zip(
@@ -70,15 +83,7 @@ def learning_curves(runs: dict[str, Path], out: Path, window: int = 10) -> Path:
         color = COLORS.get(name)
         ax.plot(x, y, color=color, alpha=0.25, lw=1)
         ax.plot(x, _moving_average(y, window), color=color, lw=2.5, label=name)
-    ax.set_xlabel("episodes")
-    ax.set_ylabel("episode reward")
-    ax.set_title("learning curves (Figure 8)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return _finish(fig, ax, out, "episodes", "episode reward", "learning curves (Figure 8)")
 
 
 def path_figure(records: dict, arm_slices: list[slice], out: Path, queries: list[int]) -> Path:
@@ -114,16 +119,16 @@ def cost_figures(records: dict, out_dir: Path, baseline: str = "prm") -> list[Pa
     for name, r in records.items():
         cost = np.where(r.success, r.cost, np.nan)
         ax.plot(np.arange(len(cost)), cost, "o-", ms=3, lw=1, color=COLORS.get(name), label=name)
-    ax.set_xlabel("query")
-    ax.set_ylabel("path cost (rad)")
-    ax.set_title("per-query path cost (Figure 12)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    p12 = out_dir / "fig12_costs.png"
-    fig.savefig(p12, dpi=120)
-    plt.close(fig)
-    paths = [p12]
+    paths = [
+        _finish(
+            fig,
+            ax,
+            out_dir / "fig12_costs.png",
+            "query",
+            "path cost (rad)",
+            "per-query path cost (Figure 12)",
+        )
+    ]
     if baseline in records:
         base = np.where(records[baseline].success, records[baseline].cost, np.nan)
         fig, ax = plt.subplots(figsize=(9, 3.8))
@@ -133,14 +138,15 @@ def cost_figures(records: dict, out_dir: Path, baseline: str = "prm") -> list[Pa
             diff = np.where(r.success, r.cost, np.nan) - base
             ax.bar(np.arange(len(diff)), diff, color=COLORS.get(name), alpha=0.6, label=name)
         ax.axhline(0, color="k", lw=0.8)
-        ax.set_xlabel("query")
-        ax.set_ylabel(f"cost - {baseline} cost (rad)")
-        ax.set_title("path cost against PRM (Figure 13)")
-        ax.legend()
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        p13 = out_dir / "fig13_cost_difference.png"
-        fig.savefig(p13, dpi=120)
-        plt.close(fig)
-        paths.append(p13)
+        title = "path cost against PRM (Figure 13)"
+        paths.append(
+            _finish(
+                fig,
+                ax,
+                out_dir / "fig13_cost_difference.png",
+                "query",
+                f"cost - {baseline} cost (rad)",
+                title,
+            )
+        )
     return paths
