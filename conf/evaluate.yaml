@@ -7,6 +7,7 @@ runs:                     # learned planners: name -> training run directory (or
   sac_no_entropy: null
   td3: null
 attempts: null            # rollouts per query for the learned planners; null: each run's eval.attempts
+shortcut: false           # also list each learned planner with its paths shortcut, as <name>+shortcut
 prm:
   enabled: true
   n_samples: 35000

@@ -49,6 +49,8 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
                 f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r}"
             )
         planners[name] = planner
+        if cfg.get("shortcut"):
+            planners[f"{name}+shortcut"] = PolicyPlanner.from_run(run, shortcut=True, **kwargs)
     if cfg.prm.enabled:
         planners["prm"] = PRMPlanner(
             scene,

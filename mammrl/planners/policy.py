@@ -30,6 +30,8 @@ class PolicyPlanner:
     """Plans with a trained actor. ``attempts=1`` (the default) is the paper's procedure: one
     deterministic rollout. With ``attempts=k`` it also rolls out k - 1 samples of the
     stochastic policy for every query and keeps the shortest path that passes validation.
+    ``shortcut=True`` then shortens the chosen path greedily (the reference planner's
+    shortcutting; the result is validated like any path).
     """
 
     def __init__(
@@ -40,11 +42,13 @@ class PolicyPlanner:
         validate_step: float = 0.01,
         seed: int = 0,
         attempts: int = 1,
+        shortcut: bool = False,
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
         self.actor, self.scene, self.env_config = actor, scene, env_config
         self.validate_step, self.seed, self.attempts = float(validate_step), seed, attempts
+        self.shortcut = bool(shortcut)
         self._envs: dict[int, MAMEnv] = {}
 
     @classmethod
@@ -125,6 +129,13 @@ class PolicyPlanner:
             ok = [p for p in cands if next(valid)]
             if ok:
                 paths[i] = min(ok, key=path_cost)
+                if self.shortcut:
+                    from mammrl.planners.reference import shortcut
+
+                    short = shortcut(self.scene, paths[i], self.validate_step)
+                    paths[i] = (
+                        short if validate_paths(self.scene, [short], self.validate_step)[0] else paths[i]
+                    )
             elif cands:
                 reason[i] = f"path failed validation at spacing {self.validate_step} rad"
             else:

@@ -143,3 +143,15 @@ def test_attempts_keep_the_shortest_valid_path(scene):
     assert validate_paths(scene, [p for p in many.paths if p is not None], 0.01).all()
     with pytest.raises(ValueError, match="attempts must be an integer >= 1, got 0"):
         PolicyPlanner(actor, scene, cfg, attempts=0)
+
+
+def test_shortcut_option_never_lengthens_a_path(scene):
+    start = [-1.2] + HOME[1:] + HOME
+    goal = [-0.3] + HOME[1:] + [0.4] + HOME[1:]
+    plain = planner(scene).plan([start], [goal])
+    short_planner = planner(scene)
+    short_planner.shortcut = True
+    short = short_planner.plan([start], [goal])
+    assert plain.success[0] and short.success[0]
+    assert short.cost[0] <= plain.cost[0] + 1e-9 and len(short.paths[0]) <= len(plain.paths[0])
+    assert validate_paths(scene, short.paths, 0.01)[0]
