@@ -22,6 +22,7 @@ queries:
   num: 100                # as in the paper; drawn from the evaluation stream of the seed
   seed: 0
   file: null              # or an .npz with arrays start and goal, (B, dof)
+  batched: false          # true: one call per planner, time per query = call time / B
 validate_step: 0.01       # rad: every returned path is validated at this spacing
 figures:
   paths: 3                # queries drawn in fig11_paths.png

@@ -70,7 +70,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
         )
-    ev = evaluate_planners(planners, scene, queries, float(cfg.validate_step))
+    ev = evaluate_planners(
+        planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched)
+    )
     files = ev.write(out_dir)
     arms, start = [], 0
     for arm in scene.spec.arms:

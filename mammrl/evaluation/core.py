@@ -163,14 +163,22 @@ def evaluate_planners(
     validate_step: float = 0.01,
     reference: str | None = "reference",
     baseline: str | None = "prm",
+    batched: bool = False,
 ) -> Evaluation:
-    """Plan every query with every planner one query at a time (timed), then validate."""
+    """Plan every query with every planner, then validate. Queries are planned one at a time
+    and timed each; with ``batched=True`` in one call per planner, each query's time being
+    the call's time divided by the number of queries."""
     start = queries.start.double().cpu().numpy()
     goal = queries.goal.double().cpu().numpy()
     records = {}
     for name, planner in planners.items():
         paths, reason, times = [], [], []
-        for i in range(len(queries)):
+        if batched:
+            t0 = time.perf_counter()
+            res = planner.plan(start, goal)
+            paths, reason = list(res.paths), list(res.reason) if res.reason else [""] * len(queries)
+            times = [(time.perf_counter() - t0) / len(queries)] * len(queries)
+        for i in range(0 if batched else len(queries)):
             t0 = time.perf_counter()
             res = planner.plan(start[i : i + 1], goal[i : i + 1])
             times.append(time.perf_counter() - t0)

@@ -66,6 +66,24 @@ def test_metrics_against_hand_values(setup):
     assert summary["prm"]["roughness"] > 0
 
 
+def test_batched_evaluation_gives_the_same_paths(setup):
+    scene, qs = setup
+    up = np.array([0, 0, 0, 0, 0, 0.1])
+    one = evaluate_planners({"prm": Scripted("detour", up), "sac": Scripted("straight")}, scene, qs)
+    assert one.summary["sac"]["success"] == 1.0
+    batch = evaluate_planners({"sac": BatchStraight()}, scene, qs, batched=True)
+    np.testing.assert_allclose(batch.records["sac"].cost, one.records["sac"].cost)
+    assert len(set(batch.records["sac"].time_s)) == 1
+
+
+class BatchStraight:
+    def plan(self, start, goal):
+        paths = [np.stack([s, g]) for s, g in zip(np.asarray(start), np.asarray(goal), strict=True)]
+        return PlanResult(
+            np.ones(len(paths), bool), paths, np.array([path_cost(p) for p in paths]), 0.0, [""] * len(paths)
+        )
+
+
 def test_invalid_paths_are_failures_before_any_metric(setup):
     scene, qs = setup
     ev = evaluate_planners(
