@@ -101,6 +101,35 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     return metrics
 
 
+def make_replay(cfg: DictConfig, env: MAMEnv, device: torch.device) -> HindsightReplay:
+    """HER in front of the replay buffer, with its own random stream of the seed."""
+    return HindsightReplay(
+        env.num_envs,
+        env.config.max_steps,
+        env.config.goal_tolerance,
+        int(cfg.replay.capacity),
+        int(cfg.replay.batch_size),
+        HERConfig(**cfg.her),
+        device,
+        stream_generator(int(cfg.seed), HER_STREAM, device),
+    )
+
+
+def make_eval_queries(cfg: DictConfig, scene, env_cfg) -> QuerySet:
+    """The held-out queries: ``eval.query_file``, or the evaluation stream of the seed."""
+    if cfg.eval.query_file:
+        return QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
+    return make_query_set(scene, int(cfg.eval.num_queries), int(cfg.seed), env_cfg.goal_tolerance)
+
+
+def make_eval_planner(cfg: DictConfig, algo, scene, env_cfg) -> PolicyPlanner:
+    noise = cfg.eval.noise_std
+    eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
+    return PolicyPlanner(
+        algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), attempts=int(cfg.eval.get("attempts", 1))
+    )
+
+
 def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:
     """Run (or resume) training; returns the last evaluation's metrics.
 
@@ -139,26 +168,9 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
     if cfg.train.get("compile", False):
         algo.compile()
     env = MAMEnv(scene, int(cfg.collector.num_envs), env_cfg, seed)
-    replay = HindsightReplay(
-        env.num_envs,
-        env_cfg.max_steps,
-        env_cfg.goal_tolerance,
-        int(cfg.replay.capacity),
-        int(cfg.replay.batch_size),
-        HERConfig(**cfg.her),
-        device,
-        stream_generator(seed, HER_STREAM, device),
-    )
-    if cfg.eval.query_file:
-        queries = QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
-    else:
-        queries = make_query_set(scene, int(cfg.eval.num_queries), seed, env_cfg.goal_tolerance)
-    eval_env_cfg = (
-        env_cfg if cfg.eval.noise_std is None else env_cfg.replace(noise_std=float(cfg.eval.noise_std))
-    )
-    planner = PolicyPlanner(
-        algo.actor, scene, eval_env_cfg, seed=seed, attempts=int(cfg.eval.get("attempts", 1))
-    )
+    replay = make_replay(cfg, env, device)
+    queries = make_eval_queries(cfg, scene, env_cfg)
+    planner = make_eval_planner(cfg, algo, scene, env_cfg)
 
     c = Counters()
     if resume_state is not None:
