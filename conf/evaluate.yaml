@@ -6,6 +6,7 @@ runs:                     # learned planners: name -> training run directory (or
   sac: null
   sac_no_entropy: null
   td3: null
+sweep: null               # a sweep directory: each finished job is added as <algo>-seed<seed>
 attempts: null            # rollouts per query for the learned planners; null: each run's eval.attempts
 shortcut: false           # also list each learned planner with its paths shortcut, as <name>+shortcut
 prm:

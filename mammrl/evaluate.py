@@ -41,6 +41,8 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         queries = make_query_set(scene, int(cfg.queries.num), int(cfg.queries.seed), tol)
     planners = {}
     runs = {name: run for name, run in (cfg.runs or {}).items() if run}
+    if cfg.get("sweep"):
+        runs.update(sweep_runs(Path(cfg.sweep)))
     for name, run in runs.items():
         kwargs = {} if cfg.attempts is None else {"attempts": int(cfg.attempts)}
         planner = PolicyPlanner.from_run(run, **kwargs)
@@ -91,6 +93,20 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     _log_to_tracker(cfg, out_dir, ev, files)
     print(files["markdown"].read_text())
     return ev, files
+
+
+def sweep_runs(sweep_dir: Path) -> dict[str, Path]:
+    """Every finished job of a sweep (a directory with config.yaml and done.json), named
+    ``<algo>-seed<seed>``: the names ``mammrl.report`` reads back from ``table3.csv``."""
+    import yaml
+
+    runs = {}
+    for done in sorted(Path(sweep_dir).rglob("done.json")):
+        cfg = yaml.safe_load((done.parent / "config.yaml").read_text())
+        runs[f"{cfg['algo']['name']}-seed{cfg['seed']}"] = done.parent
+    if not runs:
+        raise ValueError(f"sweep {str(sweep_dir)!r} has no finished jobs (directories with done.json)")
+    return runs
 
 
 def _log_to_tracker(cfg: DictConfig, out_dir: Path, ev, files: dict[str, Path]) -> None:

@@ -2,8 +2,10 @@
 
 Every job directory below SWEEP_DIR (one with ``config.yaml`` and ``metrics.csv``) is one
 seed of one algorithm. Per algorithm: the mean over seeds and a 95% bootstrap confidence
-interval (percentile, 10,000 resamples) of the final held-out success, path cost and, where
-the job holds an evaluation (``<job>/evaluate/table3.csv``), its cost relative to PRM.
+interval (percentile, 10,000 resamples) of the final held-out success, path cost and cost
+relative to PRM, the latter from the sweep's evaluation against PRM on one query set
+(``python -m mammrl.evaluate sweep=SWEEP_DIR hydra.run.dir=SWEEP_DIR/evaluate``, whose
+``table3.csv`` names each job ``<algo>-seed<seed>``).
 Writes ``report.md``, ``report.csv`` and ``fig8_learning_curves.png`` (success against
 frames, mean and band over seeds) into SWEEP_DIR. Unfinished jobs (no done.json) are listed.
 """
@@ -45,21 +47,26 @@ def _series(job: Path, metric: str) -> list[tuple[int, float]]:
         return [(int(r["frames"]), float(r["value"])) for r in csv.DictReader(f) if r["metric"] == metric]
 
 
-def _prm_percent(job: Path, algo: str) -> float:
-    table = job / "evaluate" / "table3.csv"
+def _prm_percents(sweep_dir: Path) -> dict[str, float]:
+    """planner name -> cost % of PRM, from the sweep's evaluation (empty if none)."""
+    table = Path(sweep_dir) / "evaluate" / "table3.csv"
     if not table.is_file():
-        return math.nan
+        return {}
     with open(table) as f:
-        for row in csv.DictReader(f):
-            if row["planner"] == algo and row.get("cost_percent_of_prm"):
-                return float(row["cost_percent_of_prm"])
-    return math.nan
+        return {
+            r["planner"]: float(r["cost_percent_of_prm"])
+            for r in csv.DictReader(f)
+            if r.get("cost_percent_of_prm")
+        }
 
 
 def aggregate(sweep_dir: Path) -> dict[str, dict]:
     groups: dict[str, dict] = {}
+    prm = _prm_percents(sweep_dir)
     for job in find_jobs(sweep_dir):
         cfg = yaml.safe_load((job / "config.yaml").read_text())
+        if "algo" not in cfg:  # e.g. the evaluation's own run directory
+            continue
         algo = cfg["algo"]["name"]
         g = groups.setdefault(
             algo, {"jobs": [], "unfinished": [], "success": [], "cost": [], "prm": [], "curves": []}
@@ -71,7 +78,7 @@ def aggregate(sweep_dir: Path) -> dict[str, dict]:
         success, cost = _series(job, "eval/success_rate"), _series(job, "eval/path_cost")
         g["success"].append(success[-1][1] if success else math.nan)
         g["cost"].append(cost[-1][1] if cost else math.nan)
-        g["prm"].append(_prm_percent(job, algo))
+        g["prm"].append(prm.get(f"{algo}-seed{cfg['seed']}", math.nan))
         g["curves"].append(success)
     for g in groups.values():
         g["stats"] = {k: bootstrap_ci(g[k]) for k in ("success", "cost", "prm")}

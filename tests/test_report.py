@@ -21,7 +21,7 @@ def test_bootstrap_interval():
     assert (hi - lo) / 2 == pytest.approx(1.96 * x.std() / np.sqrt(len(x)), rel=0.1)
 
 
-def _job(root, algo, seed, success, cost, done=True, prm=None):
+def _job(root, algo, seed, success, cost, done=True):
     job = root / algo / f"seed{seed}"
     job.mkdir(parents=True)
     (job / "config.yaml").write_text(yaml.safe_dump({"algo": {"name": algo}, "seed": seed}))
@@ -34,14 +34,21 @@ def _job(root, algo, seed, success, cost, done=True, prm=None):
     (job / "metrics.csv").write_text("\n".join(rows) + "\n")
     if done:
         (job / "done.json").write_text(json.dumps({"eval": {}}))
-    if prm is not None:
-        (job / "evaluate").mkdir()
-        (job / "evaluate" / "table3.csv").write_text(f"planner,cost_percent_of_prm\n{algo},{prm}\nprm,100\n")
 
 
 def test_report_aggregates_seeds(tmp_path, capsys):
     for seed, (s, c) in enumerate([(0.9, 3.0), (0.95, 3.2), (1.0, 3.4)]):
-        _job(tmp_path, "sac", seed, s, c, prm=90.0 + seed)
+        _job(tmp_path, "sac", seed, s, c)
+    (tmp_path / "evaluate").mkdir()  # the sweep's evaluation against PRM (mammrl.evaluate sweep=...)
+    rows = [
+        "planner,cost_percent_of_prm",
+        "sac-seed0,90",
+        "sac-seed1,91",
+        "sac-seed2,92",
+        "td3-seed0,97",
+        "prm,100",
+    ]
+    (tmp_path / "evaluate" / "table3.csv").write_text("\n".join(rows) + "\n")
     _job(tmp_path, "td3", 0, 0.8, 3.5)
     _job(tmp_path, "td3", 1, 0.0, 9.9, done=False)
     groups = aggregate(tmp_path)
@@ -49,6 +56,7 @@ def test_report_aggregates_seeds(tmp_path, capsys):
     assert groups["sac"]["stats"]["cost"][0] == pytest.approx(3.2)
     assert groups["sac"]["stats"]["prm"][0] == pytest.approx(91.0)
     assert groups["td3"]["stats"]["success"] == (0.8, 0.8, 0.8)  # the unfinished seed is left out
+    assert groups["td3"]["stats"]["prm"] == (97.0, 97.0, 97.0)
     assert main([str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| sac | 3/3 | 0.950 [" in out and "| td3 | 1/2 |" in out and "Unfinished jobs" in out

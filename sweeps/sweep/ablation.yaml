@@ -1,8 +1,9 @@
 # @package _global_
 # The paper's ablation: SAC, entropy-free SAC and TD3, three seeds each.
 #   python -m mammrl.train --config-dir sweeps --multirun +sweep=ablation [+launcher=joblib|slurm]
-# Then evaluate the runs against PRM on the same queries (mammrl.evaluate) and aggregate
-# them with python -m mammrl.report multirun/ablation. The sweep directory is fixed, so a
+# Then evaluate the runs against PRM on the same queries and aggregate them:
+#   python -m mammrl.evaluate sweep=multirun/ablation hydra.run.dir=multirun/ablation/evaluate
+#   python -m mammrl.report multirun/ablation The sweep directory is fixed, so a
 # rerun skips the jobs that finished (each writes done.json) and redoes the others.
 hydra:
   sweeper:
