@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from mammrl.training.logger import read_metric
+
 __all__ = ["aggregate", "bootstrap_ci", "find_jobs", "main"]
 
 
@@ -43,8 +45,7 @@ def find_jobs(sweep_dir: Path) -> list[Path]:
 
 
 def _series(job: Path, metric: str) -> list[tuple[int, float]]:
-    with open(job / "metrics.csv") as f:
-        return [(int(r["frames"]), float(r["value"])) for r in csv.DictReader(f) if r["metric"] == metric]
+    return [(int(r["frames"]), r["value"]) for r in read_metric(job, metric)]
 
 
 def _prm_percents(sweep_dir: Path) -> dict[str, float]:

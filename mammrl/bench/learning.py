@@ -9,12 +9,9 @@ budget. Runs go to ``<out>/<algo>`` (a normal run directory each: metrics.csv, c
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import time
 from pathlib import Path
-
-import numpy as np
 
 from mammrl.bench.common import print_table
 
@@ -32,9 +29,9 @@ def _compose(overrides: list[str]):
 
 def curve(run_dir: Path, metric: str = "eval/success_rate") -> list[tuple[int, float, float]]:
     """(frames, wall time s, value) of one metric of a run, from its metrics.csv."""
-    with open(run_dir / "metrics.csv") as f:
-        rows = [r for r in csv.DictReader(f) if r["metric"] == metric]
-    return [(int(r["frames"]), float(r["time_s"]), float(r["value"])) for r in rows]
+    from mammrl.training.logger import read_metric
+
+    return [(int(r["frames"]), r["time_s"], r["value"]) for r in read_metric(run_dir, metric)]
 
 
 def planning_times(
@@ -157,7 +154,6 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     a = p.parse_args(argv)
-    np.set_printoptions(precision=3)
     if a.runs:
         report(a.runs, "learning: finished runs, 1,000 held-out queries")
     else:

@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +17,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from mammrl.training.logger import read_metric  # noqa: E402
 
 __all__ = ["cost_figures", "learning_curves", "path_figure", "training_figure"]
 
@@ -31,9 +32,9 @@ COLORS = {
 
 
 def _series(run_dir: Path, metric: str) -> tuple[np.ndarray, np.ndarray]:
-    with open(Path(run_dir) / "metrics.csv") as f:
-        rows = [r for r in csv.DictReader(f) if r["metric"] == metric]
-    return np.array([int(r["episodes"]) for r in rows]), np.array([float(r["value"]) for r in rows])
+    """(episodes, values) of one metric of a run."""
+    rows = read_metric(run_dir, metric)
+    return np.array([r["episodes"] for r in rows]), np.array([r["value"] for r in rows])
 
 
 def _moving_average(y: np.ndarray, window: int) -> np.ndarray:

@@ -13,9 +13,20 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RunLogger"]
+__all__ = ["RunLogger", "read_metric"]
 
 CSV_FIELDS = ["frames", "episodes", "updates", "time_s", "metric", "value"]
+
+
+def read_metric(run_dir: Path, metric: str) -> list[dict[str, float]]:
+    """The rows of one metric in a run's metrics.csv, in order: dicts with the numeric
+    ``frames``, ``episodes``, ``updates``, ``time_s`` and ``value``."""
+    with open(Path(run_dir) / "metrics.csv") as f:
+        return [
+            {k: float(r[k]) for k in ("frames", "episodes", "updates", "time_s", "value")}
+            for r in csv.DictReader(f)
+            if r["metric"] == metric
+        ]
 
 
 class RunLogger:
