@@ -114,8 +114,8 @@ class HindsightReplay:
                 finished.append(
                     {
                         "success": step["next", "terminated"].reshape(-1)[ended].clone(),
-                        "reward": self._pending["next_reward"][ended].reshape(len(ended), -1).sum(-1)
-                        * 1.0,  # reward sum over the episode (pending rows past the length are 0)
+                        # the episode's return: pending rows past its length are 0
+                        "reward": self._pending["next_reward"][ended].reshape(len(ended), -1).sum(-1),
                         "length": self._length[ended].clone(),
                         "path_length": step["next", "path_length"].reshape(-1)[ended].clone()
                         if ("next", "path_length") in step.keys(True)
