@@ -46,6 +46,8 @@ eval:
   every_frames: 100000
   noise_std: null         # env noise during evaluation rollouts; null: the env's
   attempts: 1             # 1: the paper's deterministic rollout; k: + k-1 stochastic, shortest valid path
+  final_approach: false   # true: step exactly onto the goal once it is within alpha and visible
+  exact_moves: false      # true: the planning env checks each move at the validation spacing
 
 checkpoint:
   every_frames: 200000

@@ -8,6 +8,8 @@ runs:                     # learned planners: name -> training run directory (or
   td3: null
 sweep: null               # a sweep directory: each finished job is added as <algo>-seed<seed>
 attempts: null            # rollouts per query for the learned planners; null: each run's eval.attempts
+final_approach: null      # true/false: the last step lands on the goal; null: each run's eval setting
+exact_moves: null         # true/false: planning moves checked at validate_step; null: each run's
 shortcut: false           # also list each learned planner with its paths shortcut, as <name>+shortcut
 prm:
   enabled: true

@@ -44,7 +44,8 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     if cfg.get("sweep"):
         runs.update(sweep_runs(Path(cfg.sweep)))
     for name, run in runs.items():
-        kwargs = {} if cfg.attempts is None else {"attempts": int(cfg.attempts)}
+        given = {key: cfg.get(key) for key in ("attempts", "final_approach", "exact_moves")}
+        kwargs = {key: int(v) if key == "attempts" else bool(v) for key, v in given.items() if v is not None}
         planner = PolicyPlanner.from_run(run, **kwargs)
         if planner.scene.spec != scene.spec:
             raise ValueError(

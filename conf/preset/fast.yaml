@@ -23,3 +23,5 @@ eval:
   num_queries: 1000
   every_frames: 100000
   attempts: 4             # + 3 stochastic rollouts per query (docs/tuning.md); 1 = the paper's
+  final_approach: true    # the last step lands on the goal (mammrl.planners.policy)
+  exact_moves: true       # moves that clip an obstacle between check points are refused

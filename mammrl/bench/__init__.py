@@ -10,6 +10,7 @@ BENCHMARKS = {
     "collision": "mammrl.bench.collision",
     "env": "mammrl.bench.env",
     "learning": "mammrl.bench.learning",
+    "planner": "mammrl.bench.planner",
     "prm": "mammrl.bench.prm",
 }
 

@@ -26,11 +26,11 @@ from tqdm.auto import tqdm
 from mammrl.agents import HERConfig, HindsightReplay
 from mammrl.envs import MAMEnv, QuerySet, make_query_set
 from mammrl.envs.sampling import stream_generator
-from mammrl.planners import PolicyPlanner
+from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.runtime import tune_malloc
 from mammrl.training.checkpoint import load_checkpoint, save_atomic, save_checkpoint
 from mammrl.training.logger import RunLogger
-from mammrl.training.restore import build_algorithm, load_algorithm_state
+from mammrl.training.restore import build_algorithm, load_algorithm_state, planner_options
 
 __all__ = ["Counters", "train"]
 
@@ -80,8 +80,9 @@ def _stop_reason(cfg: DictConfig, c: Counters) -> str | None:
 
 def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     """Plan the held-out queries: success rate and mean path cost (rad, over successes) of the
-    planner as configured (``eval.attempts``), and of the deterministic rollout alone when
-    attempts > 1 (``eval/success_rate_deterministic``, the paper's procedure)."""
+    planner as configured (``eval.attempts``, ``eval.final_approach``, ``eval.exact_moves``),
+    and, when that is not the paper's procedure, of the deterministic rollout alone
+    (``eval/success_rate_deterministic``)."""
     result = planner.plan(queries.start, queries.goal)
     cost = result.cost[result.success]
     metrics = {
@@ -89,12 +90,9 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
         "eval/path_cost": float(cost.mean()) if len(cost) else float("nan"),
         "eval/time_s": result.time_s,
     }
-    if planner.attempts > 1:
-        attempts, planner.attempts = planner.attempts, 1
-        try:
+    if planner.options != PAPER_PROCEDURE:
+        with planner.configured(**PAPER_PROCEDURE):
             det = planner.plan(queries.start, queries.goal)
-        finally:
-            planner.attempts = attempts
         det_cost = det.cost[det.success]
         metrics["eval/success_rate_deterministic"] = det.success_rate
         metrics["eval/path_cost_deterministic"] = float(det_cost.mean()) if len(det_cost) else float("nan")
@@ -125,9 +123,7 @@ def make_eval_queries(cfg: DictConfig, scene, env_cfg) -> QuerySet:
 def make_eval_planner(cfg: DictConfig, algo, scene, env_cfg) -> PolicyPlanner:
     noise = cfg.eval.noise_std
     eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
-    return PolicyPlanner(
-        algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), attempts=int(cfg.eval.get("attempts", 1))
-    )
+    return PolicyPlanner(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
 
 
 def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import torch
 from omegaconf import OmegaConf
@@ -50,6 +51,17 @@ def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
         ) from None
 
 
+def planner_options(cfg: Any) -> dict[str, Any]:
+    """The learned planner's procedure from a run config's ``eval`` section (a dict or a
+    DictConfig); keys a run predates take the paper's procedure."""
+    ev = cfg.get("eval", None) or {}
+    return {
+        "attempts": int(ev.get("attempts", 1) or 1),
+        "final_approach": bool(ev.get("final_approach", False)),
+        "exact_moves": bool(ev.get("exact_moves", False)),
+    }
+
+
 def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
     """(actor, scene, env config, planner options from the run's ``eval`` config)."""
     ckpt = checkpoint_path(path)
@@ -60,5 +72,4 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
     algo, scene, env_cfg = build_algorithm(cfg, device)
     load_algorithm_state(algo, state, ckpt)
     algo.actor.eval()
-    options = {"attempts": int(cfg.get("eval", {}).get("attempts", 1) or 1)}
-    return algo.actor, scene, env_cfg, options
+    return algo.actor, scene, env_cfg, planner_options(cfg)

@@ -155,3 +155,118 @@ def test_shortcut_option_never_lengthens_a_path(scene):
     assert plain.success[0] and short.success[0]
     assert short.cost[0] <= plain.cost[0] + 1e-9 and len(short.paths[0]) <= len(plain.paths[0])
     assert validate_paths(scene, short.paths, 0.01)[0]
+
+
+class FullStep(nn.Module):
+    """Always a full step of alpha straight at the goal: near the goal it overshoots."""
+
+    def forward(self, q, goal):
+        d = goal - q
+        return d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp(min=1e-12)
+
+
+def full_step_planner(scene, **kw):
+    actor = TensorDictModule(FullStep(), in_keys=["observation", "desired_goal"], out_keys=["action"])
+    return PolicyPlanner(actor, scene, EnvConfig(noise_std=0.0), **kw)
+
+
+def test_final_approach_lands_on_the_goal(scene):
+    """Full alpha steps reach the goal ball only when the remainder d mod alpha falls within
+    eta * alpha of 0 or alpha; with the final approach every free query ends on the goal and
+    costs exactly the straight distance."""
+    qs = make_query_set(scene, 64, seed=2, min_distance=0.0763)
+    free = scene.segment_valid(qs.start, qs.goal, 0.01).numpy()
+    cfg = EnvConfig()
+    d = torch.linalg.vector_norm(qs.goal.double() - qs.start.double(), dim=-1).numpy()
+    rem = np.mod(d, cfg.alpha)
+    circles = free & (rem > cfg.goal_tolerance) & (rem < cfg.alpha - cfg.goal_tolerance)
+    assert circles.sum() >= 5
+    plain = full_step_planner(scene).plan(qs.start, qs.goal)
+    assert not plain.success[circles].any()
+    snap = full_step_planner(scene, final_approach=True).plan(qs.start, qs.goal)
+    assert snap.success[free].all()
+    np.testing.assert_allclose(snap.cost[free], d[free], rtol=1e-5)
+    for i in np.nonzero(free)[0]:
+        # k full steps, then the goal: no measured point inside the goal ball is kept
+        assert len(snap.paths[i]) == int(np.ceil(d[i] / cfg.alpha)) + 1
+
+
+def test_exact_moves_refuse_a_move_that_jumps_the_bar(scene):
+    """The move that skips over the bar (checked only at its end) is refused during the
+    rollout with exact_moves: a failure to reach the goal, not a path failing validation."""
+    start = [-0.5] + HOME[1:] + HOME
+    goal = [1.6] + HOME[1:] + HOME
+    p = planner(scene, alpha=2.2, substeps=1)
+    p.exact_moves = True
+    result = p.plan([start], [goal])
+    assert not result.success[0] and "not reached" in result.reason[0]
+    assert p._env(1).config.exact_check_step == p.validate_step
+
+
+def test_sampling_only_while_stuck(scene, monkeypatch):
+    """Rollouts that may sample follow the mean while it makes progress (identical paths on
+    free queries) and sample once a move is refused (the blocked straight line)."""
+    qs = make_query_set(scene, 64, seed=0, min_distance=0.0763)
+    free = scene.segment_valid(qs.start, qs.goal, 0.01)
+    s, g = qs.start[free][:8], qs.goal[free][:8]
+    p = planner(scene)
+    calls = []
+    original = PolicyPlanner._sample
+    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, *a: calls.append(1) or original(self, *a))
+    mean_paths = p._rollout(s, g, sample=False)
+    sampled = p._rollout(s, g, sample=True)
+    assert not calls
+    for a, b in zip(mean_paths, sampled, strict=True):
+        np.testing.assert_array_equal(a, b)
+    p.sampling = "always"
+    always = p._rollout(s, g, sample=True)
+    differ = [
+        b is None or a.shape != b.shape or not np.allclose(a, b)
+        for a, b in zip(mean_paths, always, strict=True)
+    ]
+    assert calls and any(differ)
+    calls.clear()
+    p.sampling = "stuck"
+    blocked = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[1.6] + HOME[1:] + HOME])
+    p._rollout(*blocked, sample=True)
+    assert calls
+
+
+def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
+    from torchrl.modules import ProbabilisticActor, TanhNormal
+
+    class NoisyStraight(nn.Module):
+        def forward(self, q, goal):
+            loc = torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
+            return loc, torch.full_like(loc, 0.5)
+
+    module = TensorDictModule(
+        NoisyStraight(), in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"]
+    )
+    actor = ProbabilisticActor(module, in_keys=["loc", "scale"], distribution_class=TanhNormal)
+    qs = make_query_set(scene, 16, seed=5, min_distance=0.0763)
+    p = PolicyPlanner(actor, scene, EnvConfig(), attempts=3, sampling="always")
+    state = torch.get_rng_state()
+    first, second = p.plan(qs.start, qs.goal), p.plan(qs.start, qs.goal)
+    assert torch.equal(state, torch.get_rng_state())
+    np.testing.assert_array_equal(first.success, second.success)
+    for a, b in zip(first.paths, second.paths, strict=True):
+        assert (a is None and b is None) or np.array_equal(a, b)
+
+
+def test_planner_options_are_checked_and_restored(scene):
+    p = planner(scene)
+    with p.configured(attempts=3, final_approach=True):
+        assert p.attempts == 3 and p.final_approach
+    assert p.attempts == 1 and not p.final_approach
+    with pytest.raises(ValueError, match=r"unknown planner options \['attempt'\]"):
+        with p.configured(attempt=2):
+            pass
+    actor = p.actor
+    cfg = EnvConfig()
+    with pytest.raises(ValueError, match="sampling must be one of .*, got 'often'"):
+        PolicyPlanner(actor, scene, cfg, sampling="often")
+    with pytest.raises(ValueError, match=r"patience must be an integer >= 1 \(steps\), got 0"):
+        PolicyPlanner(actor, scene, cfg, patience=0)
+    with pytest.raises(ValueError, match="action_noise must be a positive number, got -0.1"):
+        PolicyPlanner(actor, scene, cfg, action_noise=-0.1)

@@ -1,0 +1,71 @@
+"""The learned planner's procedure, ablated on one trained run (issue 5, docs/planning.md).
+
+Every variant plans the same held-out queries (the evaluation stream of the seed, as
+``python -m mammrl.evaluate``), batched, beside PRM and the near-optimal reference; costs,
+% of PRM, gap and roughness are over the queries every row solved. The variants add one
+option at a time to the paper's procedure (one deterministic rollout):
+
+- ``paper``: attempts=1;
+- ``+ samples``: attempts=4, every action of the three extra rollouts sampled;
+- ``+ final approach``: the last step lands on the goal;
+- ``+ exact moves``: moves checked at the validation spacing during the rollout;
+- ``sample when stuck``: the extra rollouts follow the mean and sample only while stuck
+  (the default of the fast preset).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+from mammrl.bench.common import print_table
+from mammrl.envs import EnvConfig, make_query_set
+from mammrl.evaluation.core import evaluate_planners
+from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, PRMPlanner
+from mammrl.planners.reference import ReferencePlanner
+
+VARIANTS: dict[str, dict] = {
+    "paper": PAPER_PROCEDURE,
+    "+ samples": {**PAPER_PROCEDURE, "attempts": 4, "sampling": "always"},
+    "+ final approach": {**PAPER_PROCEDURE, "attempts": 4, "sampling": "always", "final_approach": True},
+    "+ exact moves": {"attempts": 4, "sampling": "always", "final_approach": True, "exact_moves": True},
+    "sample when stuck": {"attempts": 4, "sampling": "stuck", "final_approach": True, "exact_moves": True},
+}
+
+
+def run(
+    run_dir: str, queries: int = 100, seed: int = 0, cache_dir: str | None = "outputs/prm_cache"
+) -> dict[str, dict[str, float]]:
+    scene = PolicyPlanner.from_run(run_dir).scene
+    qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
+    planners: dict = {name: PolicyPlanner.from_run(run_dir, **opts) for name, opts in VARIANTS.items()}
+    planners["prm"] = PRMPlanner(scene, cache_dir=cache_dir)
+    planners["reference"] = ReferencePlanner(scene, cache_dir=cache_dir)
+    summary = evaluate_planners(planners, scene, qs, batched=True).summarize()
+    common = next(iter(summary.values()))["common_queries"]
+    rows = [
+        [
+            name,
+            f"{row['success']:.3f}",
+            f"{row['path_cost']:.3f}",
+            f"{row['cost_percent_of_prm']:.1f}",
+            f"{row['gap_to_reference_percent']:+.1f}%",
+            f"{row['roughness']:.0f}",
+            f"{row['time_ms_median']:.2f}",
+        ]
+        for name, row in summary.items()
+    ]
+    head = ["procedure", "success", "cost (rad)", "% of PRM", "gap to reference", "roughness", "ms/query"]
+    title = f"learned planner of {run_dir} on {queries} queries (costs over the {common} all solved)"
+    print_table(title, torch.device("cpu"), head, rows)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="mammrl bench planner", description=__doc__)
+    p.add_argument("--run", required=True, help="a training run directory (or checkpoint)")
+    p.add_argument("--queries", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    run(a.run, a.queries, a.seed)
