@@ -7,9 +7,12 @@ runs:                     # learned planners: name -> training run directory (or
   sac_no_entropy: null
   td3: null
 sweep: null               # a sweep directory: each finished job is added as <algo>-seed<seed>
-attempts: null            # rollouts per query for the learned planners; null: each run's eval.attempts
-final_approach: null      # true/false: the last step lands on the goal; null: each run's eval setting
-exact_moves: null         # true/false: planning moves checked at validate_step; null: each run's
+# The learned planners' procedure (mammrl.planners.policy, docs/planning.md), the same for
+# every run; null: each run's own eval setting. attempts: 1, final_approach: false,
+# exact_moves: false is the paper's procedure (one deterministic rollout).
+attempts: 8               # rollouts per query: the mean, then 7 that sample while stuck
+final_approach: true      # the last step lands on the goal once it is within alpha and visible
+exact_moves: true         # planning moves checked at validate_step (refused if they clip)
 shortcut: false           # also list each learned planner with its paths shortcut, as <name>+shortcut
 prm:
   enabled: true

@@ -76,7 +76,12 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     ev = evaluate_planners(
         planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched)
     )
-    files = ev.write(out_dir)
+    procedures = [
+        f"- {name}: " + ", ".join(f"{k}={v}" for k, v in p.options.items())
+        for name, p in planners.items()
+        if isinstance(p, PolicyPlanner)
+    ]
+    files = ev.write(out_dir, ["Learned planners' procedures (mammrl.planners.policy):", "", *procedures])
     arms, start = [], 0
     for arm in scene.spec.arms:
         n = scene.spec.arm_types[arm.type].dof

@@ -10,13 +10,15 @@ option at a time to the paper's procedure (one deterministic rollout):
 - ``+ final approach``: the last step lands on the goal;
 - ``+ exact moves``: moves checked at the validation spacing during the rollout;
 - ``sample when stuck``: the extra rollouts follow the mean and sample only while stuck
-  (the default of the fast preset).
+  (the fast preset's planner);
+- ``... 8 attempts``: the same with 8 rollouts (``python -m mammrl.evaluate``'s default).
 """
 
 from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import torch
 
 from mammrl.bench.common import print_table
@@ -31,33 +33,52 @@ VARIANTS: dict[str, dict] = {
     "+ final approach": {**PAPER_PROCEDURE, "attempts": 4, "sampling": "always", "final_approach": True},
     "+ exact moves": {"attempts": 4, "sampling": "always", "final_approach": True, "exact_moves": True},
     "sample when stuck": {"attempts": 4, "sampling": "stuck", "final_approach": True, "exact_moves": True},
+    "... 8 attempts": {"attempts": 8, "sampling": "stuck", "final_approach": True, "exact_moves": True},
 }
 
 
 def run(
-    run_dir: str, queries: int = 100, seed: int = 0, cache_dir: str | None = "outputs/prm_cache"
+    run_dir: str,
+    queries: int = 100,
+    seed: int = 0,
+    n_samples: int = 35_000,
+    cache_dir: str | None = "outputs/prm_cache",
 ) -> dict[str, dict[str, float]]:
     scene = PolicyPlanner.from_run(run_dir).scene
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
     planners: dict = {name: PolicyPlanner.from_run(run_dir, **opts) for name, opts in VARIANTS.items()}
-    planners["prm"] = PRMPlanner(scene, cache_dir=cache_dir)
-    planners["reference"] = ReferencePlanner(scene, cache_dir=cache_dir)
-    summary = evaluate_planners(planners, scene, qs, batched=True).summarize()
+    planners["prm"] = PRMPlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
+    planners["reference"] = ReferencePlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
+    ev = evaluate_planners(planners, scene, qs, batched=True)
+    summary = ev.summarize()
     common = next(iter(summary.values()))["common_queries"]
-    rows = [
-        [
-            name,
-            f"{row['success']:.3f}",
-            f"{row['path_cost']:.3f}",
-            f"{row['cost_percent_of_prm']:.1f}",
-            f"{row['gap_to_reference_percent']:+.1f}%",
-            f"{row['roughness']:.0f}",
-            f"{row['time_ms_median']:.2f}",
-        ]
-        for name, row in summary.items()
-    ]
-    head = ["procedure", "success", "cost (rad)", "% of PRM", "gap to reference", "roughness", "ms/query"]
-    title = f"learned planner of {run_dir} on {queries} queries (costs over the {common} all solved)"
+    prm, ref = ev.records["prm"], ev.records["reference"]
+    rows = []
+    for name, row in summary.items():
+        r = ev.records[name]
+        own = r.success & prm.success & ref.success  # this row's solved queries
+        pct_own = 100 * r.cost[own].mean() / prm.cost[own].mean() if own.any() else float("nan")
+        gap_own = 100 * np.mean(r.cost[own] / ref.cost[own] - 1) if own.any() else float("nan")
+        rough_own = np.mean(r.roughness[own]) if own.any() else float("nan")
+        rows.append(
+            [
+                name,
+                f"{row['success']:.3f}",
+                f"{row.get('cost_percent_of_prm', float('nan')):.1f}",
+                f"{row.get('gap_to_reference_percent', float('nan')):+.1f}%",
+                f"{row['roughness']:.0f}",
+                f"{pct_own:.1f}",
+                f"{gap_own:+.1f}%",
+                f"{rough_own:.0f}",
+                f"{row['time_ms_median']:.2f}",
+            ]
+        )
+    head = ["procedure", "success", "% of PRM", "gap to ref.", "roughness"]
+    head += ["% of PRM, own", "gap, own", "roughness, own", "ms/query"]
+    title = (
+        f"learned planner of {run_dir} on {queries} queries: % of PRM, gap to the reference and roughness "
+        f"over the {common} queries all rows solved, then ('own') over the queries each row solved"
+    )
     print_table(title, torch.device("cpu"), head, rows)
     return summary
 
@@ -67,5 +88,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--run", required=True, help="a training run directory (or checkpoint)")
     p.add_argument("--queries", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=int, default=35_000, help="PRM and reference roadmap samples")
     a = p.parse_args(argv)
-    run(a.run, a.queries, a.seed)
+    run(a.run, a.queries, a.seed, a.samples)

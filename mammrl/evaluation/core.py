@@ -99,13 +99,13 @@ class Evaluation:
         self.summary = out
         return out
 
-    def write(self, out_dir: Path) -> dict[str, Path]:
-        """table3.md, table3.csv and planner_<name>.json into ``out_dir``."""
+    def write(self, out_dir: Path, notes: list[str] = ()) -> dict[str, Path]:
+        """table3.md (``notes`` as lines under it), table3.csv and planner_<name>.json."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         summary = self.summary or self.summarize()
         files = {"markdown": out_dir / "table3.md", "csv": out_dir / "table3.csv"}
-        files["markdown"].write_text(table3_markdown(summary, len(self.queries)))
+        files["markdown"].write_text(table3_markdown(summary, len(self.queries), notes))
         cols = ["planner", "success", "path_cost", "cost_percent_of_prm", "roughness", "time_ms_median"]
         cols += ["gap_to_reference_percent", "common_queries", "paper_path_cost", "paper_cost_percent"]
         cols += ["paper_roughness"]
@@ -127,7 +127,7 @@ class Evaluation:
         return files
 
 
-def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int) -> str:
+def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int, notes: list[str] = ()) -> str:
     def fmt(x, spec):
         return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, spec)
 
@@ -152,6 +152,7 @@ def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int) -> str
         "",
         "Roughness: the paper's mean squared second derivative, on the path resampled at 101 points of "
         "uniform arc length (s in [0, 1]); the paper's own figures use its waypoint spacing.",
+        *(["", *notes] if notes else []),
     ]
     return "\n".join(lines) + "\n"
 

@@ -62,3 +62,19 @@ def test_prm_benchmark_prints_table(capsys):
     out = capsys.readouterr().out
     assert "| roadmap build | 300 samples, k=5 |" in out and "query, batched" in out
     assert figures["build_s"] > 0 and 0.0 <= figures["success"] <= 1.0
+
+
+def test_planner_benchmark_ablates_the_procedure(tmp_path, capsys):
+    from mammrl.bench import planner
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path / "run"
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    summary = planner.run(str(run), queries=4, n_samples=600, cache_dir=str(tmp_path / "cache"))
+    out = capsys.readouterr().out
+    assert list(summary) == [*planner.VARIANTS, "prm", "reference"]
+    for name in summary:
+        assert f"| {name} |" in out
+    assert summary["prm"]["success"] == summary["reference"]["success"] == 1.0
+    assert "| prm | 1.000 |" in out

@@ -152,6 +152,8 @@ def test_evaluate_command_writes_table_and_figures(tmp_path):
     ):
         assert files[name].is_file() and files[name].stat().st_size > 0
     assert files["fig12_costs"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    procedure = "- sac: attempts=8, shortcut=False, final_approach=True, exact_moves=True, sampling=stuck"
+    assert procedure in files["markdown"].read_text()
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         bad = compose("evaluate", overrides=[f"queries.file={tmp_path / 'missing.npz'}", "prm.enabled=false"])
     with pytest.raises(FileNotFoundError, match="missing.npz"):
