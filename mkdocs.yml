@@ -10,6 +10,7 @@ nav:
   - Quickstart: quickstart.md
   - The MDP and the scene format: mdp.md
   - Configuration reference: configuration.md
+  - How the learned planner plans: planning.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md
       - Run the ablation sweep: tutorials/sweeps.md

@@ -72,6 +72,13 @@ class RunLogger:
         self._file.close()
         if self.wandb is not None:
             self.wandb.experiment.finish()
+            import wandb
+
+            # the wandb service writes the run's files asynchronously: a run read right after
+            # finish() once held only its header (under a loaded CPU). Shutting the service
+            # down waits for them; skipped if the caller has a run of its own open.
+            if wandb.run is None:
+                wandb.teardown()
 
 
 def _make_wandb(run_dir: Path, cfg: dict[str, Any], config: dict[str, Any], exp_name: str):

@@ -22,7 +22,9 @@ def test_collision_benchmark_prints_table(capsys):
 
 
 def test_unknown_benchmark_and_command():
-    with pytest.raises(SystemExit, match=r"usage: mammrl bench \{collision,env,learning,prm\}.*got 'nope'"):
+    with pytest.raises(
+        SystemExit, match=r"usage: mammrl bench \{collision,env,learning,planner,prm\}.*got 'nope'"
+    ):
         bench_main(["nope"])
     with pytest.raises(SystemExit, match=r"usage: mammrl \{bench,plan\}.*got 'trian'"):
         cli_main(["trian"])
