@@ -26,6 +26,27 @@ class StraightLine(nn.Module):
         return (goal - q) / self.alpha
 
 
+class NoisyStraight(nn.Module):
+    """A stochastic policy whose mean heads straight for the goal, with a fixed spread."""
+
+    def __init__(self, scale):
+        super().__init__()
+        self.scale = scale
+
+    def forward(self, q, goal):
+        loc = torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
+        return loc, torch.full_like(loc, self.scale)
+
+
+def noisy_straight_actor(scale):
+    from torchrl.modules import ProbabilisticActor, TanhNormal
+
+    module = TensorDictModule(
+        NoisyStraight(scale), in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"]
+    )
+    return ProbabilisticActor(module, in_keys=["loc", "scale"], distribution_class=TanhNormal)
+
+
 def planner(scene, **env):
     cfg = EnvConfig(**{"noise_std": 0.0, **env})
     actor = TensorDictModule(
@@ -121,18 +142,7 @@ def test_plan_command_writes_json(tmp_path):
 
 def test_attempts_keep_the_shortest_valid_path(scene):
     """With a stochastic actor, more attempts can only keep or shorten each successful path."""
-    from tensordict.nn import TensorDictModule
-    from torchrl.modules import ProbabilisticActor, TanhNormal
-
-    class NoisyStraight(nn.Module):
-        def forward(self, q, goal):
-            loc = torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
-            return loc, torch.full_like(loc, 0.3)
-
-    module = TensorDictModule(
-        NoisyStraight(), in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"]
-    )
-    actor = ProbabilisticActor(module, in_keys=["loc", "scale"], distribution_class=TanhNormal)
+    actor = noisy_straight_actor(0.3)
     qs = make_query_set(scene, 32, seed=4, min_distance=0.0763)
     cfg = EnvConfig(noise_std=0.0)
     one = PolicyPlanner(actor, scene, cfg).plan(qs.start, qs.goal)
@@ -233,17 +243,7 @@ def test_sampling_only_while_stuck(scene, monkeypatch):
 
 
 def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
-    from torchrl.modules import ProbabilisticActor, TanhNormal
-
-    class NoisyStraight(nn.Module):
-        def forward(self, q, goal):
-            loc = torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
-            return loc, torch.full_like(loc, 0.5)
-
-    module = TensorDictModule(
-        NoisyStraight(), in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"]
-    )
-    actor = ProbabilisticActor(module, in_keys=["loc", "scale"], distribution_class=TanhNormal)
+    actor = noisy_straight_actor(0.5)
     qs = make_query_set(scene, 16, seed=5, min_distance=0.0763)
     p = PolicyPlanner(actor, scene, EnvConfig(), attempts=3, sampling="always")
     state = torch.get_rng_state()
