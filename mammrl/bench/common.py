@@ -69,6 +69,9 @@ def median_time(
 
 
 def print_table(title: str, device: torch.device, header: list[str], rows: list[list[str]]) -> None:
+    for row in rows:
+        if len(row) != len(header):
+            raise ValueError(f"table row {row[:1]} has {len(row)} cells for {len(header)} columns {header}")
     print(f"## {title}\n")
     print(f"machine: {machine_line(device)}")
     print(f"command: {' '.join(['python -m mammrl.bench', *sys.argv[1:]])}\n")

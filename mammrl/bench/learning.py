@@ -34,14 +34,13 @@ def curve(run_dir: Path, metric: str = "eval/success_rate") -> list[tuple[int, f
     return [(int(r["frames"]), r["time_s"], r["value"]) for r in read_metric(run_dir, metric)]
 
 
-def planning_times(
-    run_dir: Path, attempts: int, queries: int = 1000, singles: int = 50
-) -> tuple[float, float]:
-    """Median seconds per query planned one at a time, and seconds per query in one batch."""
+def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50, **options) -> tuple[float, float]:
+    """Median seconds per query planned one at a time, and seconds per query in one batch, by
+    the run's planner (``options`` override its procedure)."""
     from mammrl.envs import make_query_set
     from mammrl.planners import PolicyPlanner
 
-    planner = PolicyPlanner.from_run(run_dir, attempts=attempts)
+    planner = PolicyPlanner.from_run(run_dir, **options)
     qs = make_query_set(planner.scene, queries, seed=123, min_distance=planner.env_config.goal_tolerance)
     planner.plan(qs.start[:1], qs.goal[:1])
     single = statistics.median(
@@ -54,6 +53,7 @@ def planning_times(
 
 def summarize(run_dir: Path) -> tuple[list[str], dict]:
     """The table row and the raw figures of one finished run directory."""
+    from mammrl.planners import PAPER_PROCEDURE
     from mammrl.training.checkpoint import load_checkpoint
 
     state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
@@ -63,8 +63,8 @@ def summarize(run_dir: Path) -> tuple[list[str], dict]:
     cost = curve(run_dir, "eval/path_cost")
     frames, wall, success = pts[-1] if pts else (0, 0.0, float("nan"))
     reach = next(((f, t) for f, t, s in pts if s >= TARGET), None)
-    single, batched = planning_times(run_dir, attempts)
-    _, batched_det = planning_times(run_dir, 1, singles=1)
+    single, batched = planning_times(run_dir)
+    _, batched_det = planning_times(run_dir, singles=1, **PAPER_PROCEDURE)
     row = [
         cfg["algo"]["name"],
         f"{success:.3f} ({attempts})",
@@ -100,7 +100,8 @@ def report(run_dirs: list[Path], title: str) -> list[dict]:
         torch.device("cpu"),
         [
             "algo",
-            "success",
+            "success (attempts)",
+            "success, paper procedure",
             "mean cost (rad)",
             "frames",
             "wall s",
@@ -108,7 +109,7 @@ def report(run_dirs: list[Path], title: str) -> list[dict]:
             f"first >= {TARGET:.0%} (time / frames)",
             "plan ms/query (single)",
             "plan ms/query (batch 1,000)",
-            "success, 8 attempts (other queries)",
+            "batch, paper procedure",
         ],
         rows,
     )

@@ -3,6 +3,7 @@
 import re
 
 import pytest
+import torch
 
 from mammrl.bench import collision
 from mammrl.bench import main as bench_main
@@ -19,6 +20,13 @@ def test_collision_benchmark_prints_table(capsys):
     assert "segment_valid" in out
     assert figures["torch@64"] > 0 and figures["mujoco@64"] > 0
     assert figures["ratio"] == pytest.approx(figures["torch@64"] / figures["mujoco@64"])
+
+
+def test_a_row_that_does_not_fit_the_header_is_an_error():
+    from mammrl.bench.common import print_table
+
+    with pytest.raises(ValueError, match=r"table row \['sac'\] has 3 cells for 2 columns"):
+        print_table("t", torch.device("cpu"), ["algo", "success"], [["sac", "0.9", "extra"]])
 
 
 def test_unknown_benchmark_and_command():
@@ -50,6 +58,8 @@ def test_learning_report_of_a_finished_run(tmp_path, capsys):
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.startswith("| sac |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
+    header = next(line for line in out.splitlines() if line.startswith("| algo |"))
+    assert len(cells) == len(header.strip("|").split("|")) == 11
     assert cells[1].endswith("(2)")  # success with the run's 2 attempts
     assert cells[7] == "not reached" or " s / " in cells[7]
     assert figures[0]["curve"] and figures[0]["deterministic"]
