@@ -26,15 +26,27 @@ from mammrl.envs import EnvConfig, make_query_set
 from mammrl.evaluation.core import evaluate_planners
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, PRMPlanner
 from mammrl.planners.reference import ReferencePlanner
+from mammrl.training.restore import restore_actor
 
-VARIANTS: dict[str, dict] = {
-    "paper": PAPER_PROCEDURE,
-    "+ samples": {**PAPER_PROCEDURE, "attempts": 4, "sampling": "always"},
-    "+ final approach": {**PAPER_PROCEDURE, "attempts": 4, "sampling": "always", "final_approach": True},
-    "+ exact moves": {"attempts": 4, "sampling": "always", "final_approach": True, "exact_moves": True},
-    "sample when stuck": {"attempts": 4, "sampling": "stuck", "final_approach": True, "exact_moves": True},
-    "... 8 attempts": {"attempts": 8, "sampling": "stuck", "final_approach": True, "exact_moves": True},
-}
+#: Each variant is the one above it with these options changed.
+STEPS: list[tuple[str, dict]] = [
+    ("paper", {}),
+    ("+ samples", {"attempts": 4, "sampling": "always"}),
+    ("+ final approach", {"final_approach": True}),
+    ("+ exact moves", {"exact_moves": True}),
+    ("sample when stuck", {"sampling": "stuck"}),
+    ("... 8 attempts", {"attempts": 8}),
+]
+
+
+def _cumulative(steps: list[tuple[str, dict]]) -> dict[str, dict]:
+    out, options = {}, dict(PAPER_PROCEDURE)
+    for name, change in steps:
+        options = out[name] = {**options, **change}
+    return out
+
+
+VARIANTS: dict[str, dict] = _cumulative(STEPS)
 
 
 def run(
@@ -44,9 +56,9 @@ def run(
     n_samples: int = 35_000,
     cache_dir: str | None = "outputs/prm_cache",
 ) -> dict[str, dict[str, float]]:
-    scene = PolicyPlanner.from_run(run_dir).scene
+    actor, scene, env_cfg, _ = restore_actor(run_dir)  # one actor for every variant
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
-    planners: dict = {name: PolicyPlanner.from_run(run_dir, **opts) for name, opts in VARIANTS.items()}
+    planners: dict = {name: PolicyPlanner(actor, scene, env_cfg, **opts) for name, opts in VARIANTS.items()}
     planners["prm"] = PRMPlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
     planners["reference"] = ReferencePlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
     ev = evaluate_planners(planners, scene, qs, batched=True)

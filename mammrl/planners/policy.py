@@ -115,6 +115,11 @@ class PolicyPlanner:
         )
         return {key: getattr(self, key) for key in keys}
 
+    @property
+    def follows_paper(self) -> bool:
+        """Whether this is the paper's procedure (``sampling`` and the like then do not act)."""
+        return all(getattr(self, key) == value for key, value in PAPER_PROCEDURE.items())
+
     @contextmanager
     def configured(self, **options: Any) -> Iterator[PolicyPlanner]:
         """Temporarily change settings (``with planner.configured(**PAPER_PROCEDURE): ...``)."""

@@ -90,7 +90,7 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
         "eval/path_cost": float(cost.mean()) if len(cost) else float("nan"),
         "eval/time_s": result.time_s,
     }
-    if planner.options != PAPER_PROCEDURE:
+    if not planner.follows_paper:
         with planner.configured(**PAPER_PROCEDURE):
             det = planner.plan(queries.start, queries.goal)
         det_cost = det.cost[det.success]

@@ -256,9 +256,12 @@ def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
 
 def test_planner_options_are_checked_and_restored(scene):
     p = planner(scene)
+    assert p.follows_paper
     with p.configured(attempts=3, final_approach=True):
-        assert p.attempts == 3 and p.final_approach
-    assert p.attempts == 1 and not p.final_approach
+        assert p.attempts == 3 and p.final_approach and not p.follows_paper
+    assert p.attempts == 1 and not p.final_approach and p.follows_paper
+    with p.configured(sampling="always"):  # acts only on extra attempts: still the paper's
+        assert p.follows_paper
     with pytest.raises(ValueError, match=r"unknown planner options \['attempt'\]"):
         with p.configured(attempt=2):
             pass
@@ -270,3 +273,15 @@ def test_planner_options_are_checked_and_restored(scene):
         PolicyPlanner(actor, scene, cfg, patience=0)
     with pytest.raises(ValueError, match="action_noise must be a positive number, got -0.1"):
         PolicyPlanner(actor, scene, cfg, action_noise=-0.1)
+
+
+def test_training_evaluation_adds_the_paper_procedure_only_when_it_differs(scene):
+    from mammrl.training.loop import evaluate
+
+    qs = make_query_set(scene, 8, seed=3, min_distance=0.0763)
+    p = planner(scene)
+    assert set(evaluate(p, qs)) == {"eval/success_rate", "eval/path_cost", "eval/time_s"}
+    p.final_approach = True
+    metrics = evaluate(p, qs)
+    assert {"eval/success_rate_deterministic", "eval/path_cost_deterministic"} <= set(metrics)
+    assert p.final_approach  # restored after the paper-procedure pass
