@@ -1,40 +1,10 @@
-# The paper's scene (shared/scene-reference.md): two 3-DOF OpenMANIPULATOR-X arms,
-# 35 cm apart along y, and a vertical bar between them. Metres and radians.
-# Frame chain, left to right: translate(pos) · rot · Rz(q) (the joint only where given).
-name: dual_arm
+# The paper's scene (docs/scene.md): two 3-DOF OpenMANIPULATOR-X arms, 35 cm apart along y,
+# and a vertical bar between them. Metres and radians.
+defaults:                              # Hydra's defaults list; mammrl.scene reads this same subset
+  - /arm_type@arm_types.omx3: omx3     # conf/arm_type/omx3.yaml becomes arm_types.omx3
+  - _self_                             # then this file's own keys, merged over the arm types
 
-arm_types:
-  omx3:
-    frames:
-      - name: F0                       # after joint 1
-        pos: [0.0, 0.0, 0.036]
-        joint: {axis: [0, 0, 1], range: [-2.443460952792061, 2.443460952792061]}  # [-140°, 140°]
-      - name: F1                       # after joint 2
-        pos: [0.0, 0.0, 0.0405]
-        rot: [[1, 0, 0], [0, 0, 1], [0, -1, 0]]                                  # Rx(-90°)
-        joint: {axis: [0, 0, 1], range: [-3.141592653589793, -0.7853981633974483]}  # [-180°, -45°]
-      - name: F2                       # after joint 3
-        pos: [0.128, 0.024, 0.0]
-        joint: {axis: [0, 0, 1], range: [0.7853981633974483, 2.6179938779914944]}  # [45°, 150°]
-      - name: F3                       # wrist, locked
-        pos: [0.124, 0.0, 0.0]
-    boxes:                             # centre in the frame, full size
-      - {name: base,       frame: base, center: [-0.012, 0.0, 0.017],  size: [0.0465, 0.0285, 0.034]}
-      - {name: link1,      frame: F0,   center: [0.0, 0.0, 0.027],     size: [0.0285, 0.037, 0.054]}
-      - {name: link2,      frame: F1,   center: [0.065, 0.0, 0.0],     size: [0.130, 0.028, 0.035]}
-      - {name: link2_block, frame: F1,  center: [0.125, 0.013, 0.0],   size: [0.034, 0.057, 0.037]}
-      - {name: link3,      frame: F2,   center: [0.063, 0.0, 0.0],     size: [0.146, 0.028, 0.035]}
-      - {name: gripper,    frame: F3,   center: [0.073, -0.005, 0.0],  size: [0.147, 0.068, 0.129]}
-    self_collision_pairs:
-      - [base, link2]
-      - [base, link2_block]
-      - [base, link3]
-      - [base, gripper]
-      - [link1, link2_block]
-      - [link1, link3]
-      - [link1, gripper]
-      - [link2, gripper]
-      - [link2_block, gripper]
+name: dual_arm
 
 arms:                                  # base poses; arm-arm box pairs are all checked
   - {name: arm1, type: omx3, pos: [0.0, 0.0, 0.0]}

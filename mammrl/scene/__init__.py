@@ -4,6 +4,7 @@ from mammrl.scene.scene import Scene, load_scene
 from mammrl.scene.spec import (
     SceneError,
     SceneSpec,
+    available_arm_types,
     available_scenes,
     load_scene_spec,
     parse_scene_spec,
@@ -13,6 +14,7 @@ __all__ = [
     "Scene",
     "SceneError",
     "SceneSpec",
+    "available_arm_types",
     "available_scenes",
     "load_scene",
     "load_scene_spec",

@@ -9,20 +9,19 @@ body names are ``<arm>`` for the base and ``<arm>_<frame>`` for each frame.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from dm_control import mjcf
 
 from mammrl.scene.spec import BASE_FRAME, SceneSpec
 
-__all__ = ["build_mjcf", "geom_name", "mat_to_quat"]
+__all__ = ["build_mjcf", "geom_name", "joint_name", "mat_to_quat", "qpos_addresses"]
 
 _ARM_RGBA = [(0.9, 0.6, 0.2, 1), (0.2, 0.6, 0.9, 1), (0.4, 0.8, 0.4, 1), (0.8, 0.4, 0.8, 1)]
 
 
 def mat_to_quat(rot) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix."""
-    import mujoco
-
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.asarray(rot, dtype=np.float64).reshape(-1))
     return quat
@@ -85,7 +84,7 @@ def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
             if f.joint is not None:
                 body.add(
                     "joint",
-                    name=f"{arm.name}_{f.name}",
+                    name=joint_name(f"{arm.name}/{f.name}"),
                     type="hinge",
                     axis=f.joint.axis,
                     range=(f.joint.low, f.joint.high),
@@ -110,19 +109,23 @@ def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
             ]
         )
 
-    def pair(g1, g2):
-        root.contact.add("pair", geom1=g1, geom2=g2)
-
-    for ai, arm in enumerate(spec.arms):
-        for i, j in spec.arm_types[arm.type].self_pairs:
-            pair(arm_geoms[ai][i], arm_geoms[ai][j])
-    for ai in range(len(spec.arms)):
-        for bi in range(ai + 1, len(spec.arms)):
-            for ga in arm_geoms[ai]:
-                for gb in arm_geoms[bi]:
-                    pair(ga, gb)
-    for gs in arm_geoms:
-        for g in gs:
-            for o in spec.obstacles:
-                pair(g, geoms[o.name])
+    box_geoms = [g for gs in arm_geoms for g in gs] + [geoms[o.name] for o in spec.obstacles]
+    for a, b in spec.checked_pairs():
+        root.contact.add("pair", geom1=box_geoms[a], geom2=box_geoms[b])
     return root
+
+
+def joint_name(scene_joint: str) -> str:
+    """The MJCF name of a scene joint ``<arm>/<frame>`` (as in ``SceneSpec.joints``): ``<arm>_<frame>``."""
+    return scene_joint.replace("/", "_")
+
+
+def qpos_addresses(model: mujoco.MjModel, joint_names: list[str]) -> np.ndarray:
+    """Indices into ``qpos`` of the scene joints ``<arm>/<frame>``, in the given order (that of q)."""
+    out = []
+    for name in joint_names:
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint_name(name))
+        if jid < 0:
+            raise KeyError(f"no joint named {joint_name(name)!r} (scene joint {name!r}) in the MJCF model")
+        out.append(model.jnt_qposadr[jid])
+    return np.array(out, dtype=np.int64)

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from mammrl.scene.mjcf import build_mjcf
+from mammrl.scene.mjcf import build_mjcf, qpos_addresses
 from mammrl.scene.spec import SceneSpec
 from mammrl.validation import as_batch
 
@@ -26,14 +26,8 @@ class MujocoChecker:
         self.spec = spec
         self.physics = mjcf.Physics.from_mjcf_model(build_mjcf(spec))
         self.model, self.data = self.physics.model.ptr, self.physics.data.ptr
-        names = [name.replace("/", "_") for name, _, _ in spec.joints()]
-        self.qpos_adr = np.array(
-            [
-                self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)]
-                for n in names
-            ]
-        )
-        self.dof = len(names)
+        self.qpos_adr = qpos_addresses(self.model, [name for name, _, _ in spec.joints()])
+        self.dof = len(self.qpos_adr)
         self._pairs = [
             (int(self.model.pair_geom1[i]), int(self.model.pair_geom2[i])) for i in range(self.model.npair)
         ]

@@ -70,7 +70,7 @@ class Scene:
         half = [np.asarray(b.size) / 2 for a in spec.arms for b in spec.arm_types[a.type].boxes]
         half += [np.asarray(o.size) / 2 for o in spec.obstacles]
         self.half_sizes = torch.tensor(np.array(half), dtype=dtype, device=self.device)
-        self.num_arm_boxes = len(self.box_info) - len(spec.obstacles)
+        self.num_arm_boxes = spec.box_offsets()[-1]
         self._half_t = self.half_sizes.T.contiguous()  # (3, K)
         self._obstacle_centres = torch.tensor(
             np.array([o.center for o in spec.obstacles]).reshape(-1, 3, 1), dtype=dtype, device=self.device
@@ -79,7 +79,7 @@ class Scene:
             np.array([o.rot for o in spec.obstacles]).reshape(-1, 3, 3, 1), dtype=dtype, device=self.device
         )
 
-        self.pairs = self._checked_pairs()
+        self.pairs = spec.checked_pairs()
         self.pair_names = [(self.box_names[a], self.box_names[b]) for a, b in self.pairs]
         self._check_static_pairs()
         lo, hi = self._reachable_aabbs()
@@ -104,10 +104,7 @@ class Scene:
     def _init_hot_path(self) -> None:
         """The collision kernel's own box order: the moving boxes (in the kinematics' hot-path
         order), then the static ones (bases, obstacles), whose geometry is computed once here."""
-        first, start = [], 0
-        for arm in self.spec.arms:
-            first.append(start)
-            start += len(self.spec.arm_types[arm.type].boxes)
+        first = self.spec.box_offsets()
         moving = [first[arm] + k for arm, k in self.kinematics.moving_boxes]
         assert all(not self.box_info[i].static for i in moving)
         static = [i for i in range(len(self.box_info)) if i not in set(moving)]
@@ -162,22 +159,6 @@ class Scene:
             lo.append((np.asarray(o.center) - ext)[None])
             hi.append((np.asarray(o.center) + ext)[None])
         return lo, hi
-
-    def _checked_pairs(self) -> list[tuple[int, int]]:
-        """Each arm's self pairs, all box pairs of every two arms, every arm box x every obstacle."""
-        first, start = [], 0
-        for arm in self.spec.arms:
-            first.append(start)
-            start += len(self.spec.arm_types[arm.type].boxes)
-        pairs = [
-            (first[ai] + i, first[ai] + j)
-            for ai, arm in enumerate(self.spec.arms)
-            for i, j in self.spec.arm_types[arm.type].self_pairs
-        ]
-        arm_of = [b.arm for b in self.box_info[:start]]
-        pairs += [(a, b) for a in range(start) for b in range(a + 1, start) if arm_of[a] != arm_of[b]]
-        pairs += [(a, start + o) for a in range(start) for o in range(len(self.spec.obstacles))]
-        return pairs
 
     def _can_touch(self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray]) -> bool:
         """False only if boxes a and b are disjoint for every q inside the limits. Boxes of one

@@ -4,18 +4,27 @@ A scene is m arms (each an instance of an arm *type* at a base pose), every arm 
 kinematic chain of frames (a fixed transform, then optionally one revolute joint about a
 local axis) with oriented boxes attached to its frames, plus static obstacle boxes.
 Units are metres and radians; rotations are 3x3 matrices (rows) or URDF ``rpy``.
+
+A scene file may take its arm types from ``conf/arm_type/<file>.yaml`` through a Hydra
+defaults list (``- /arm_type@arm_types.<name>: <file>`` and ``- _self_``). Hydra composes it
+when the scene is a config group of a run; :func:`parse_scene_spec` resolves the same subset
+itself, so a scene read by name or path equals the one Hydra puts in ``cfg.scene``.
 """
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
+import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+from omegaconf import DictConfig, OmegaConf
 
 from mammrl.paths import conf_dir
 
@@ -28,8 +37,10 @@ __all__ = [
     "ObstacleSpec",
     "SceneError",
     "SceneSpec",
+    "available_arm_types",
     "available_scenes",
     "load_scene_spec",
+    "parse_scene_spec",
 ]
 
 BASE_FRAME = "base"
@@ -112,6 +123,35 @@ class SceneSpec:
     def dof(self) -> int:
         return sum(self.arm_types[a.type].dof for a in self.arms)
 
+    def box_offsets(self) -> list[int]:
+        """Index of each arm's first box, then the number of arm boxes: boxes are numbered arm-major
+        (each arm's boxes in its type's order), then the obstacles."""
+        offsets = [0]
+        for arm in self.arms:
+            offsets.append(offsets[-1] + len(self.arm_types[arm.type].boxes))
+        return offsets
+
+    def checked_pairs(self) -> list[tuple[int, int]]:
+        """The box pairs a collision check tests, as box indices (see :meth:`box_offsets`), i < j:
+        each arm's self pairs, every box of one arm x every box of another, every arm box x
+        every obstacle. Obstacles are never checked against each other."""
+        first = self.box_offsets()
+        num_arm_boxes = first[-1]
+        arm_of = [ai for ai in range(len(self.arms)) for _ in range(first[ai], first[ai + 1])]
+        pairs = [
+            (first[ai] + i, first[ai] + j)
+            for ai, arm in enumerate(self.arms)
+            for i, j in self.arm_types[arm.type].self_pairs
+        ]
+        pairs += [
+            (a, b)
+            for a in range(num_arm_boxes)
+            for b in range(a + 1, num_arm_boxes)
+            if arm_of[a] != arm_of[b]
+        ]
+        pairs += [(a, num_arm_boxes + o) for a in range(num_arm_boxes) for o in range(len(self.obstacles))]
+        return pairs
+
     def joints(self) -> list[tuple[str, float, float]]:
         """(name ``<arm>/<frame>``, low, high) of every joint, in the order of q."""
         return [
@@ -124,26 +164,52 @@ class SceneSpec:
 
 # --------------------------------------------------------------------------- parsing helpers
 
+# The keys each level of a scene file may have; anything else is an error (a typo would
+# otherwise drop an obstacle, a rotation or a limit without a word).
+_KEYS = {
+    "scene": ("name", "arm_types", "arms", "obstacles", "sat_eps"),
+    "arm type": ("frames", "boxes", "self_collision_pairs"),
+    "frame": ("name", "pos", "rot", "rpy", "joint"),
+    "joint": ("axis", "range"),
+    "box": ("name", "frame", "center", "size"),
+    "arm": ("name", "type", "pos", "rot", "rpy"),
+    "obstacle": ("name", "center", "size", "rot", "rpy"),
+}
+_DEFAULTS = "defaults"  # the Hydra defaults list, present until the scene is composed
+_SELF = "_self_"
+_ARM_TYPE_ENTRY = re.compile(r"/arm_type@arm_types\.(\w+)")
+
 
 class _Ctx:
     """Carries the file name so that every error says where the bad field is."""
 
-    def __init__(self, source: str):
-        self.source = source
+    def __init__(self, source: str, note: str = ""):
+        self.source, self.note = source, note
 
     def fail(self, where: str, msg: str) -> SceneError:
-        return SceneError(f"scene file {self.source}: {where}: {msg}")
+        note = f" ({self.note})" if self.note else ""
+        return SceneError(f"scene file {self.source}: {where}: {msg}{note}")
 
-    def get(self, d: Any, key: str, where: str, default: Any = ...) -> Any:
+    def mapping(self, d: Any, where: str, level: str, extra: tuple[str, ...] = ()) -> dict:
+        """``d`` as a mapping whose keys are all known at ``level`` (``_KEYS``, plus ``extra``)."""
         if not isinstance(d, dict):
             raise self.fail(where, f"expected a mapping, got {type(d).__name__}")
+        known = [*_KEYS[level], *extra]
+        for key in d:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise self.fail(where, f"unknown key {key!r}{hint} (known keys: {sorted(known)})")
+        return d
+
+    def get(self, d: dict, key: str, where: str, default: Any = ...) -> Any:
         if key not in d:
             if default is ...:
                 raise self.fail(where, f"missing field {key!r}")
             return default
         return d[key]
 
-    def nonempty_list(self, d: Any, key: str, where: str, what: str) -> list:
+    def nonempty_list(self, d: dict, key: str, where: str, what: str) -> list:
         value = self.get(d, key, where)
         if not isinstance(value, list) or not value:
             raise self.fail(
@@ -151,13 +217,24 @@ class _Ctx:
             )
         return value
 
+    def number(self, value: Any, where: str, positive: bool = False) -> float:
+        try:
+            x = _as_float(value)
+        except (TypeError, ValueError):
+            raise self.fail(where, f"expected a number, got {value!r}") from None
+        if not math.isfinite(x):
+            raise self.fail(where, f"value must be finite, got {value!r}")
+        if positive and not x > 0:
+            raise self.fail(where, f"must be > 0, got {value!r}")
+        return x
+
     def vec(self, value: Any, where: str, n: int = 3, positive: bool = False) -> tuple:
         try:
-            arr = np.asarray(value, dtype=np.float64)
+            if not isinstance(value, list | tuple) or len(value) != n:
+                raise ValueError
+            arr = np.array([_as_float(x) for x in value])
         except (TypeError, ValueError):
             raise self.fail(where, f"expected {n} numbers, got {value!r}") from None
-        if arr.shape != (n,):
-            raise self.fail(where, f"expected {n} numbers, got {value!r}")
         if not np.all(np.isfinite(arr)):
             raise self.fail(where, f"values must be finite, got {value!r}")
         if positive and not np.all(arr > 0):
@@ -172,17 +249,23 @@ class _Ctx:
             r, p, y = self.vec(d["rpy"], f"{where}.rpy")
             mat = _rpy_matrix(r, p, y)
         elif has_rot:
-            try:
-                mat = np.asarray(d["rot"], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise self.fail(f"{where}.rot", f"expected a 3x3 matrix, got {d['rot']!r}") from None
-            if mat.shape != (3, 3):
-                raise self.fail(f"{where}.rot", f"expected a 3x3 matrix, got {d['rot']!r}")
+            rows = d["rot"]
+            if not isinstance(rows, list | tuple) or len(rows) != 3:
+                raise self.fail(f"{where}.rot", f"expected a 3x3 matrix (3 rows of 3 numbers), got {rows!r}")
+            mat = np.array([self.vec(row, f"{where}.rot[{i}]") for i, row in enumerate(rows)])
             if not np.allclose(mat @ mat.T, np.eye(3), atol=1e-9) or np.linalg.det(mat) < 0:
                 raise self.fail(f"{where}.rot", "must be a proper rotation matrix (orthonormal, det +1)")
         else:
             mat = np.eye(3)
         return tuple(tuple(float(x) for x in row) for row in mat)
+
+
+def _as_float(x: Any) -> float:
+    """A YAML scalar as a number: ints, floats, and numeric strings (PyYAML reads ``1e-6``,
+    without a dot, as a string; Hydra's loader reads it as a float). Booleans are not numbers."""
+    if isinstance(x, bool) or not isinstance(x, int | float | str):
+        raise TypeError(f"not a number: {x!r}")
+    return float(x)
 
 
 def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
@@ -194,7 +277,7 @@ def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def _name(ctx: _Ctx, d: Any, where: str, seen: set[str]) -> str:
+def _name(ctx: _Ctx, d: dict, where: str, seen: set[str]) -> str:
     name = ctx.get(d, "name", where)
     if not isinstance(name, str) or not name.replace("_", "").isalnum():
         raise ctx.fail(where, f"name must be an identifier (letters, digits, _), got {name!r}")
@@ -204,27 +287,32 @@ def _name(ctx: _Ctx, d: Any, where: str, seen: set[str]) -> str:
     return name
 
 
+def _parse_joint(ctx: _Ctx, j: Any, where: str) -> JointSpec:
+    j = ctx.mapping(j, where, "joint")
+    axis = np.asarray(ctx.vec(ctx.get(j, "axis", where), f"{where}.axis"))
+    if np.linalg.norm(axis) < 1e-9:
+        raise ctx.fail(f"{where}.axis", "axis must be non-zero")
+    axis = axis / np.linalg.norm(axis)
+    low, high = ctx.vec(ctx.get(j, "range", where), f"{where}.range", n=2)
+    if not low < high:
+        raise ctx.fail(f"{where}.range", f"expected low < high, got [{low}, {high}]")
+    return JointSpec(tuple(float(a) for a in axis), low, high)
+
+
 def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     where = f"arm_types.{type_name}"
+    d = ctx.mapping(d, where, "arm type")
     frames_raw = ctx.nonempty_list(d, "frames", where, "frames")
     names: set[str] = {BASE_FRAME}
     frames = []
     for i, f in enumerate(frames_raw):
         fw = f"{where}.frames[{i}]"
+        f = ctx.mapping(f, fw, "frame")
         name = _name(ctx, f, fw, names)
         pos = ctx.vec(ctx.get(f, "pos", fw), f"{fw}.pos")
         rot = ctx.rotation(f, fw)
-        joint = None
         j = ctx.get(f, "joint", fw, None)
-        if j is not None:
-            axis = np.asarray(ctx.vec(ctx.get(j, "axis", f"{fw}.joint"), f"{fw}.joint.axis"))
-            if np.linalg.norm(axis) < 1e-9:
-                raise ctx.fail(f"{fw}.joint.axis", "axis must be non-zero")
-            axis = axis / np.linalg.norm(axis)
-            low, high = ctx.vec(ctx.get(j, "range", f"{fw}.joint"), f"{fw}.joint.range", n=2)
-            if not low < high:
-                raise ctx.fail(f"{fw}.joint.range", f"expected low < high, got [{low}, {high}]")
-            joint = JointSpec(tuple(float(a) for a in axis), low, high)
+        joint = None if j is None else _parse_joint(ctx, j, f"{fw}.joint")
         frames.append(FrameSpec(name, pos, rot, joint))
     if not any(f.joint for f in frames):
         raise ctx.fail(f"{where}.frames", "an arm type needs at least one joint")
@@ -234,6 +322,7 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     boxes = []
     for i, b in enumerate(boxes_raw):
         bw = f"{where}.boxes[{i}]"
+        b = ctx.mapping(b, bw, "box")
         name = _name(ctx, b, bw, box_names)
         frame = ctx.get(b, "frame", bw)
         if frame not in names:
@@ -266,22 +355,101 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     return ArmTypeSpec(type_name, tuple(frames), tuple(boxes), tuple(sorted(pairs)))
 
 
+# --------------------------------------------------------------------------- arm-type files
+
+
+def available_arm_types() -> list[str]:
+    """Names of the arm-type files under ``conf/arm_type``, which scene files refer to."""
+    return sorted(p.stem for p in (conf_dir() / "arm_type").glob("*.yaml"))
+
+
+def _merge(base: dict, update: dict) -> dict:
+    """OmegaConf's merge on plain data, as Hydra composes: mappings merge key by key, anything
+    else (lists included) is replaced."""
+    out = dict(base)
+    for key, value in update.items():
+        both = isinstance(out.get(key), dict) and isinstance(value, dict)
+        out[key] = _merge(out[key], value) if both else value
+    return out
+
+
+def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path]]:
+    """Resolve the scene's defaults list as Hydra does, for the subset scene files use:
+    ``/arm_type@arm_types.<name>: <file>`` puts ``conf/arm_type/<file>.yaml`` at
+    ``arm_types.<name>``, ``_self_`` the file's own content (implicitly last, as in Hydra);
+    later entries merge over earlier ones. Returns the composed mapping and, per arm type
+    read from a file, that file."""
+    entries = data[_DEFAULTS]
+    if not isinstance(entries, list):
+        raise ctx.fail(_DEFAULTS, f"expected a list, got {entries!r}")
+    own = {k: v for k, v in data.items() if k != _DEFAULTS}
+    if _SELF not in entries:
+        entries = [*entries, _SELF]
+    composed: dict = {}
+    origins: dict[str, Path] = {}
+    for i, entry in enumerate(entries):
+        where = f"{_DEFAULTS}[{i}]"
+        if entry == _SELF:
+            if entries.index(_SELF) != i:
+                raise ctx.fail(where, f"{_SELF!r} is listed twice")
+            composed = _merge(composed, own)
+            continue
+        key, file = next(iter(entry.items())) if isinstance(entry, dict) and len(entry) == 1 else (None, None)
+        match = _ARM_TYPE_ENTRY.fullmatch(key) if isinstance(key, str) else None
+        if match is None or not isinstance(file, str):
+            raise ctx.fail(
+                where,
+                f"unsupported defaults entry {entry!r}; expected '/arm_type@arm_types.<name>: <file>' "
+                f"(<file> one of {available_arm_types()} under conf/arm_type) or {_SELF!r}",
+            )
+        name = match.group(1)
+        if name in origins:
+            raise ctx.fail(where, f"arm type {name!r} is listed twice")
+        if file not in available_arm_types():
+            raise ctx.fail(
+                where,
+                f"unknown arm type file {file!r}; expected one of {available_arm_types()} (conf/arm_type)",
+            )
+        path = conf_dir() / "arm_type" / f"{file}.yaml"
+        try:
+            content = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as e:
+            raise SceneError(f"arm type file {path}: not valid YAML: {e}") from None
+        composed = _merge(composed, {"arm_types": {name: content}})
+        origins[name] = path
+    return composed, origins
+
+
+# --------------------------------------------------------------------------- entry points
+
+
 def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
-    """Validate a scene mapping (as read from YAML) and build its :class:`SceneSpec`."""
+    """Validate a scene mapping and build its :class:`SceneSpec`: as read from a scene file (its
+    ``defaults`` list is resolved here) or as Hydra composed it (``cfg.scene``, plain or DictConfig)."""
     ctx = _Ctx(source)
-    if not isinstance(data, dict):
-        raise ctx.fail("top level", f"expected a mapping, got {type(data).__name__}")
+    if isinstance(data, DictConfig):
+        data = OmegaConf.to_container(data, resolve=True)
+    data = ctx.mapping(data, "top level", "scene", extra=(_DEFAULTS,))
+    origins: dict[str, Path] = {}
+    if _DEFAULTS in data:
+        data, origins = _compose(ctx, data)
     name = ctx.get(data, "name", "top level")
     types_raw = ctx.get(data, "arm_types", "top level")
     if not isinstance(types_raw, dict) or not types_raw:
         raise ctx.fail("arm_types", "expected a non-empty mapping of arm type name -> definition")
-    arm_types = {k: _parse_arm_type(ctx, k, v) for k, v in types_raw.items()}
+    arm_types = {
+        k: _parse_arm_type(
+            _Ctx(source, f"arm_types.{k} is read from {origins[k]}") if k in origins else ctx, k, v
+        )
+        for k, v in types_raw.items()
+    }
 
     arms_raw = ctx.nonempty_list(data, "arms", "top level", "arms")
     seen: set[str] = set()
     arms = []
     for i, a in enumerate(arms_raw):
         aw = f"arms[{i}]"
+        a = ctx.mapping(a, aw, "arm")
         arm_name = _name(ctx, a, aw, seen)
         typ = ctx.get(a, "type", aw)
         if typ not in arm_types:
@@ -294,6 +462,7 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
         raise ctx.fail("obstacles", "expected a list of boxes")
     for i, o in enumerate(obstacles_raw):
         ow = f"obstacles[{i}]"
+        o = ctx.mapping(o, ow, "obstacle")
         obstacles.append(
             ObstacleSpec(
                 _name(ctx, o, ow, seen),
@@ -302,7 +471,7 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
                 ctx.rotation(o, ow),
             )
         )
-    eps = float(ctx.get(data, "sat_eps", "top level", 1e-6))
+    eps = ctx.number(ctx.get(data, "sat_eps", "top level", 1e-6), "sat_eps", positive=True)
     return SceneSpec(str(name), arm_types, tuple(arms), tuple(obstacles), eps, source)
 
 

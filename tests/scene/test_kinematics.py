@@ -24,7 +24,7 @@ RX_M90 = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dty
 
 
 def reference_frames(q, y_base):
-    """shared/scene-reference.md, written out: F0..F3 of one arm as 4x4 transforms."""
+    """The paper's frame chain (docs/scene.md), written out: F0..F3 of one arm as 4x4 transforms."""
     f0 = _tr(0, y_base, 0.036) @ _rz(q[0])
     f1 = f0 @ _tr(0, 0, 0.0405) @ RX_M90 @ _rz(q[1])
     f2 = f1 @ _tr(0.128, 0.024, 0) @ _rz(q[2])

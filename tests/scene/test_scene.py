@@ -243,8 +243,7 @@ def test_mixed_arm_types_in_one_scene():
     from mammrl.scene import parse_scene_spec
 
     three = yaml.safe_load((conf_dir() / "scene" / "dual_arm.yaml").read_text())
-    four = yaml.safe_load((conf_dir() / "scene" / "dual_arm_4dof.yaml").read_text())
-    three["arm_types"]["omx4"] = four["arm_types"]["omx4"]
+    three["defaults"].insert(1, {"/arm_type@arm_types.omx4": "omx4"})
     three["arms"] = [
         {"name": "left", "type": "omx4", "pos": [0, 0, 0]},
         three["arms"][1],

@@ -1,21 +1,38 @@
-"""The scene files: the default reproduces shared/scene-reference.md; bad files fail clearly."""
+"""The scene files: the default reproduces the paper's scene (docs/scene.md); bad files fail
+clearly; arm types come from conf/arm_type exactly as Hydra composes them."""
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from hydra import compose, initialize_config_dir
 
 from mammrl.paths import conf_dir
-from mammrl.scene import SceneError, load_scene, load_scene_spec, parse_scene_spec
+from mammrl.scene import SceneError, available_scenes, load_scene, load_scene_spec, parse_scene_spec
 from tests.conftest import SCENES
 
 RX_M90 = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
 
 
+def _raw(name: str) -> dict:
+    return yaml.safe_load((conf_dir() / "scene" / f"{name}.yaml").read_text())
+
+
 def _dual_arm_dict():
-    return yaml.safe_load((conf_dir() / "scene" / "dual_arm.yaml").read_text())
+    """dual_arm.yaml with its arm type written in place of its defaults list."""
+    data = _raw("dual_arm")
+    assert data.pop("defaults") == [{"/arm_type@arm_types.omx3": "omx3"}, "_self_"]
+    data["arm_types"] = {"omx3": yaml.safe_load((conf_dir() / "arm_type" / "omx3.yaml").read_text())}
+    return data
+
+
+def _write(tmp_path: Path, data: dict, name: str = "bad.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
 
 
 def test_dual_arm_matches_reference_tables():
@@ -157,3 +174,215 @@ def test_fingerprint_ignores_the_source_but_not_the_geometry(tmp_path: Path):
     data["obstacles"][0]["center"] = [0.25, 0.18, 0.51]
     c = parse_scene_spec(data, "moved bar")
     assert c != a and c.fingerprint() != a.fingerprint()
+
+
+# --------------------------------------------------------------------------- unknown keys and numbers
+
+
+def _omx3(d):
+    return d["arm_types"]["omx3"]
+
+
+@pytest.mark.parametrize(
+    "mutate,message",
+    [
+        (
+            lambda d: d.update(obstacle=d.pop("obstacles")),
+            r"top level: unknown key 'obstacle'; did you mean 'obstacles'\?",
+        ),
+        (
+            lambda d: d["obstacles"][0].update(rpyy=[0, 0, 0.5]),
+            r"obstacles\[0\]: unknown key 'rpyy'; did you mean 'rpy'\? "
+            r"\(known keys: \['center', 'name', 'rot', 'rpy', 'size'\]\)",
+        ),
+        (
+            lambda d: _omx3(d)["frames"][0]["joint"].update(limit=[-1, 1]),
+            r"arm_types\.omx3\.frames\[0\]\.joint: unknown key 'limit' \(known keys: \['axis', 'range'\]\)",
+        ),
+        (
+            lambda d: _omx3(d)["boxes"][1].update(centre=_omx3(d)["boxes"][1].pop("center")),
+            r"arm_types\.omx3\.boxes\[1\]: unknown key 'centre'; did you mean 'center'\?",
+        ),
+        (
+            lambda d: _omx3(d).update(self_colision_pairs=_omx3(d).pop("self_collision_pairs")),
+            r"arm_types\.omx3: unknown key 'self_colision_pairs'; did you mean 'self_collision_pairs'\?",
+        ),
+        (
+            lambda d: _omx3(d)["frames"][3].update(jiont={"axis": [0, 0, 1], "range": [-1.7, 1.97]}),
+            r"arm_types\.omx3\.frames\[3\]: unknown key 'jiont'; did you mean 'joint'\?",
+        ),
+        (lambda d: d["arms"][1].update(ryp=[0, 0, 1]), r"arms\[1\]: unknown key 'ryp'; did you mean 'rpy'\?"),
+        (lambda d: d.update(sat_eps="abc"), r"sat_eps: expected a number, got 'abc'"),
+        (lambda d: d.update(sat_eps=-1.0), r"sat_eps: must be > 0, got -1\.0"),
+        (lambda d: d.update(sat_eps=0), r"sat_eps: must be > 0, got 0"),
+        (lambda d: d.update(sat_eps=float("inf")), r"sat_eps: value must be finite"),
+        (lambda d: d.update(sat_eps=[1e-6]), r"sat_eps: expected a number, got \[1e-06\]"),
+        (lambda d: d["arms"][0].update(pos=[0, True, 0]), r"arms\[0\]\.pos: expected 3 numbers"),
+        (
+            lambda d: _omx3(d)["frames"][1].update(rot=[[1, 0, 0], [0, 0, "x"], [0, -1, 0]]),
+            r"rot\[1\]: expected 3 numbers",
+        ),
+    ],
+)
+def test_unknown_keys_and_bad_numbers_name_the_file_and_place(tmp_path: Path, mutate, message):
+    data = _dual_arm_dict()
+    mutate(data)
+    path = _write(tmp_path, data)
+    with pytest.raises(SceneError, match=message) as err:
+        load_scene_spec(path)
+    assert str(err.value).startswith(f"scene file {path}: ")
+
+
+def test_unknown_key_in_a_composed_config_dict():
+    """cfg.scene as Hydra composes it goes through the same checks."""
+    data = _dual_arm_dict()
+    data["obstacles"][1]["sizes"] = data["obstacles"][1].pop("size")
+    with pytest.raises(SceneError, match=r"scene file run config: obstacles\[1\]: unknown key 'sizes'"):
+        parse_scene_spec(data, "run config")
+
+
+@pytest.mark.parametrize("eps", [1e-12, "1e-6"])
+def test_small_and_string_sat_eps_are_numbers(tmp_path: Path, eps):
+    """A tiny positive eps is fine; PyYAML reads ``1e-6`` (no dot) as a string, Hydra as a float."""
+    data = _dual_arm_dict()
+    data["sat_eps"] = eps
+    assert load_scene_spec(_write(tmp_path, data)).sat_eps == float(eps)
+
+
+# --------------------------------------------------------------------------- arm-type files
+
+
+def test_scene_files_refer_to_one_arm_type_file():
+    """No shipped scene writes an arm type out: each takes it from conf/arm_type."""
+    for name in available_scenes():
+        raw = _raw(name)
+        assert "arm_types" not in raw, name
+        assert raw["defaults"][-1] == "_self_"
+    omx3 = load_scene_spec("dual_arm").arm_types["omx3"]
+    assert (
+        load_scene_spec("triple_arm").arm_types["omx3"]
+        == load_scene_spec("dual_arm_free").arm_types["omx3"]
+        == omx3
+    )
+    omx4 = load_scene_spec("dual_arm_4dof").arm_types["omx4"]
+    assert omx4.boxes == omx3.boxes and omx4.dof == omx3.dof + 1
+
+
+def test_unknown_arm_type_file_is_named(tmp_path: Path):
+    data = _raw("dual_arm")
+    data["defaults"][0] = {"/arm_type@arm_types.omx3": "omx9"}
+    path = _write(tmp_path, data)
+    with pytest.raises(
+        SceneError, match=r"defaults\[0\]: unknown arm type file 'omx9'; expected one of \['omx3', 'omx4'\]"
+    ) as err:
+        load_scene_spec(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "entry,message",
+    [
+        ({"/arm_type@omx3": "omx3"}, "unsupported defaults entry"),
+        ({"/arm_type": "omx3"}, "unsupported defaults entry"),
+        ({"/scene@arm_types.omx3": "dual_arm"}, "unsupported defaults entry"),
+        ({"override /arm_type@arm_types.omx3": "omx3"}, "unsupported defaults entry"),
+        ({"/arm_type@arm_types.omx3": None}, "unsupported defaults entry"),
+        ("omx3", "unsupported defaults entry"),
+        ("_self_", "'_self_' is listed twice"),
+        ({"/arm_type@arm_types.omx3": "omx4"}, "arm type 'omx3' is listed twice"),
+    ],
+)
+def test_bad_defaults_entry_is_named(tmp_path: Path, entry, message):
+    data = _raw("dual_arm")
+    data["defaults"].append(entry)
+    with pytest.raises(SceneError, match=rf"defaults\[2\]: {message}") as err:
+        load_scene_spec(_write(tmp_path, data))
+    if "unsupported" in message:
+        assert "'/arm_type@arm_types.<name>: <file>'" in str(err.value) and repr(entry) in str(err.value)
+
+
+def test_defaults_must_be_a_list(tmp_path: Path):
+    data = _raw("dual_arm")
+    data["defaults"] = {"/arm_type@arm_types.omx3": "omx3"}
+    with pytest.raises(SceneError, match=r"defaults: expected a list"):
+        load_scene_spec(_write(tmp_path, data))
+
+
+def _conf_copy(tmp_path: Path, monkeypatch) -> Path:
+    conf = tmp_path / "conf"
+    shutil.copytree(conf_dir(), conf)
+    monkeypatch.setenv("MAMMRL_CONF_DIR", str(conf))
+    return conf
+
+
+def test_error_in_an_arm_type_file_names_that_file(tmp_path: Path, monkeypatch):
+    conf = _conf_copy(tmp_path, monkeypatch)
+    arm_type = conf / "arm_type" / "omx3.yaml"
+    data = yaml.safe_load(arm_type.read_text())
+    data["frames"][2]["joint"]["limit"] = data["frames"][2]["joint"].pop("range")
+    arm_type.write_text(yaml.safe_dump(data))
+    with pytest.raises(SceneError, match=r"frames\[2\]\.joint: unknown key 'limit'") as err:
+        load_scene_spec("triple_arm")
+    assert str(conf / "scene" / "triple_arm.yaml") in str(err.value)
+    assert f"arm_types.omx3 is read from {arm_type}" in str(err.value)
+
+
+def _hydra_scene(name: str):
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose("config", overrides=[f"scene={name}"]).scene
+
+
+@pytest.mark.parametrize("name", available_scenes())
+def test_hydra_composes_the_same_scene(name):
+    """cfg.scene (Hydra's composition, saved with every run) is the scene load_scene_spec reads."""
+    composed = _hydra_scene(name)
+    assert "defaults" not in composed
+    spec = parse_scene_spec(composed)
+    assert spec == load_scene_spec(name)
+    assert spec.fingerprint() == load_scene_spec(name).fingerprint()
+
+
+@pytest.mark.parametrize("order", ["self_last", "self_first", "implicit"])
+def test_defaults_merge_like_hydra(tmp_path: Path, monkeypatch, order):
+    """The scene's own keys merge over the arm-type file where ``_self_`` comes later (or is left
+    out), and under it where ``_self_`` comes first, as in Hydra."""
+    conf = _conf_copy(tmp_path, monkeypatch)
+    entries = {
+        "self_last": [{"/arm_type@arm_types.omx3": "omx3"}, "_self_"],
+        "self_first": ["_self_", {"/arm_type@arm_types.omx3": "omx3"}],
+        "implicit": [{"/arm_type@arm_types.omx3": "omx3"}],
+    }[order]
+    data = _raw("dual_arm")
+    data["name"] = "custom"
+    data["defaults"] = [*entries, {"/arm_type@arm_types.wide": "omx4"}]
+    data["arm_types"] = {"omx3": {"self_collision_pairs": [["base", "gripper"]]}}
+    data["arms"][1]["type"] = "wide"
+    (conf / "scene" / "custom.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    ours = load_scene_spec("custom")
+    assert ours == parse_scene_spec(_hydra_scene("custom"))
+    assert ours.arm_types["wide"].dof == 4 and [a.type for a in ours.arms] == ["omx3", "wide"]
+    expected = 9 if order == "self_first" else 1
+    assert len(ours.arm_types["omx3"].self_pairs) == expected
+
+
+# --------------------------------------------------------------------------- which pairs are checked
+
+
+def test_checked_pairs_by_name():
+    """Self pairs of each arm, every box of one arm x every box of another, arm boxes x obstacles."""
+    spec = load_scene_spec("triple_arm")
+    omx3 = spec.arm_types["omx3"]
+    names = [f"{arm.name}/{b.name}" for arm in spec.arms for b in omx3.boxes] + [
+        o.name for o in spec.obstacles
+    ]
+    got = {frozenset((names[a], names[b])) for a, b in spec.checked_pairs()}
+    boxes = {arm.name: [f"{arm.name}/{b.name}" for b in omx3.boxes] for arm in spec.arms}
+    expected = {
+        frozenset((f"{arm}/{omx3.boxes[i].name}", f"{arm}/{omx3.boxes[j].name}"))
+        for arm in boxes
+        for i, j in omx3.self_pairs
+    }
+    expected |= {frozenset((a, b)) for x in boxes for y in boxes if x < y for a in boxes[x] for b in boxes[y]}
+    expected |= {frozenset((a, o.name)) for x in boxes for a in boxes[x] for o in spec.obstacles}
+    assert got == expected and len(spec.checked_pairs()) == len(expected) == 3 * 9 + 3 * 36 + 18 * 2
+    assert spec.box_offsets() == [0, 6, 12, 18]
