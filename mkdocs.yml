@@ -9,7 +9,9 @@ nav:
   - Installation: installation.md
   - Quickstart: quickstart.md
   - The MDP and the scene format: mdp.md
+  - The paper's scene and constants: scene.md
   - Configuration reference: configuration.md
+  - Metrics: metrics.md
   - How the learned planner plans: planning.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md

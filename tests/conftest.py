@@ -8,7 +8,7 @@ os.environ.setdefault("WANDB_MODE", "offline")
 import pytest  # noqa: E402
 import torch  # noqa: E402
 
-from mammrl.scene import available_scenes, load_scene  # noqa: E402
+from mammrl.scene import load_scene  # noqa: E402
 
 SCENES = ["dual_arm", "dual_arm_free", "dual_arm_4dof", "triple_arm"]
 
@@ -31,7 +31,3 @@ def dual_arm():
 @pytest.fixture(scope="session")
 def dual_arm64():
     return load_scene("dual_arm", dtype=torch.float64)
-
-
-def test_shipped_scenes_are_listed():
-    assert set(SCENES) <= set(available_scenes())

@@ -65,11 +65,9 @@ class Algorithm(abc.ABC):
             o.step()
 
     def compile(self) -> None:  # noqa: B027 - optional
-        """Compile the update's hot functions with ``torch.compile`` (measured 1.28x on the
-        2-core CPU for 256x256 networks at batch 256, after a ~35 s first call)."""
-
-    def on_collect(self, frames: int) -> None:  # noqa: B027 - optional hook
-        """Called after each collected batch (e.g. to anneal exploration noise)."""
+        """Compile the update's hot functions with ``torch.compile``: faster updates once the
+        first, slow call has compiled them (docs/tuning.md has the figures). The default
+        leaves the update eager."""
 
     def state_dict(self) -> dict[str, Any]:
         return {

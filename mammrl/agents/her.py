@@ -12,7 +12,8 @@ episode, taken after step t' (the ``next`` achieved goal of step t'):
 - ``episode``: t' uniform in [0, T-1],
 
 and its reward and termination come from the MDP's own goal test for the new goal
-(``||achieved_{t+1} - goal'|| <= eta * alpha``: reward 0 and terminated, else -1).
+(:func:`mammrl.envs.goal_reached` and :func:`mammrl.envs.goal_reward`, the functions the
+environment steps with): reward 0 and terminated when reached, else -1.
 
 Every stored transition carries its provenance: ``episode`` (a running id), ``step`` (t)
 and ``goal_step`` (t', or -1 for the original goal). The replay capacity counts stored
@@ -27,6 +28,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
+
+from mammrl.envs.mammdp import goal_reached, goal_reward
 
 __all__ = ["HERConfig", "HindsightReplay", "STRATEGIES"]
 
@@ -169,11 +172,8 @@ class HindsightReplay:
             goal = torch.gather(
                 ep["next_achieved_goal"], 1, goal_step.unsqueeze(-1).expand_as(ep["next_achieved_goal"])
             )
-            reached = (
-                torch.linalg.vector_norm(ep["next_achieved_goal"] - goal, dim=-1, keepdim=True) <= self.tol
-            )
-            reward = torch.where(reached, 0.0, -1.0).to(ep["next_reward"].dtype)
-            terminated = reached
+            terminated = goal_reached(ep["next_achieved_goal"], goal, self.tol).unsqueeze(-1)
+            reward = goal_reward(terminated, ep["next_reward"].dtype)
             gstep = goal_step
         truncated = ep["next_truncated"] & ~terminated
         out = TensorDict(

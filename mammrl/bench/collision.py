@@ -1,7 +1,7 @@
 """Collision-checking speed: the torch checker against the MuJoCo reference, same run.
 
-Target (issue 2): on the 2-core CPU, the torch checker at batch 65,536 at least 5x the
-MuJoCo reference's configurations per second.
+The last line compares the two at the largest batch with the target for a 2-core CPU: the
+torch checker at batch 65,536 at least 5x the MuJoCo reference's configurations per second.
 """
 
 from __future__ import annotations

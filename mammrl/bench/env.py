@@ -1,8 +1,9 @@
 """Environment speed: steps per second of the batched torch env against the dm_control
 backend, same run, through ``step_and_maybe_reset`` (what a collector calls).
 
-Targets (issue 3): the batched env at N = 4,096 at least 100x the dm_control backend's
-steps per second, and at least 10^5 steps per second on the 2-core CPU.
+The last line compares the batched env at the largest N with the targets for a 2-core CPU:
+at N = 4,096 at least 100x the dm_control backend's steps per second, and at least 10^5
+steps per second.
 """
 
 from __future__ import annotations

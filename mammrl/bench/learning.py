@@ -1,9 +1,10 @@
-"""Learning targets: train each algorithm with a preset for a wall-clock budget, then report
+"""Learning speed: train each algorithm with a preset for a wall-clock budget, then report
 success on the held-out queries against wall time and frames, and planning time per query.
 
-Target (issue 4): ``preset=fast algo=sac`` on dual_arm reaches >= 95% success on 1,000
-held-out queries within 30 minutes on the 2-core CPU; sac_no_entropy and td3 get the same
-budget. Runs go to ``<out>/<algo>`` (a normal run directory each: metrics.csv, checkpoints).
+The table's "first >= 95%" column is the target: ``preset=fast algo=sac`` on dual_arm should
+reach 95% success on 1,000 held-out queries within 30 minutes on a 2-core CPU;
+sac_no_entropy and td3 get the same budget. Runs go to ``<out>/<algo>`` (a normal run
+directory each: metrics.csv, checkpoints).
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50, **opti
 
 def summarize(run_dir: Path) -> tuple[list[str], dict]:
     """The table row and the raw figures of one finished run directory."""
+    from mammrl.agents.checkpoint import load_checkpoint
     from mammrl.planners import PAPER_PROCEDURE
-    from mammrl.training.checkpoint import load_checkpoint
 
     state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
     cfg = state["config"]

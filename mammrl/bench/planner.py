@@ -1,4 +1,4 @@
-"""The learned planner's procedure, ablated on one trained run (issue 5, docs/planning.md).
+"""The learned planner's procedure, ablated on one trained run (docs/planning.md).
 
 Every variant plans the same held-out queries (the evaluation stream of the seed, as
 ``python -m mammrl.evaluate``), batched, beside PRM and the near-optimal reference; costs,
@@ -21,12 +21,12 @@ import argparse
 import numpy as np
 import torch
 
+from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import print_table
 from mammrl.envs import EnvConfig, make_query_set
 from mammrl.evaluation.core import evaluate_planners
-from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, PRMPlanner
-from mammrl.planners.reference import ReferencePlanner
-from mammrl.training.restore import restore_actor
+from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference
+from mammrl.planners.prm import DEFAULT_CACHE_DIR
 
 #: Each variant is the one above it with these options changed.
 STEPS: list[tuple[str, dict]] = [
@@ -54,13 +54,13 @@ def run(
     queries: int = 100,
     seed: int = 0,
     n_samples: int = 35_000,
-    cache_dir: str | None = "outputs/prm_cache",
+    cache_dir: str | None = DEFAULT_CACHE_DIR,
 ) -> dict[str, dict[str, float]]:
     actor, scene, env_cfg, _ = restore_actor(run_dir)  # one actor for every variant
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
     planners: dict = {name: PolicyPlanner(actor, scene, env_cfg, **opts) for name, opts in VARIANTS.items()}
-    planners["prm"] = PRMPlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
-    planners["reference"] = ReferencePlanner(scene, cache_dir=cache_dir, n_samples=n_samples)
+    planners["prm"] = make_prm(scene, {"n_samples": n_samples}, cache_dir)
+    planners["reference"] = make_reference(scene, {"n_samples": n_samples}, cache_dir)
     ev = evaluate_planners(planners, scene, qs, batched=True)
     summary = ev.summarize()
     common = next(iter(summary.values()))["common_queries"]

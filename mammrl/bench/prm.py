@@ -1,7 +1,8 @@
-"""PRM speed on dual_arm: roadmap build time and per-query time (issue 5).
+"""PRM speed: roadmap build time and per-query time.
 
-Targets on the 2-core CPU, 35,000 samples: build under 60 s, query under 50 ms.
-The roadmap is built fresh (no cache) and then queried one query at a time and batched.
+The roadmap is built fresh (no cache), then queried one query at a time and batched. The
+last line compares build and single-query times with the targets for the paper's 35,000
+samples on a 2-core CPU: build under 60 s, a query under 50 ms.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import time
 import torch
 
 from mammrl.bench.common import print_table
-from mammrl.envs import make_query_set
-from mammrl.planners.prm import PRMPlanner
+from mammrl.envs import EnvConfig, make_query_set
+from mammrl.planners import make_prm
 from mammrl.scene import load_scene
 
 BUILD_TARGET_S, QUERY_TARGET_S = 60.0, 0.050
@@ -24,11 +25,11 @@ def run(
     scene_name: str = "dual_arm", n_samples: int = 35_000, k: int = 10, queries: int = 100
 ) -> dict[str, float]:
     scene = load_scene(scene_name)
-    prm = PRMPlanner(scene, cache_dir=None, n_samples=n_samples, k=k)
+    prm = make_prm(scene, {"n_samples": n_samples, "k": k}, cache_dir=None)
     t0 = time.perf_counter()
     rm = prm.roadmap
     build = time.perf_counter() - t0
-    qs = make_query_set(scene, queries, seed=0, min_distance=0.2 * 0.3813)
+    qs = make_query_set(scene, queries, seed=0, min_distance=EnvConfig.from_file().goal_tolerance)
     singles = [prm.plan(qs.start[i : i + 1], qs.goal[i : i + 1]) for i in range(queries)]
     single = statistics.median(r.time_s for r in singles)
     batch = prm.plan(qs.start, qs.goal)

@@ -2,7 +2,19 @@
 
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.factory import make_env
-from mammrl.envs.mammdp import MAMEnv
+from mammrl.envs.mammdp import MAMEnv, goal_reached, goal_reward
 from mammrl.envs.queries import QuerySet, check_queries, make_query_set
+from mammrl.envs.sampling import Stream, stream_generator
 
-__all__ = ["EnvConfig", "MAMEnv", "QuerySet", "check_queries", "make_env", "make_query_set"]
+__all__ = [
+    "EnvConfig",
+    "MAMEnv",
+    "QuerySet",
+    "Stream",
+    "check_queries",
+    "goal_reached",
+    "goal_reward",
+    "make_env",
+    "make_query_set",
+    "stream_generator",
+]

@@ -21,9 +21,10 @@ from dm_env import specs
 from torchrl.envs import DMControlWrapper
 
 from mammrl.envs.config import EnvConfig
+from mammrl.envs.mammdp import goal_reached
 from mammrl.envs.queries import check_queries
 from mammrl.scene import Scene
-from mammrl.scene.mjcf import build_mjcf
+from mammrl.scene.mjcf import build_mjcf, qpos_addresses
 from mammrl.validation import as_batch
 
 __all__ = ["DMControlMAMEnv", "MAMTask", "make_dm_control_env"]
@@ -51,10 +52,7 @@ class MAMTask(base.Task):
 
     def _set(self, physics, q: np.ndarray) -> None:
         if self._adr is None:
-            m = physics.model.ptr
-            self._adr = np.array(
-                [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in self._joint_names]
-            )
+            self._adr = qpos_addresses(physics.model.ptr, self._joint_names)
         physics.data.qpos[self._adr] = q
         physics.data.qvel[:] = 0
         mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
@@ -112,7 +110,8 @@ class MAMTask(base.Task):
         self._set(physics, self._q)  # the physics step must not move the arms
 
     def _reached(self) -> bool:
-        return float(np.linalg.norm(self._q - self._goal)) <= self.config.goal_tolerance
+        q, goal = torch.from_numpy(self._q), torch.from_numpy(self._goal)
+        return bool(goal_reached(q, goal, self.config.goal_tolerance))
 
     def get_observation(self, physics) -> collections.OrderedDict:
         return collections.OrderedDict(
@@ -159,7 +158,6 @@ def make_dm_control_env(scene: Scene, config: EnvConfig, seed: int = 0) -> DMCon
     root = build_mjcf(scene.spec)
     physics = mjcf.Physics.from_mjcf_model(root)
     names, low, high = zip(*scene.spec.joints(), strict=True)  # float64 limits, as written in the file
-    names = [n.replace("/", "_") for n in names]
     task = MAMTask(names, low, high, config, random=np.random.RandomState(seed))
     env = control.Environment(physics, task, n_sub_steps=1)  # the task keeps its own step limit
     torchrl_env = DMControlMAMEnv(env, scene)

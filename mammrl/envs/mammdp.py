@@ -1,7 +1,7 @@
 """The multi-arm manipulator MDP (MAMMDP) as a batched TorchRL environment.
 
 N independent episodes are stepped in one set of tensor operations with the scene's torch
-checker. One step, per episode (shared/scene-reference.md):
+checker. One step, per episode (docs/scene.md has the paper's constants):
 
 1. project the action onto the unit L2 ball: a <- a / max(1, ||a||);
 2. q_hat = q + alpha * a + N(0, noise_std^2 I);
@@ -10,6 +10,10 @@ checker. One step, per episode (shared/scene-reference.md):
 4. if any check fails the arm stays at q (``blocked``), else q <- q_hat;
 5. reward 0 and ``terminated`` when ||q - q_goal|| <= eta * alpha, else -1;
    ``truncated`` after ``max_steps`` steps without reaching the goal.
+
+Step 5 is :func:`goal_reached` and :func:`goal_reward`, the one definition of the goal
+test and the reward: HER's relabelling and the dm_control task use them too, so that a
+relabelled transition gets exactly the reward the environment would have given.
 
 Each step also reports ``success`` (the goal test) and ``path_length`` (the geometric
 length of the path executed so far in this episode), so that a finished episode's entry
@@ -27,10 +31,21 @@ from torchrl.envs import EnvBase
 
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.queries import check_queries
-from mammrl.envs.sampling import TRAIN_STREAM, sample_queries, stream_generator
+from mammrl.envs.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 
-__all__ = ["MAMEnv"]
+__all__ = ["MAMEnv", "goal_reached", "goal_reward"]
+
+
+def goal_reached(q: torch.Tensor, goal: torch.Tensor, tolerance: float) -> torch.Tensor:
+    """The MDP's goal test: bool (...), ||q - goal|| <= tolerance over the last dimension
+    (tolerance = eta * alpha, ``EnvConfig.goal_tolerance``); a point on the boundary counts."""
+    return torch.linalg.vector_norm(q - goal, dim=-1) <= tolerance
+
+
+def goal_reward(reached: torch.Tensor, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """The MDP's sparse reward for the result of :func:`goal_reached`: 0 where reached, else -1."""
+    return torch.where(reached, 0.0, -1.0).to(dtype)
 
 
 class MAMEnv(EnvBase):
@@ -85,7 +100,7 @@ class MAMEnv(EnvBase):
 
     def _set_seed(self, seed: int | None) -> None:
         """Seed the reset draws and the transition noise (the training stream of ``seed``)."""
-        self._generator = stream_generator(0 if seed is None else seed, TRAIN_STREAM, self.device)
+        self._generator = stream_generator(0 if seed is None else seed, Stream.TRAIN, self.device)
 
     # ------------------------------------------------------------------ reset
 
@@ -147,10 +162,10 @@ class MAMEnv(EnvBase):
         self._q = torch.where(ok.unsqueeze(-1), q_hat, q)
         self._path = self._path + torch.where(ok, torch.linalg.vector_norm(move, dim=-1), 0.0)
         self._steps = self._steps + 1
-        reached = torch.linalg.vector_norm(self._q - self._goal, dim=-1) <= cfg.goal_tolerance
+        reached = goal_reached(self._q, self._goal, cfg.goal_tolerance)
         truncated = (self._steps >= cfg.max_steps) & ~reached
         self._done = torch.stack((reached | truncated, reached, truncated), dim=-1)
-        reward = torch.where(reached, 0.0, -1.0).to(q.dtype)
+        reward = goal_reward(reached, q.dtype)
         return self._output(~ok, reward)
 
     def _move_valid(self, q: torch.Tensor, move: torch.Tensor) -> torch.Tensor:

@@ -1,25 +1,45 @@
-"""Batched rejection sampling of valid configurations and of start/goal queries.
+"""Batched rejection sampling of valid configurations and of start/goal queries, and the
+random streams of a seed.
 
-Random streams: training draws (the environment's resets) and evaluation query sets come
-from different, independent streams of the same seed (``numpy.random.SeedSequence``
-with distinct keys), so an evaluation set never reuses anything training draws.
+Every consumer of randomness that must not overlap another draws from its own stream of
+the seed (:class:`Stream`, ``numpy.random.SeedSequence`` keyed by seed and stream), so for
+instance an evaluation query set never reuses anything training draws.
 """
 
 from __future__ import annotations
+
+from enum import IntEnum
 
 import numpy as np
 import torch
 
 from mammrl.scene import Scene
 
-__all__ = ["TRAIN_STREAM", "EVAL_STREAM", "sample_queries", "sample_valid", "stream_generator"]
+__all__ = ["Stream", "sample_queries", "sample_valid", "stream_generator"]
 
-TRAIN_STREAM, EVAL_STREAM = 0, 1
 _MAX_ROUNDS = 1000
 
 
-def stream_generator(seed: int, stream: int, device: torch.device | str = "cpu") -> torch.Generator:
+class Stream(IntEnum):
+    """The independent random streams of one seed; every stream id of the project is here.
+
+    The values are part of what a seed means: changing one changes every draw of that
+    stream for every seed (and so the runs, query sets and roadmaps it reproduces).
+    """
+
+    TRAIN = 0  #: the training environment's resets and transition noise (``MAMEnv``)
+    EVAL = 1  #: held-out query sets (``make_query_set``)
+    HER = 2  #: HER's choice of relabelled goals (the training loop)
+    PRM = 3  #: PRM roadmap samples (``PRMPlanner``; its ``seed`` parameter is the seed)
+
+
+# An alias of Stream.EVAL for mammrl.envs.queries, which imports this name.
+
+
+def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:
     """A torch generator for one of the independent random streams of ``seed``."""
+    if stream not in list(Stream):
+        raise ValueError(f"stream {stream!r} is unknown; expected one of {[s.name for s in Stream]}")
     state = np.random.SeedSequence([int(seed), int(stream)]).generate_state(2, dtype=np.uint32)
     return torch.Generator(device=device).manual_seed(int(state[0]) << 32 | int(state[1]))
 

@@ -8,6 +8,7 @@ reason recorded. Costs and roughness are compared over the queries *all* planner
 
 from __future__ import annotations
 
+import csv
 import json
 import time
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mammrl.envs import QuerySet
-from mammrl.planners import PlanResult, path_cost, validate_paths
+from mammrl.planners import PlanResult, path_costs, validate_paths
 from mammrl.planners.metrics import roughness
 from mammrl.scene import Scene
 
@@ -109,7 +110,7 @@ class Evaluation:
         cols = ["planner", "success", "path_cost", "cost_percent_of_prm", "roughness", "time_ms_median"]
         cols += ["gap_to_reference_percent", "common_queries", "paper_path_cost", "paper_cost_percent"]
         cols += ["paper_roughness"]
-        lines = [",".join(cols)]
+        lines = [cols]
         for name, row in summary.items():
             paper = PAPER_TABLE3.get(name, (None, None, None))
             values = {
@@ -119,8 +120,9 @@ class Evaluation:
                 "paper_cost_percent": paper[1],
                 "paper_roughness": paper[2],
             }
-            lines.append(",".join("" if values.get(c) is None else str(values.get(c)) for c in cols))
-        files["csv"].write_text("\n".join(lines) + "\n")
+            lines.append(["" if values.get(c) is None else str(values.get(c)) for c in cols])
+        with open(files["csv"], "w", newline="") as f:  # quoted: a sweep group's name has commas
+            csv.writer(f).writerows(lines)
         for name, r in self.records.items():
             files[name] = out_dir / f"planner_{name}.json"
             files[name].write_text(json.dumps(r.to_json(self.queries)))
@@ -197,9 +199,8 @@ def evaluate_planners(
                     else "path does not join start and goal exactly"
                 )
                 ok[i], paths[i] = False, None
-        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
         rough = np.array([roughness(p) if p is not None else np.nan for p in paths])
-        records[name] = PlannerRecord(name, ok, cost, rough, np.array(times), paths, reason)
+        records[name] = PlannerRecord(name, ok, path_costs(paths), rough, np.array(times), paths, reason)
     ev = Evaluation(
         queries,
         records,

@@ -44,8 +44,10 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor
 
-from mammrl.envs import EnvConfig, MAMEnv, check_queries
-from mammrl.planners.result import PlanResult, path_cost, validate_paths
+from mammrl.agents.checkpoint import restore_actor
+from mammrl.envs import EnvConfig, MAMEnv, check_queries, goal_reached
+from mammrl.planners.reference import shortcut as shortcut_path
+from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
 from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
@@ -141,8 +143,6 @@ class PolicyPlanner:
     def from_run(cls, path: str | Path, device: str | torch.device = "cpu", **kwargs: Any) -> PolicyPlanner:
         """Load the actor of a training run (its directory) or of a checkpoint file. The run's
         ``eval.attempts`` is the default number of attempts; keyword arguments override."""
-        from mammrl.training.restore import restore_actor
-
         actor, scene, env_config, options = restore_actor(path, device)
         return cls(actor, scene, env_config, **{**options, **kwargs})
 
@@ -237,44 +237,74 @@ class PolicyPlanner:
         # the path's end points are exactly the caller's start and goal, in float64
         s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
         g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
-        b, k = s.shape[0], self.attempts
-        trivial = (torch.linalg.vector_norm(s - g, dim=-1) <= self.env_config.goal_tolerance).cpu().numpy()
-        todo = np.nonzero(~trivial)[0]
-        candidates: list[list[np.ndarray]] = [[] for _ in range(b)]  # per query, the paths to validate
+        candidates = self._candidates(s, g, s64, g64)
+        paths, reason = self._select(candidates, self._validate(candidates))
+        success = np.array([p is not None for p in paths])
+        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)
+
+    def _candidates(
+        self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray
+    ) -> list[list[np.ndarray]]:
+        """Per query, the paths to validate: the straight segment where the goal test already
+        holds at the start, else every rollout that reached the goal (the mean's first, then
+        ``attempts - 1`` sampled ones), each from exactly s64[i] to exactly g64[i]."""
+        trivial = goal_reached(s, g, self.env_config.goal_tolerance).cpu().numpy()
+        candidates: list[list[np.ndarray]] = [[] for _ in range(s.shape[0])]
         for i in np.nonzero(trivial)[0]:
             candidates[i].append(np.stack([s64[i], g64[i]]))
-        if len(todo):
-            idx = torch.as_tensor(todo, device=s.device)
-            rollouts = self._rollout(s[idx], g[idx], sample=False)
-            if k > 1:
-                rep = idx.repeat(k - 1)
-                rollouts += self._rollout(s[rep], g[rep], sample=True)
-            for j, pts in enumerate(rollouts):
+        todo = np.nonzero(~trivial)[0]
+        if len(todo) == 0:
+            return candidates
+        idx = torch.as_tensor(todo, device=s.device)
+        rollouts = self._rollout(s[idx], g[idx], sample=False)
+        if self.attempts > 1:
+            rep = idx.repeat(self.attempts - 1)
+            rollouts += self._rollout(s[rep], g[rep], sample=True)
+        for j, pts in enumerate(rollouts):
+            if pts is not None:
                 i = int(todo[j % len(todo)])
-                if pts is not None:
-                    pts = pts.copy()
-                    pts[0] = s64[i]
-                    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
-                    candidates[i].append(np.concatenate([pts[keep], g64[i][None]]))
-        flat = [p for c in candidates for p in c]
-        valid = iter(validate_paths(self.scene, flat, self.validate_step)) if flat else iter(())
-        paths: list[np.ndarray | None] = [None] * b
-        reason = ["" for _ in range(b)]
-        for i, cands in enumerate(candidates):
-            ok = [p for p in cands if next(valid)]
-            if ok:
-                paths[i] = min(ok, key=path_cost)
-                if self.shortcut:
-                    from mammrl.planners.reference import shortcut
+                candidates[i].append(_exact_ends(pts, s64[i], g64[i]))
+        return candidates
 
-                    short = shortcut(self.scene, paths[i], self.validate_step)
-                    paths[i] = (
-                        short if validate_paths(self.scene, [short], self.validate_step)[0] else paths[i]
-                    )
-            elif cands:
-                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
+    def _validate(self, candidates: list[list[np.ndarray]]) -> list[list[bool]]:
+        """Which candidates pass validation at ``validate_step`` (one batched check for all)."""
+        flat = iter(validate_paths(self.scene, [p for c in candidates for p in c], self.validate_step))
+        return [[bool(next(flat)) for _ in c] for c in candidates]
+
+    def _select(
+        self, candidates: list[list[np.ndarray]], valid: list[list[bool]]
+    ) -> tuple[list[np.ndarray | None], list[str]]:
+        """Per query the shortest valid candidate (then shortcut, with ``shortcut``), or None
+        and the reason: no rollout reached the goal, or none passed validation."""
+        paths: list[np.ndarray | None] = []
+        reason: list[str] = []
+        for cands, ok in zip(candidates, valid, strict=True):
+            good = [p for p, v in zip(cands, ok, strict=True) if v]
+            if good:
+                paths.append(self._shorten(min(good, key=path_cost)))
+                reason.append("")
             else:
-                reason[i] = f"goal not reached in {self.env_config.max_steps} steps"
-        success = np.array([p is not None for p in paths])
-        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
-        return PlanResult(success, paths, cost, time.perf_counter() - t0, reason)
+                paths.append(None)
+                reason.append(
+                    f"path failed validation at spacing {self.validate_step} rad"
+                    if cands
+                    else f"goal not reached in {self.env_config.max_steps} steps"
+                )
+        return paths, reason
+
+    def _shorten(self, path: np.ndarray) -> np.ndarray:
+        """``path`` shortcut greedily when ``shortcut`` is on and the result passes validation."""
+        if not self.shortcut:
+            return path
+        short = shortcut_path(self.scene, path, self.validate_step)
+        return short if validate_paths(self.scene, [short], self.validate_step)[0] else path
+
+
+def _exact_ends(points: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """A rollout's waypoints as a path from exactly ``start`` to exactly ``goal``: the first
+    point is the caller's start, repeated points (refused moves) are dropped, the goal is
+    appended (the rollout stopped within eta * alpha of it)."""
+    points = points.copy()
+    points[0] = start
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 0])
+    return np.concatenate([points[keep], goal[None]])

@@ -24,14 +24,15 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from mammrl.envs import check_queries
-from mammrl.envs.sampling import sample_valid, stream_generator
-from mammrl.planners.result import PlanResult, path_cost
+from mammrl.envs.sampling import Stream, sample_valid, stream_generator
+from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
-__all__ = ["PRMParams", "PRMPlanner", "Roadmap"]
+__all__ = ["DEFAULT_CACHE_DIR", "PRMParams", "PRMPlanner", "Roadmap"]
 
-PRM_STREAM = 3
+#: Where roadmaps are cached unless a caller says otherwise (``cache_dir=None``: no cache).
+DEFAULT_CACHE_DIR = "outputs/prm_cache"
 _VERSION = 1
 
 
@@ -63,12 +64,6 @@ class Roadmap:
         return self.graph.nnz // 2
 
 
-def _scene_fingerprint(scene: Scene) -> str:
-    return hashlib.sha256(json.dumps(asdict(scene.spec), sort_keys=True, default=str).encode()).hexdigest()[
-        :16
-    ]
-
-
 def _check_edges(scene: Scene, a: np.ndarray, b: np.ndarray, step: float, chunk: int = 20_000) -> np.ndarray:
     out = np.empty(len(a), dtype=bool)
     for i in range(0, len(a), chunk):
@@ -83,7 +78,7 @@ def _check_edges(scene: Scene, a: np.ndarray, b: np.ndarray, step: float, chunk:
 class PRMPlanner:
     """``PRMPlanner(scene, n_samples=..., k=..., seed=...).plan(start, goal)``."""
 
-    def __init__(self, scene: Scene, cache_dir: str | Path | None = "outputs/prm_cache", **params: Any):
+    def __init__(self, scene: Scene, cache_dir: str | Path | None = DEFAULT_CACHE_DIR, **params: Any):
         self.scene = scene
         self.params = PRMParams(**params)
         self.cache_dir = None if cache_dir is None else Path(cache_dir)
@@ -126,7 +121,7 @@ class PRMPlanner:
         """Sample the roadmap and check its edges (and cache it when a cache_dir is set)."""
         t0 = time.perf_counter()
         p = self.params
-        gen = stream_generator(p.seed, PRM_STREAM, self.scene.device)
+        gen = stream_generator(p.seed, Stream.PRM, self.scene.device)
         nodes = sample_valid(self.scene, p.n_samples, gen).cpu().double().numpy()
         tree = cKDTree(nodes)
         k = min(p.k, p.n_samples - 1)
@@ -200,5 +195,4 @@ class PRMPlanner:
                 pts = [ends[v - n] if v >= n else rm.nodes[v] for v in reversed(chain)]
                 paths[i] = np.stack(pts)
         success = np.array([p is not None for p in paths])
-        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
-        return PlanResult(success, paths, cost, time.perf_counter() - t0, reason)
+        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)

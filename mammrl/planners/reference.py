@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from mammrl.planners.prm import PRMPlanner
-from mammrl.planners.result import PlanResult, path_cost
+from mammrl.planners.prm import PRMParams, PRMPlanner
+from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
 
 __all__ = ["ReferencePlanner", "shortcut"]
@@ -34,9 +34,14 @@ def shortcut(scene: Scene, path: np.ndarray, step: float) -> np.ndarray:
 
 
 class ReferencePlanner:
+    """``ReferencePlanner(scene, n_samples=..., seed=...).plan(start, goal)``: a dense PRM* whose
+    k follows from ``n_samples`` and the dimension, then shortcutting. ``kw`` goes to
+    :class:`PRMPlanner` (``cache_dir``)."""
+
     def __init__(
         self, scene: Scene, n_samples: int = 35_000, seed: int = 0, edge_step: float = 0.01, **kw: Any
     ):
+        PRMParams(n_samples=n_samples, seed=seed, edge_step=edge_step)  # checked before k uses them
         k = math.ceil(math.e * (1 + 1 / scene.dof) * math.log(n_samples))
         self.prm = PRMPlanner(scene, n_samples=n_samples, k=k, seed=seed, edge_step=edge_step, **kw)
         self.scene, self.edge_step = scene, edge_step
@@ -45,5 +50,5 @@ class ReferencePlanner:
         base = self.prm.plan(start, goal)
         t0 = time.perf_counter()
         paths = [None if p is None else shortcut(self.scene, p, self.edge_step) for p in base.paths]
-        cost = np.array([path_cost(p) if p is not None else np.inf for p in paths])
-        return PlanResult(base.success, paths, cost, base.time_s + time.perf_counter() - t0, base.reason)
+        elapsed = base.time_s + time.perf_counter() - t0
+        return PlanResult(base.success, paths, path_costs(paths), elapsed, base.reason)

@@ -9,7 +9,7 @@ import torch
 
 from mammrl.scene import Scene
 
-__all__ = ["PlanResult", "path_cost", "validate_paths"]
+__all__ = ["PlanResult", "path_cost", "path_costs", "validate_paths"]
 
 
 @dataclass
@@ -31,6 +31,11 @@ class PlanResult:
 def path_cost(path: np.ndarray) -> float:
     """Sum of the Euclidean lengths of the path's segments over the whole joint vector."""
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def path_costs(paths: list[np.ndarray | None]) -> np.ndarray:
+    """(B,) float64: :func:`path_cost` of each path, inf where there is none (a failure)."""
+    return np.array([np.inf if p is None else path_cost(p) for p in paths], dtype=np.float64)
 
 
 def validate_paths(scene: Scene, paths: list[np.ndarray | None], max_step: float) -> np.ndarray:

@@ -74,9 +74,10 @@ class RunLogger:
             self.wandb.experiment.finish()
             import wandb
 
-            # the wandb service writes the run's files asynchronously: a run read right after
-            # finish() once held only its header (under a loaded CPU). Shutting the service
-            # down waits for them; skipped if the caller has a run of its own open.
+            # the wandb service writes the run's files asynchronously, so after finish() they
+            # may still be incomplete; shutting the service down waits for them, and a caller
+            # that reads the run after close() finds it whole. Skipped if the caller has a run
+            # of its own open.
             if wandb.run is None:
                 wandb.teardown()
 

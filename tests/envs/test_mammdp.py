@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from mammrl.envs import EnvConfig, make_env
+from mammrl.envs import EnvConfig, goal_reached, goal_reward, make_env
 
 HOME = [0.0, -math.pi / 2, math.pi / 2]
 BAR_ANGLE = math.atan2(0.18, 0.25)
@@ -106,6 +106,23 @@ def test_reaching_the_goal_terminates_with_reward_zero():
     out = step(env, [0, 0, 0.1187 / 0.3813 - 0.1, 0, 0, 0])  # 0.0381 left: inside the tolerance
     assert out["terminated"].item() and out["done"].item() and out["success"].item()
     assert out["reward"].item() == 0.0 and not out["truncated"].item()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_goal_test_and_reward_by_hand(dtype):
+    """||q - goal|| against the tolerance, the boundary included: the offsets (0.375, 0.5) have
+    the norm sqrt(0.140625 + 0.25) = 0.625 exactly, in float32 as in float64."""
+    q = torch.zeros(3, 6, dtype=dtype)
+    goal = torch.zeros(3, 6, dtype=dtype)
+    goal[0, 1], goal[0, 4] = 0.375, 0.5  # distance 0.625: on the boundary
+    goal[1, 0] = 0.7  # distance 0.7: outside
+    goal[2, 5] = -0.25  # distance 0.25: inside
+    reached = goal_reached(q, goal, 0.625)
+    assert reached.tolist() == [True, False, True]
+    below = torch.nextafter(torch.tensor(0.625, dtype=dtype), torch.tensor(0.0, dtype=dtype)).item()
+    assert goal_reached(q[0], goal[0], below).item() is False  # a tolerance one ulp smaller
+    reward = goal_reward(reached, dtype)
+    assert reward.dtype == dtype and reward.tolist() == [0.0, -1.0, 0.0]
 
 
 def test_truncation_after_max_steps():

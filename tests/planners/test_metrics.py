@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mammrl.planners import path_cost, validate_paths
+from mammrl.planners import path_cost, path_costs, validate_paths
 from mammrl.planners.metrics import resample_arc_length, roughness
 from mammrl.planners.reference import ReferencePlanner, shortcut
 from mammrl.scene import load_scene
@@ -17,6 +17,14 @@ HOME = [0.0, -math.pi / 2, math.pi / 2]
 def test_path_cost_is_the_sum_of_segment_lengths():
     path = np.array([[0, 0], [3, 4], [3, 0]], dtype=float)
     assert path_cost(path) == 5 + 4
+
+
+def test_path_costs_are_inf_where_planning_failed():
+    paths = [np.array([[0, 0], [3, 4]], dtype=float), None, np.array([[1, 1], [1, 1], [1, 3]], dtype=float)]
+    costs = path_costs(paths)
+    assert costs.dtype == np.float64
+    np.testing.assert_array_equal(costs, [5.0, np.inf, 2.0])
+    assert path_costs([]).shape == (0,)
 
 
 def test_resampling_is_uniform_in_arc_length():

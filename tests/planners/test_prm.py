@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 import torch
 
+from mammrl.envs import Stream, stream_generator
+from mammrl.envs.sampling import sample_valid
 from mammrl.planners import PlanResult, validate_paths
 from mammrl.planners.prm import PRMPlanner
 from mammrl.scene import load_scene
@@ -55,6 +57,12 @@ def test_roadmap_edges_are_valid_and_symmetric(scene, prm):
     a, b = rm.nodes[g.row[sample]], rm.nodes[g.col[sample]]
     assert scene.segment_valid(torch.as_tensor(a), torch.as_tensor(b), 0.01).all()
     np.testing.assert_allclose(g.data[sample], np.linalg.norm(a - b, axis=1))
+
+
+def test_roadmap_samples_come_from_the_prm_stream_of_its_seed(scene):
+    prm = PRMPlanner(scene, cache_dir=None, n_samples=50, k=3, seed=4)
+    expected = sample_valid(scene, 50, stream_generator(4, Stream.PRM)).double().numpy()
+    np.testing.assert_array_equal(prm.roadmap.nodes, expected)
 
 
 def test_cache_is_reused_and_rebuilt_on_a_changed_parameter(scene, tmp_path):

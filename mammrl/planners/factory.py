@@ -1,0 +1,62 @@
+"""The baselines built from a config section: one place that turns ``prm:`` and
+``reference:`` (``conf/evaluate.yaml``, or a plain dict from a benchmark) into planners.
+
+A section may hold the planner's parameters and an ``enabled`` switch, which is the
+caller's to read; any other key is an error naming ``<section>.<key>``, so a misspelt
+parameter never silently falls back to its default. A bad value is an error naming
+``<section>.<key>`` and what was expected.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from mammrl.planners.prm import DEFAULT_CACHE_DIR, PRMParams, PRMPlanner
+from mammrl.planners.reference import ReferencePlanner
+from mammrl.scene import Scene
+
+__all__ = ["make_prm", "make_reference"]
+
+PRM_KEYS = tuple(f.name for f in fields(PRMParams))
+REFERENCE_KEYS = ("n_samples", "seed", "edge_step")  # k follows from n_samples and the dimension
+
+
+def _params(section: Mapping[str, Any] | None, keys: tuple[str, ...], name: str) -> dict[str, Any]:
+    given = {str(k): v for k, v in (section or {}).items() if k != "enabled"}
+    unknown = sorted(set(given) - set(keys))
+    if unknown:
+        raise ValueError(f"{name}.{unknown[0]} is unknown; expected some of {list(keys)} (and enabled)")
+    return given
+
+
+def make_prm(
+    scene: Scene,
+    section: Mapping[str, Any] | None = None,
+    cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
+    name: str = "prm",
+) -> PRMPlanner:
+    """The paper's PRM baseline from ``section`` (n_samples, k, edge_step, seed; the rest default).
+    ``name`` is the section's name in error messages."""
+    params = _params(section, PRM_KEYS, name)
+    try:
+        return PRMPlanner(scene, cache_dir=cache_dir, **params)
+    except ValueError as e:
+        raise ValueError(f"{name}.{e}") from None
+
+
+def make_reference(
+    scene: Scene,
+    section: Mapping[str, Any] | None = None,
+    cache_dir: str | Path | None = DEFAULT_CACHE_DIR,
+    name: str = "reference",
+) -> ReferencePlanner:
+    """The near-optimal reference from ``section`` (n_samples, seed, edge_step; the rest default).
+    ``name`` is the section's name in error messages."""
+    params = _params(section, REFERENCE_KEYS, name)
+    try:
+        return ReferencePlanner(scene, cache_dir=cache_dir, **params)
+    except ValueError as e:
+        raise ValueError(f"{name}.{e}") from None
