@@ -4,7 +4,8 @@ Plans with a trained run's actor and prints (or writes) the result as JSON:
 ``{"run": ..., "time_s": ..., "queries": [{"start", "goal", "success", "cost", "reason",
 "path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians. The exit
 status is 0 when every query was solved and 1 when some was not (the JSON is written either
-way); bad input (a query in collision, outside the limits, a bad run) is an error.
+way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
+query file, a missing or corrupted run) is one line ``error: <message>`` and status 2.
 """
 
 from __future__ import annotations
@@ -16,26 +17,22 @@ import os
 import sys
 from pathlib import Path
 
+from mammrl.cli import EXIT_FAILED, command, vector
+
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 
-def _vector(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.replace(",", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected numbers separated by spaces or commas, got {text!r}"
-        ) from None
-
-
+@command
 def main(argv: list[str] | None = None) -> int:
+    import torch
+
     from mammrl.envs import QuerySet
     from mammrl.planners import PolicyPlanner
 
     p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
     p.add_argument("run", help="a training run directory or a checkpoint file")
-    p.add_argument("--start", type=_vector, help="start configuration, dof numbers")
-    p.add_argument("--goal", type=_vector, help="goal configuration, dof numbers")
+    p.add_argument("--start", type=vector, help="start configuration, dof numbers")
+    p.add_argument("--goal", type=vector, help="goal configuration, dof numbers")
     p.add_argument("--queries", type=Path, help="an .npz with arrays start and goal, (B, dof)")
     p.add_argument("--out", type=Path, help="write the JSON here instead of printing it")
     p.add_argument("--device", default="cpu")
@@ -48,26 +45,29 @@ def main(argv: list[str] | None = None) -> int:
         qs = QuerySet.load(a.queries, planner.scene)
         start, goal = qs.start, qs.goal
     else:
-        start, goal = [a.start], [a.goal]
+        start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
     result = planner.plan(start, goal)
-    rows = []
-    for i in range(len(result.success)):
-        rows.append(
-            {
-                "start": [float(x) for x in (start[i].tolist() if hasattr(start[i], "tolist") else start[i])],
-                "goal": [float(x) for x in (goal[i].tolist() if hasattr(goal[i], "tolist") else goal[i])],
-                "success": bool(result.success[i]),
-                "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
-                "reason": result.reason[i],
-                "path": None if result.paths[i] is None else result.paths[i].tolist(),
-            }
-        )
+    starts, goals = (
+        torch.as_tensor(x, dtype=torch.float64).reshape(len(result.success), -1).tolist()
+        for x in (start, goal)
+    )
+    rows = [
+        {
+            "start": starts[i],
+            "goal": goals[i],
+            "success": bool(result.success[i]),
+            "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
+            "reason": result.reason[i],
+            "path": None if result.paths[i] is None else result.paths[i].tolist(),
+        }
+        for i in range(len(result.success))
+    ]
     text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
     if a.out:
         a.out.write_text(text)
     else:
         print(text)
-    return 0 if result.success.all() else 1
+    return 0 if result.success.all() else EXIT_FAILED
 
 
 if __name__ == "__main__":

@@ -24,11 +24,14 @@ import numpy as np  # noqa: E402
 
 # Import torch and everything built on it *before* any OSMesa context exists: Mesa's
 # llvmpipe and triton's LLVM clash, and importing triton after the context segfaults.
+import torch  # noqa: E402
+
+from mammrl.cli import command, vector  # noqa: E402
 from mammrl.planners.metrics import resample_arc_length  # noqa: E402
 from mammrl.planners.result import path_cost  # noqa: E402
-from mammrl.scene import load_scene  # noqa: E402
+from mammrl.scene import Scene, load_scene  # noqa: E402
 
-__all__ = ["SceneRenderer", "main"]
+__all__ = ["SceneRenderer", "configuration_problems", "load_waypoints", "main"]
 
 
 class SceneRenderer:
@@ -38,16 +41,12 @@ class SceneRenderer:
         import mujoco
         from dm_control import mjcf
 
+        from mammrl.scene.mjcf import qpos_addresses
+
         self.scene, self.camera = scene, camera
         self.physics = mjcf.Physics.from_mjcf_model(scene.mjcf_model())
         self.model, self.data = self.physics.model.ptr, self.physics.data.ptr
-        names = [n.replace("/", "_") for n in scene.joint_names]
-        self._adr = np.array(
-            [
-                self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, n)]
-                for n in names
-            ]
-        )
+        self._adr = qpos_addresses(self.model, scene.joint_names)
         self._renderer = mujoco.Renderer(self.model, height=height, width=width)
 
     def render(self, q) -> np.ndarray:
@@ -92,10 +91,64 @@ def save_gif(frames: list[np.ndarray], out: Path, fps: int = 20) -> Path:
     return out
 
 
+def configuration_problems(scene: Scene, q: list[float]) -> list[str]:
+    """Why ``q`` (dof,) is not a valid configuration of ``scene``: the joints outside the limits
+    and the box pairs in collision (empty when it is valid)."""
+    problems = []
+    # Each joint's value on its own, the others at mid-range: the scene's own limit rule per joint.
+    probe = ((scene.joint_low + scene.joint_high) / 2).repeat(scene.dof, 1)
+    probe.diagonal().copy_(torch.as_tensor(q, dtype=scene.dtype, device=scene.device))
+    outside = torch.nonzero(~scene.within_limits(probe)).flatten().tolist()
+    if outside:
+        joints = ", ".join(
+            f"{scene.joint_names[j]} = {q[j]:.4g} not in ({float(scene.joint_low[j]):.4g}, "
+            f"{float(scene.joint_high[j]):.4g})"
+            for j in outside
+        )
+        problems.append(f"outside the joint limits: {joints}")
+    pairs = scene.colliding_pairs(q)[0]
+    if pairs:
+        problems.append("in collision: " + ", ".join(f"{a} with {b}" for a, b in pairs))
+    return problems
+
+
+def load_waypoints(path: Path, index: int) -> np.ndarray:
+    """The path of query ``index`` in a JSON file written by ``mammrl.plan`` (or the file's
+    list of waypoints) as a float64 array; its shape is checked where it is drawn."""
+    if not path.is_file():
+        raise FileNotFoundError(f"path file {str(path)!r} does not exist")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"path file {path} is not JSON ({e})") from None
+    if isinstance(data, dict) and isinstance(data.get("queries"), list):
+        queries = data["queries"]
+        if not 0 <= index < len(queries):
+            held = f"indices 0 to {len(queries) - 1}" if queries else "none"
+            raise ValueError(f"--index {index} is out of range: {path} holds {len(queries)} path(s) ({held})")
+        query = queries[index]
+        if not isinstance(query, dict) or "path" not in query:
+            raise ValueError(f"path file {path}: query {index} has no 'path' entry")
+        if query["path"] is None:
+            why = f": {query['reason']}" if query.get("reason") else ""
+            raise ValueError(f"path file {path}: query {index} has no path (planning failed{why})")
+        data = query["path"]
+    elif not isinstance(data, list):
+        raise ValueError(
+            f"path file {path}: expected the JSON written by mammrl.plan (an object with a "
+            "'queries' list) or a list of waypoints"
+        )
+    try:
+        return np.asarray(data, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"path file {path}: waypoints must be lists of numbers, (L, dof) ({e})") from None
+
+
+@command
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mammrl.render", description=__doc__.split("\n\n")[0])
     p.add_argument("--scene", default="dual_arm")
-    p.add_argument("--q", help="a configuration: dof numbers separated by spaces or commas")
+    p.add_argument("--q", type=vector, help="a configuration: dof numbers separated by spaces or commas")
     p.add_argument("--path", type=Path, help="a JSON file written by mammrl.plan (or a list of waypoints)")
     p.add_argument("--index", type=int, default=0, help="which query of --path")
     p.add_argument("--out", type=Path, required=True, help=".png for --q, .gif for --path")
@@ -106,16 +159,20 @@ def main(argv: list[str] | None = None) -> int:
     if (a.q is None) == (a.path is None):
         p.error("give exactly one of --q and --path")
     scene = load_scene(a.scene)
+    if a.q is not None:
+        if len(a.q) != scene.dof or not np.all(np.isfinite(a.q)):
+            raise ValueError(
+                f"--q must be {scene.dof} finite numbers (one per joint of {scene.name}), got {a.q}"
+            )
+        for problem in configuration_problems(scene, a.q):
+            print(f"warning: --q is {problem}; drawn anyway", file=sys.stderr)
+    else:
+        waypoints = load_waypoints(a.path, a.index)
     with SceneRenderer(scene, a.width, a.height) as renderer:
         if a.q is not None:
-            q = [float(x) for x in a.q.replace(",", " ").split()]
-            save_png(renderer.render(q), a.out)
+            save_png(renderer.render(a.q), a.out)
         else:
-            data = json.loads(a.path.read_text())
-            waypoints = data["queries"][a.index]["path"] if isinstance(data, dict) else data
-            if waypoints is None:
-                p.error(f"query {a.index} of {a.path} has no path (planning failed)")
-            save_gif(renderer.render_path(np.asarray(waypoints, dtype=np.float64)), a.out, a.fps)
+            save_gif(renderer.render_path(waypoints), a.out, a.fps)
     print(a.out)
     return 0
 

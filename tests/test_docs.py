@@ -98,7 +98,7 @@ def test_tutorial_runs(page, workdir):
                 if cmd[2] == "mammrl.render" and "--path" in cmd:
                     src = json.loads((workdir / cmd[cmd.index("--path") + 1]).read_text())
                     if src["queries"][0]["path"] is None:  # nothing to animate: a clear refusal
-                        assert proc.returncode != 0 and "has no path (planning failed)" in proc.stderr
+                        assert proc.returncode == 2 and "has no path (planning failed" in proc.stderr
                         continue
                 assert proc.returncode == 0, f"{page}: {line}\n{proc.stderr[-3000:]}"
         else:

@@ -2,14 +2,16 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
-import pytest
 from PIL import Image
 
 HOME = [0.0, -1.5707963, 1.5707963]
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _render(*args):
@@ -23,7 +25,10 @@ def _render(*args):
 
 def test_frame_is_not_blank_and_follows_the_configuration(tmp_path):
     a, b = tmp_path / "a.png", tmp_path / "b.png"
-    _render("--q", " ".join(map(str, HOME + HOME)), "--out", str(a), "--width", "160", "--height", "120")
+    home = _render(
+        "--q", " ".join(map(str, HOME + HOME)), "--out", str(a), "--width", "160", "--height", "120"
+    )
+    assert home.stderr == ""  # a valid configuration: no warning
     _render(
         "--q",
         " ".join(map(str, [1.0, -2.5, 2.2] + HOME)),
@@ -50,21 +55,59 @@ def test_path_animation(tmp_path):
     assert gif.n_frames >= 16  # 0.8 rad at one frame per 0.05 rad
 
 
-def test_bad_arguments(tmp_path):
-    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+def _render_fails(*args):
+    env = {**os.environ, "MUJOCO_GL": "osmesa", "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(
-        [sys.executable, "-m", "mammrl.render", "--q", "0 0", "--out", str(tmp_path / "x.png")],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
+        [sys.executable, "-m", "mammrl.render", *args], capture_output=True, text=True, env=env, timeout=300
     )
-    assert proc.returncode != 0 and "q must be 6 finite numbers, got [0.0, 0.0]" in proc.stderr
-    with pytest.raises(subprocess.CalledProcessError):
-        subprocess.run(
-            [sys.executable, "-m", "mammrl.render", "--out", "x.png"],
-            check=True,
-            capture_output=True,
-            env=env,
-            timeout=300,
-        )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    return proc.stderr
+
+
+def test_bad_arguments(tmp_path):
+    out = str(tmp_path / "x.png")
+    err = _render_fails("--q", "0 0", "--out", out)
+    assert err == "error: --q must be 6 finite numbers (one per joint of dual_arm), got [0.0, 0.0]\n"
+    assert "usage:" in _render_fails("--out", out)  # neither --q nor --path: argparse's status 2
+
+
+def test_index_out_of_range_names_the_index_and_the_paths(tmp_path):
+    src = tmp_path / "plan.json"
+    src.write_text(json.dumps({"queries": [{"path": [HOME + HOME, [0.8] + HOME[1:] + HOME]}]}))
+    err = _render_fails("--path", str(src), "--index", "5", "--out", str(tmp_path / "p.gif"))
+    assert err == f"error: --index 5 is out of range: {src} holds 1 path(s) (indices 0 to 0)\n"
+
+
+def test_invalid_configuration_is_drawn_with_a_warning(tmp_path):
+    """Outside the limits (which joints) and in collision (which boxes): warned, still drawn."""
+    q = [-2.6] + HOME[1:] + [0.0, -1.5707963, 2.7]  # limits: +-140 deg and [45, 150] deg
+    proc = _render("--q", " ".join(map(str, q)), "--out", str(tmp_path / "q.png"), "--width", "64")
+    assert proc.stderr.splitlines() == [
+        "warning: --q is outside the joint limits: arm1/F0 = -2.6 not in (-2.443, 2.443), "
+        "arm2/F2 = 2.7 not in (0.7854, 2.618); drawn anyway",
+        "warning: --q is in collision: arm2/gripper with floor; drawn anyway",
+    ]
+    assert Image.open(tmp_path / "q.png").size == (64, 480)
+    bar = [0.624] + HOME[1:] + HOME  # inside the limits, arm1's gripper in the bar
+    proc = _render("--q", " ".join(map(str, bar)), "--out", str(tmp_path / "bar.png"), "--width", "64")
+    assert proc.stderr.splitlines() == ["warning: --q is in collision: arm1/gripper with bar; drawn anyway"]
+
+
+def _documented_configurations():
+    """Every ``mammrl.render --q "..."`` example of the README and the docs."""
+    found = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]:
+        for q in re.findall(r'python -m mammrl\.render .*--q "([^"]+)"', page.read_text()):
+            found.append((page.relative_to(ROOT).as_posix(), [float(x) for x in q.split()]))
+    return found
+
+
+def test_documented_render_examples_are_valid_configurations():
+    from mammrl.scene import load_scene
+
+    scene = load_scene("dual_arm")
+    examples = _documented_configurations()
+    assert "README.md" in [page for page, _ in examples]
+    for page, q in examples:
+        assert bool(scene.is_valid(q)), (page, q, scene.colliding_pairs(q))

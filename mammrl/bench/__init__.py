@@ -3,8 +3,9 @@ command and the figures. Speeds are ratios against a baseline measured in the sa
 
 from __future__ import annotations
 
-import importlib
 import sys
+
+from mammrl.cli import dispatch
 
 BENCHMARKS = {
     "collision": "mammrl.bench.collision",
@@ -15,12 +16,8 @@ BENCHMARKS = {
 }
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     from mammrl.runtime import tune_malloc
 
-    argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0] not in BENCHMARKS:
-        got = repr(argv[0]) if argv else "nothing"
-        raise SystemExit(f"usage: mammrl bench {{{','.join(BENCHMARKS)}}} [options]; got {got}")
     tune_malloc()
-    importlib.import_module(BENCHMARKS[argv[0]]).main(argv[1:])
+    return dispatch("mammrl bench", BENCHMARKS, sys.argv[1:] if argv is None else argv)

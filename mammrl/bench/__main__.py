@@ -1,3 +1,6 @@
-from mammrl.bench import main
+import sys
 
-main()
+from mammrl.bench import main
+from mammrl.cli import command
+
+sys.exit(command(main)())

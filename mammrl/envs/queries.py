@@ -6,6 +6,7 @@ File format: arrays ``start`` and ``goal``, float64, shape (B, dof); optional sc
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from mammrl.envs.sampling import EVAL_STREAM, sample_queries, stream_generator
+from mammrl.envs.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
@@ -86,25 +87,31 @@ class QuerySet:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"query file {str(path)!r} does not exist")
+        expected = f"arrays 'start' and 'goal' of shape (B, {scene.dof})"
+        if not zipfile.is_zipfile(path):  # np.load would take any other file for a pickle or .npy
+            raise ValueError(
+                f"query file {path} is not an .npz archive; expected {expected}, "
+                "as written by numpy.savez or QuerySet.save"
+            )
         try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise ValueError(f"query file {path}: not a readable .npz file ({e})") from None
-        with data:
-            missing = [k for k in ("start", "goal") if k not in data.files]
-            if missing:
-                raise ValueError(
-                    f"query file {path}: missing array(s) {missing}; expected arrays 'start' and 'goal' "
-                    f"of shape (B, {scene.dof}), found {sorted(data.files)}"
-                )
-            start, goal = data["start"], data["goal"]
-            seed = int(data["seed"]) if "seed" in data.files else None
-            name = str(data["scene"]) if "scene" in data.files else None
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as e:
+            raise ValueError(
+                f"query file {path}: not a readable .npz archive ({e}); expected {expected}"
+            ) from None
+        missing = [k for k in ("start", "goal") if k not in arrays]
+        if missing:
+            raise ValueError(
+                f"query file {path}: missing array(s) {missing}; expected {expected}, found {sorted(arrays)}"
+            )
+        start, goal = arrays["start"], arrays["goal"]
+        seed = int(arrays["seed"]) if "seed" in arrays else None
+        name = str(arrays["scene"]) if "scene" in arrays else None
         for key, arr in (("start", start), ("goal", goal)):
-            if arr.ndim != 2 or arr.shape[1] != scene.dof:
-                raise ValueError(
-                    f"query file {path}: {key!r} must have shape (B, {scene.dof}), got {arr.shape}"
-                )
+            shape = np.shape(arr)  # a member that is not a .npy array reads as bytes: shape ()
+            if len(shape) != 2 or shape[1] != scene.dof:
+                raise ValueError(f"query file {path}: {key!r} must have shape (B, {scene.dof}), got {shape}")
         s, g = check_queries(scene, start, goal, min_distance, source=f"query file {path}")
         return cls(s, g, seed, name)
 
@@ -112,5 +119,5 @@ class QuerySet:
 def make_query_set(scene: Scene, n: int, seed: int, min_distance: float) -> QuerySet:
     """A seeded evaluation set, drawn like the environment's resets but from the evaluation
     stream of ``seed``, so it is disjoint from anything training draws."""
-    start, goal = sample_queries(scene, n, stream_generator(seed, EVAL_STREAM, scene.device), min_distance)
+    start, goal = sample_queries(scene, n, stream_generator(seed, Stream.EVAL, scene.device), min_distance)
     return QuerySet(start, goal, seed, scene.name)

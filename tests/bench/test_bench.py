@@ -1,13 +1,15 @@
 """The benchmark command runs and prints its table (tiny settings; speed targets are not tested)."""
 
+import os
 import re
+import subprocess
+import sys
 
 import pytest
 import torch
 
 from mammrl.bench import collision
 from mammrl.bench import main as bench_main
-from mammrl.cli import main as cli_main
 
 
 def test_collision_benchmark_prints_table(capsys):
@@ -29,13 +31,26 @@ def test_a_row_that_does_not_fit_the_header_is_an_error():
         print_table("t", torch.device("cpu"), ["algo", "success"], [["sac", "0.9", "extra"]])
 
 
-def test_unknown_benchmark_and_command():
+def test_unknown_benchmark():
     with pytest.raises(
-        SystemExit, match=r"usage: mammrl bench \{collision,env,learning,planner,prm\}.*got 'nope'"
+        ValueError,
+        match=r"unknown command 'nope'; usage: mammrl bench \{collision,env,learning,planner,prm\}",
     ):
         bench_main(["nope"])
-    with pytest.raises(SystemExit, match=r"usage: mammrl \{bench,plan\}.*got 'trian'"):
-        cli_main(["trian"])
+
+
+def test_a_missing_run_is_an_error_line_and_status_2(tmp_path):
+    """python -m mammrl.bench reports bad input like every command: no traceback, status 2."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "mammrl.bench", "planner", "--run", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        timeout=300,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("error: ") and str(tmp_path / "none") in proc.stderr
+    assert "Traceback" not in proc.stderr
 
 
 def test_env_benchmark_prints_table(capsys):

@@ -1,5 +1,7 @@
 """Query sets: seeded generation, the .npz format, validation, disjointness from training."""
 
+import zipfile
+
 import numpy as np
 import pytest
 import torch
@@ -104,9 +106,21 @@ def test_query_file_with_colliding_or_trivial_rows(tmp_path, scene):
 
 
 def test_unreadable_and_missing_query_files(tmp_path, scene):
-    bad = tmp_path / "junk.npz"
-    bad.write_bytes(b"not a zip")
-    with pytest.raises(ValueError, match="not a readable .npz file"):
-        QuerySet.load(bad, scene)
+    """A text file, a bare .npy or a broken archive is named as not an .npz, with what it
+    should hold (numpy alone would call a text file pickled data)."""
+    text = tmp_path / "queries.txt"
+    text.write_text("0.1 -1.2 1.4 0.2 -1.8 2.0\n")
+    npy = tmp_path / "start.npy"
+    np.save(npy, np.zeros((2, 6)))
+    expected = r"; expected arrays 'start' and 'goal' of shape \(B, 6\)"
+    for path in (text, npy):
+        with pytest.raises(ValueError, match=rf"query file {path} is not an .npz archive{expected}") as e:
+            QuerySet.load(path, scene)
+        assert "pickle" not in str(e.value)
+    broken = tmp_path / "broken.npz"
+    with zipfile.ZipFile(broken, "w") as z:
+        z.writestr("start.npy", b"\x93NUMPY garbage")  # an .npy magic, then no valid header
+    with pytest.raises(ValueError, match=rf"query file {broken}: not a readable .npz archive .*{expected}"):
+        QuerySet.load(broken, scene)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         QuerySet.load(tmp_path / "none.npz", scene)

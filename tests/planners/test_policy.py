@@ -1,6 +1,11 @@
 """The learned planner's rollout and validation, driven by a scripted straight-line actor."""
 
+import json
 import math
+import os
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -114,30 +119,106 @@ def test_query_in_collision_or_outside_limits_is_an_error(scene):
         planner(scene).plan([[0.0] * 5], [HOME + HOME])
 
 
-def test_plan_command_writes_json(tmp_path):
-    """python -m mammrl.plan on a (tiny) trained run, with a query file and --out."""
-    import json
-
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A (tiny) trained run directory for the plan command."""
     from mammrl.training.loop import train
     from tests.training.test_train import config
 
-    run = tmp_path / "run"
+    run = tmp_path_factory.mktemp("plan") / "run"
     train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
-    qs = make_query_set(load_scene("dual_arm"), 3, seed=1, min_distance=0.0763)
-    qs.save(tmp_path / "q.npz")
+    return run
+
+
+def test_plan_command_writes_json(tmp_path, tiny_run):
+    """python -m mammrl.plan on a (tiny) trained run, with a query file and --out."""
     from mammrl.plan import main
 
-    code = main([str(run), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "p.json")])
+    qs = make_query_set(load_scene("dual_arm"), 3, seed=1, min_distance=0.0763)
+    qs.save(tmp_path / "q.npz")
+    code = main([str(tiny_run), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "p.json")])
     out = json.loads((tmp_path / "p.json").read_text())
-    assert len(out["queries"]) == 3 and code in (0, 1)
+    assert len(out["queries"]) == 3 and code == (0 if all(r["success"] for r in out["queries"]) else 1)
     for row, s in zip(out["queries"], qs.start, strict=True):
         np.testing.assert_allclose(row["start"], s.double().numpy())
         assert (row["path"] is None) == (not row["success"]) == (row["cost"] is None)
         if row["success"]:
             np.testing.assert_allclose(row["path"][0], row["start"])
             np.testing.assert_allclose(row["path"][-1], row["goal"])
-    with pytest.raises(SystemExit):
-        main([str(run), "--start", "0 0 0"])  # no goal
+    with pytest.raises(SystemExit) as e:
+        main([str(tiny_run), "--start", "0 0 0"])  # no goal: argparse's usage error
+    assert e.value.code == 2
+
+
+def _q(q):
+    return " ".join(map(str, q))
+
+
+BAR = [math.atan2(0.18, 0.25)] + HOME[1:] + HOME  # arm1's gripper in the bar
+GOAL = [0.5] + HOME[1:] + HOME
+
+
+@pytest.mark.parametrize(
+    "start,goal,message",
+    [
+        ([math.nan] + HOME[1:] + HOME, GOAL, r"plan: start contains NaN or inf \(rows \[0\], first: \[nan,"),
+        (HOME, GOAL, r"plan: start must have shape \(B, 6\) or \(6,\), got \(3,\)"),
+        (BAR, GOAL, r"plan: start rows \[0\] are in collision \(row 0: \[\('arm1/gripper', 'bar'\)\]\)"),
+        (HOME + HOME, [0.0, 0.0, 0.0] + HOME, r"plan: goal rows \[0\] are outside the joint limits"),
+    ],
+)
+def test_plan_command_reports_bad_queries(tiny_run, capsys, start, goal, message):
+    """One ``error:`` line naming the bad value, status 2 (not 1: that means "not solved")."""
+    from mammrl.plan import main
+
+    assert main([str(tiny_run), "--start", _q(start), "--goal", _q(goal)]) == 2
+    err = capsys.readouterr().err
+    assert re.match("error: " + message, err), err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_plan_command_reports_a_bad_run_or_query_file(tmp_path, tiny_run, capsys):
+    from mammrl.plan import main
+
+    text = tmp_path / "queries.txt"
+    text.write_text("0 -1.57 1.57 0 -1.57 1.57\n")
+    corrupted = tmp_path / "bad.pt"
+    corrupted.write_bytes((tiny_run / "checkpoints" / "last.pt").read_bytes()[:100])
+    one = ["--start", _q(HOME + HOME), "--goal", _q(GOAL)]
+    cases = [
+        ([str(tmp_path / "none"), *one], f"'{tmp_path / 'none'}'"),
+        ([str(corrupted), *one], f"checkpoint {corrupted} is corrupted"),
+        (
+            [str(tiny_run), "--queries", str(text)],
+            f"query file {text} is not an .npz archive; expected arrays",
+        ),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and message in err and "Traceback" not in err, err
+
+
+def test_plan_command_exits_2_in_a_process(tmp_path):
+    """The module run as a script: status 2 and one error line, no traceback."""
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mammrl.plan",
+            str(tmp_path / "none"),
+            "--start",
+            _q(HOME + HOME),
+            "--goal",
+            _q(HOME + HOME),
+        ],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        timeout=300,
+    )
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr
+    assert str(tmp_path / "none") in proc.stderr
 
 
 def test_attempts_keep_the_shortest_valid_path(scene):

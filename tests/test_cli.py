@@ -1,0 +1,66 @@
+"""The commands' shared error reporting: bad input is one ``error:`` line and status 2, a bug
+keeps its traceback, and the ``mammrl`` command names its sub-commands."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from mammrl.agents.checkpoint import CheckpointError
+from mammrl.cli import EXIT_USAGE, command, main
+
+
+def test_unknown_sub_command_is_an_error_listing_the_commands(capsys):
+    assert main(["trian"]) == EXIT_USAGE == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: unknown command 'trian'") and "{bench,plan}" in err
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert main([]) == 2 and capsys.readouterr().err.startswith("error: no command given")
+    assert main(["--help"]) == 0 and "usage: mammrl {bench,plan}" in capsys.readouterr().out
+
+
+def test_the_installed_command_exits_2_without_a_traceback():
+    proc = subprocess.run(
+        [sys.executable, "-c", "import sys; from mammrl.cli import main; sys.exit(main())", "trian"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        timeout=120,
+    )
+    assert proc.returncode == 2 and proc.stderr.startswith("error: unknown command 'trian'")
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "exc",
+    [
+        ValueError("start contains NaN"),
+        TypeError("q must be numeric"),
+        FileNotFoundError("query file 'q.npz' does not exist"),
+        CheckpointError("checkpoint 'run/last.pt' is corrupted"),
+    ],
+)
+def test_user_errors_become_one_line_and_status_2(capsys, exc):
+    def fails(argv):
+        raise exc
+
+    assert command(fails)([]) == 2
+    assert capsys.readouterr().err == f"error: {exc}\n"
+
+
+def test_a_bug_keeps_its_traceback():
+    """A RuntimeError (from torch, say) or a KeyError is not bad input: it propagates."""
+
+    def bug(argv):
+        raise RuntimeError("CUDA error: an illegal memory access")
+
+    with pytest.raises(RuntimeError, match="illegal memory access"):
+        command(bug)([])
+    with pytest.raises(KeyError):
+        command(lambda argv: {}["x"])([])
+
+
+def test_a_command_returns_its_status():
+    assert command(lambda argv: 1)([]) == 1
+    assert command(lambda argv: None)([]) == 0
