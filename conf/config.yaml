@@ -1,6 +1,8 @@
 # mammrl's top-level config: python -m mammrl.train [group=option ...] [key=value ...]
-# Groups: scene (conf/scene), env (conf/env), algo (conf/algo), preset (conf/preset),
-# logger (conf/logger). A preset overrides the values below; command-line overrides win.
+# Groups: scene (conf/scene), env (conf/env: the MDP's constants), algo (conf/algo),
+# preset (conf/preset), logger (conf/logger). The values below are the defaults, tuned so that
+# training fits a 2-core CPU (docs/tuning.md); a preset holds only what it changes, and
+# command-line overrides win. Every key is checked before a run starts (mammrl.training.config).
 defaults:
   - _self_
   - scene: dual_arm
@@ -14,40 +16,40 @@ device: cpu               # cpu or cuda[:i]: networks, replay and the batched en
 resume: null              # a run directory to continue (same counters, weights, optimisers, replay)
 
 network:                  # mammrl.agents.networks.NetworkConfig
-  actor: [256, 256, 256]
-  critic: [256, 256, 256]
+  actor: [256, 256]
+  critic: [256, 256]
   activation: relu
-  features: [q, goal, delta]   # [q, goal] is the paper's 12-D input
+  features: [q, goal, delta]   # [q, goal] is the paper's input (12-D on dual_arm)
 
 collector:
   num_envs: 64            # parallel episodes in the batched env
   frames_per_batch: 1024  # env steps (over all envs) per collected batch
-  init_random_frames: 10000   # uniformly random actions first
+  init_random_frames: 10240   # uniformly random actions first (a multiple of frames_per_batch)
 
 replay:
   capacity: 1000000       # stored transitions, real and relabelled
-  batch_size: 512
+  batch_size: 256
 
 her:                      # mammrl.agents.her.HERConfig
   strategy: future        # future | final | episode | none
   k: 4                    # relabelled goals per real transition
 
-train:
-  utd_ratio: 0.25         # gradient updates per collected env step
-  max_frames: 2000000     # stop after this many env steps ...
-  max_episodes: null      # ... or episodes ...
-  max_wall_time_s: 1800   # ... or seconds of wall time, whichever comes first
-  log_every_frames: 10000
-  compile: false          # torch.compile the update (about 1.3x on CPU after ~35 s)
+train:                    # the run stops at the first limit it reaches (null: no such limit)
+  utd_ratio: 0.1          # gradient updates per collected env step
+  max_frames: null        # env steps ...
+  max_episodes: null      # ... episodes ...
+  max_wall_time_s: 1800   # ... or seconds of wall time, totals over the run (also when resumed)
+  log_every_frames: 20000
+  compile: true           # torch.compile the loss and its gradient (docs/tuning.md)
 
 eval:
   num_queries: 1000       # the held-out query set (an evaluation stream of the seed)
   query_file: null        # or an .npz with start/goal arrays (B, dof)
   every_frames: 100000
   noise_std: null         # env noise during evaluation rollouts; null: the env's
-  attempts: 1             # 1: the paper's deterministic rollout; k: + k-1 stochastic, shortest valid path
-  final_approach: false   # true: step exactly onto the goal once it is within alpha and visible
-  exact_moves: false      # true: the planning env checks each move at the validation spacing
+  attempts: 4             # the mean's rollout + 3 that sample while stuck; 1 = the paper's procedure
+  final_approach: true    # the last step lands on the goal once it is within alpha and visible
+  exact_moves: true       # moves that clip an obstacle between check points are refused
 
 checkpoint:
   every_frames: 200000
@@ -55,7 +57,9 @@ checkpoint:
 
 hydra:
   run:
-    dir: outputs/${scene.name}/${algo.name}/${now:%Y-%m-%d_%H-%M-%S}
+    # resume=RUN writes into RUN itself (mammrl.train's resolvers)
+    dir: ${mammrl.run_dir:${resume},outputs/${scene.name}/${algo.name}/${now:%Y-%m-%d_%H-%M-%S}}
+  output_subdir: ${mammrl.output_subdir:${resume}}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.override_dirname}

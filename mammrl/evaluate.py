@@ -9,6 +9,7 @@ the Hydra run directory (``conf/evaluate.yaml``).
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -18,6 +19,9 @@ import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
+from mammrl.cli import error_status  # noqa: E402
+from mammrl.paths import hydra_config_path  # noqa: E402
+
 __all__ = ["run_evaluation"]
 
 
@@ -25,8 +29,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.envs import EnvConfig, QuerySet, make_query_set
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
-    from mammrl.planners import PolicyPlanner, PRMPlanner
-    from mammrl.planners.reference import ReferencePlanner
+    from mammrl.planners import PolicyPlanner, make_prm, make_reference
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene
 
@@ -55,20 +58,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         if cfg.get("shortcut"):
             planners[f"{name}+shortcut"] = PolicyPlanner.from_run(run, shortcut=True, **kwargs)
     if cfg.prm.enabled:
-        planners["prm"] = PRMPlanner(
-            scene,
-            cache_dir=cfg.cache_dir,
-            n_samples=int(cfg.prm.n_samples),
-            k=int(cfg.prm.k),
-            seed=int(cfg.prm.seed),
-        )
+        planners["prm"] = make_prm(scene, cfg.prm, cfg.cache_dir)
     if cfg.reference.enabled:
-        planners["reference"] = ReferencePlanner(
-            scene,
-            n_samples=int(cfg.reference.n_samples),
-            seed=int(cfg.reference.seed),
-            cache_dir=cfg.cache_dir,
-        )
+        planners["reference"] = make_reference(scene, cfg.reference, cfg.cache_dir)
     if not planners:
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
@@ -102,14 +94,11 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
 
 
 def sweep_runs(sweep_dir: Path) -> dict[str, Path]:
-    """Every finished job of a sweep (a directory with config.yaml and done.json), named
-    ``<algo>-seed<seed>``: the names ``mammrl.report`` reads back from ``table3.csv``."""
-    import yaml
+    """Every finished job of a sweep, named ``<group>-seed<seed>`` (mammrl.evaluation.sweep):
+    the names ``mammrl.report`` reads back from ``table3.csv``."""
+    from mammrl.evaluation.sweep import find_jobs
 
-    runs = {}
-    for done in sorted(Path(sweep_dir).rglob("done.json")):
-        cfg = yaml.safe_load((done.parent / "config.yaml").read_text())
-        runs[f"{cfg['algo']['name']}-seed{cfg['seed']}"] = done.parent
+    runs = {job.name: job.path for job in find_jobs(sweep_dir) if job.status == "finished"}
     if not runs:
         raise ValueError(f"sweep {str(sweep_dir)!r} has no finished jobs (directories with done.json)")
     return runs
@@ -135,9 +124,12 @@ def _log_to_tracker(cfg: DictConfig, out_dir: Path, ev, files: dict[str, Path]) 
         logger.close()
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra.main(config_path=hydra_config_path(), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_evaluation(cfg, Path(HydraConfig.get().runtime.output_dir))
+    try:
+        run_evaluation(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except Exception as e:
+        sys.exit(error_status(e))
 
 
 if __name__ == "__main__":

@@ -1,13 +1,14 @@
-"""``python -m mammrl.report SWEEP_DIR``: aggregate a sweep's jobs per algorithm.
+"""``python -m mammrl.report SWEEP_DIR``: aggregate a sweep's jobs per group.
 
-Every job directory below SWEEP_DIR (one with ``config.yaml`` and ``metrics.csv``) is one
-seed of one algorithm. Per algorithm: the mean over seeds and a 95% bootstrap confidence
-interval (percentile, 10,000 resamples) of the final held-out success, path cost and cost
-relative to PRM, the latter from the sweep's evaluation against PRM on one query set
-(``python -m mammrl.evaluate sweep=SWEEP_DIR hydra.run.dir=SWEEP_DIR/evaluate``, whose
-``table3.csv`` names each job ``<algo>-seed<seed>``).
-Writes ``report.md``, ``report.csv`` and ``fig8_learning_curves.png`` (success against
-frames, mean and band over seeds) into SWEEP_DIR. Unfinished jobs (no done.json) are listed.
+Jobs and groups come from :mod:`mammrl.evaluation.sweep`: every job directory below
+SWEEP_DIR counts, grouped by the swept overrides other than the seed. Per group: the mean
+over its finished seeds and a 95% bootstrap confidence interval (percentile, 10,000
+resamples) of the final held-out success, path cost and cost relative to PRM, the latter
+from the sweep's evaluation against PRM on one query set (``python -m mammrl.evaluate
+sweep=SWEEP_DIR hydra.run.dir=SWEEP_DIR/evaluate``, whose ``table3.csv`` names each job
+``<group>-seed<seed>``). Writes ``report.md``, ``report.csv`` and ``fig8_learning_curves.png``
+(success against frames, mean and band over seeds) into SWEEP_DIR; failed jobs are listed
+with their error, unfinished ones by path.
 """
 
 from __future__ import annotations
@@ -19,11 +20,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from mammrl.cli import command
+from mammrl.evaluation.sweep import find_jobs
 from mammrl.training.logger import read_metric
 
-__all__ = ["aggregate", "bootstrap_ci", "find_jobs", "main"]
+__all__ = ["aggregate", "bootstrap_ci", "main"]
 
 
 def bootstrap_ci(values: list[float], n: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
@@ -38,13 +40,9 @@ def bootstrap_ci(values: list[float], n: int = 10_000, seed: int = 0) -> tuple[f
     return float(x.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def find_jobs(sweep_dir: Path) -> list[Path]:
-    return sorted(
-        p.parent for p in Path(sweep_dir).rglob("metrics.csv") if (p.parent / "config.yaml").is_file()
-    )
-
-
 def _series(job: Path, metric: str) -> list[tuple[int, float]]:
+    if not (job / "metrics.csv").is_file():
+        return []
     return [(int(r["frames"]), r["value"]) for r in read_metric(job, metric)]
 
 
@@ -62,24 +60,22 @@ def _prm_percents(sweep_dir: Path) -> dict[str, float]:
 
 
 def aggregate(sweep_dir: Path) -> dict[str, dict]:
+    """group name -> its ``jobs`` (every job, :class:`~mammrl.evaluation.sweep.Job`), the
+    final ``success``, ``cost`` and ``prm`` of each finished one, its ``curves`` and ``stats``
+    (mean, low, high of each)."""
     groups: dict[str, dict] = {}
     prm = _prm_percents(sweep_dir)
     for job in find_jobs(sweep_dir):
-        cfg = yaml.safe_load((job / "config.yaml").read_text())
-        if "algo" not in cfg:  # e.g. the evaluation's own run directory
-            continue
-        algo = cfg["algo"]["name"]
         g = groups.setdefault(
-            algo, {"jobs": [], "unfinished": [], "success": [], "cost": [], "prm": [], "curves": []}
+            job.group, {"algo": job.algo, "jobs": [], "success": [], "cost": [], "prm": [], "curves": []}
         )
         g["jobs"].append(job)
-        if not (job / "done.json").is_file():
-            g["unfinished"].append(job)
+        if job.status != "finished":
             continue
-        success, cost = _series(job, "eval/success_rate"), _series(job, "eval/path_cost")
+        success, cost = _series(job.path, "eval/success_rate"), _series(job.path, "eval/path_cost")
         g["success"].append(success[-1][1] if success else math.nan)
         g["cost"].append(cost[-1][1] if cost else math.nan)
-        g["prm"].append(prm.get(f"{algo}-seed{cfg['seed']}", math.nan))
+        g["prm"].append(prm.get(job.name, math.nan))
         g["curves"].append(success)
     for g in groups.values():
         g["stats"] = {k: bootstrap_ci(g[k]) for k in ("success", "cost", "prm")}
@@ -94,73 +90,56 @@ def _fmt(stat: tuple[float, float, float], spec: str) -> str:
 def write(sweep_dir: Path, groups: dict[str, dict]) -> dict[str, Path]:
     sweep_dir = Path(sweep_dir)
     lines = [
-        f"Sweep {sweep_dir}: mean [95% bootstrap CI] over seeds",
+        f"Sweep {sweep_dir}: mean [95% bootstrap CI] over the finished seeds of each group",
         "",
-        "| algo | seeds finished | success | path cost (rad) | cost % of PRM |",
+        "| group | seeds finished | success | path cost (rad) | cost % of PRM |",
         "|---|---|---|---|---|",
     ]
-    rows = [
-        [
-            "algo",
-            "seeds",
-            "success_mean",
-            "success_lo",
-            "success_hi",
-            "cost_mean",
-            "cost_lo",
-            "cost_hi",
-            "prm_percent_mean",
-            "prm_percent_lo",
-            "prm_percent_hi",
-        ]
-    ]
-    for algo, g in groups.items():
-        s = g["stats"]
-        done = len(g["jobs"]) - len(g["unfinished"])
+    header = ["group", "algo", "jobs", "finished", "failed"]
+    header += [f"{k}_{s}" for k in ("success", "cost", "prm_percent") for s in ("mean", "lo", "hi")]
+    rows = [header]
+    for name, g in groups.items():
+        s, jobs = g["stats"], g["jobs"]
+        done = sum(j.status == "finished" for j in jobs)
+        failed = sum(j.status == "failed" for j in jobs)
         lines.append(
-            f"| {algo} | {done}/{len(g['jobs'])} | {_fmt(s['success'], '.3f')} | {_fmt(s['cost'], '.3f')} "
+            f"| {name} | {done}/{len(jobs)} | {_fmt(s['success'], '.3f')} | {_fmt(s['cost'], '.3f')} "
             f"| {_fmt(s['prm'], '.1f')} |"
         )
-        rows.append([algo, str(done), *(f"{v:.6g}" for k in ("success", "cost", "prm") for v in s[k])])
-    unfinished = [str(j) for g in groups.values() for j in g["unfinished"]]
+        stats = [f"{v:.6g}" for k in ("success", "cost", "prm") for v in s[k]]
+        rows.append([name, g["algo"], str(len(jobs)), str(done), str(failed), *stats])
+    jobs = [j for g in groups.values() for j in g["jobs"]]
+    failed = [f"- {j.path}: {j.error}" for j in jobs if j.status == "failed"]
+    if failed:
+        lines += ["", "Failed jobs:", "", *failed]
+    unfinished = [f"- {j.path}" for j in jobs if j.status == "unfinished"]
     if unfinished:
-        lines += ["", "Unfinished jobs (no done.json): " + ", ".join(unfinished)]
+        lines += ["", "Unfinished jobs (no done.json nor failed.json: running, or killed):", "", *unfinished]
     files = {"markdown": sweep_dir / "report.md", "csv": sweep_dir / "report.csv"}
     files["markdown"].write_text("\n".join(lines) + "\n")
-    files["csv"].write_text("\n".join(",".join(r) for r in rows) + "\n")
+    with open(files["csv"], "w", newline="") as f:
+        csv.writer(f).writerows(rows)
     files["figure"] = _figure(sweep_dir / "fig8_learning_curves.png", groups)
     return files
 
 
 def _figure(out: Path, groups: dict[str, dict]) -> Path:
-    import matplotlib
+    """Held-out success against frames: per group the mean over seeds and its bootstrap band."""
+    from mammrl.evaluation.figures import band_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mammrl.evaluation.figures import COLORS
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for algo, g in groups.items():
+    series = {}
+    for name, g in groups.items():
         curves = [c for c in g["curves"] if c]
         if not curves:
             continue
         grid = np.unique(np.concatenate([[f for f, _ in c] for c in curves]))
         ys = np.stack([np.interp(grid, [f for f, _ in c], [v for _, v in c]) for c in curves])
         ci = np.array([bootstrap_ci(list(col), n=2000) for col in ys.T])
-        ax.plot(grid, ci[:, 0], color=COLORS.get(algo), lw=2, label=f"{algo} ({len(curves)} seeds)")
-        ax.fill_between(grid, ci[:, 1], ci[:, 2], color=COLORS.get(algo), alpha=0.2)
-    ax.set_xlabel("env frames")
-    ax.set_ylabel("held-out success")
-    ax.set_title("learning curves over seeds (Figure 8)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+        series[f"{name} ({len(curves)} seeds)"] = (grid, ci[:, 0], ci[:, 1], ci[:, 2], g["algo"])
+    return band_figure(series, out, "env frames", "held-out success", "learning curves over seeds (Figure 8)")
 
 
+@command
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mammrl.report", description=__doc__.split("\n\n")[0])
     p.add_argument("sweep_dir", type=Path)
@@ -169,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"sweep directory {str(a.sweep_dir)!r} does not exist")
     groups = aggregate(a.sweep_dir)
     if not groups:
-        p.error(f"no job directories (config.yaml + metrics.csv) below {a.sweep_dir}")
+        raise ValueError(f"no job directories (with config.yaml or .hydra/config.yaml) below {a.sweep_dir}")
     files = write(a.sweep_dir, groups)
     print(files["markdown"].read_text())
     return 0

@@ -1,23 +1,67 @@
-"""``python -m mammrl.train [overrides]``: train an agent with the Hydra config in conf/."""
+"""``python -m mammrl.train [overrides]``: train an agent with the Hydra config in conf/.
+
+``resume=RUN`` writes into RUN itself: Hydra's run directory is the resumed run (through the
+``mammrl.run_dir`` resolver in conf/config.yaml), so a resume leaves no new directory behind
+and does not overwrite the run's ``.hydra/`` record. Bad input (an unknown key, a value out
+of range, a missing device, a bad checkpoint) is one line ``error: ...`` and status 2, and
+the run directory Hydra made for it is removed again; in a sweep, a failing job writes
+``failed.json`` (the error) into its directory for ``mammrl.report`` and fails as usual.
+"""
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
+import sys
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("WANDB_MODE", "offline")
 
 import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+from hydra.types import RunMode  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.training.loop import train  # noqa: E402
+from mammrl.cli import error_status, user_errors  # noqa: E402
+from mammrl.paths import hydra_config_path  # noqa: E402
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+def _run_dir(resume: str | None, default: str) -> str:
+    return str(resume) if resume else default
+
+
+def _output_subdir(resume: str | None) -> str | None:
+    return None if resume else ".hydra"
+
+
+OmegaConf.register_new_resolver("mammrl.run_dir", _run_dir, replace=True)
+OmegaConf.register_new_resolver("mammrl.output_subdir", _output_subdir, replace=True)
+
+
+def _remove_if_empty(run_dir: Path) -> None:
+    """Remove a run directory that holds nothing but what Hydra put there."""
+    if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra", "train.log"}:
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+@hydra.main(config_path=hydra_config_path(), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
+    from mammrl.training.loop import train
+
     hydra_cfg = HydraConfig.get()
-    metrics = train(cfg, hydra_cfg.runtime.output_dir, list(hydra_cfg.overrides.task))
+    run_dir = Path(hydra_cfg.runtime.output_dir)
+    try:
+        metrics = train(cfg, run_dir, list(hydra_cfg.overrides.task))
+    except Exception as e:
+        if hydra_cfg.mode == RunMode.MULTIRUN:
+            error = {"error": f"{type(e).__name__}: {e}"}
+            (run_dir / "failed.json").write_text(json.dumps(error, indent=1))
+            raise
+        if isinstance(e, user_errors()) and not cfg.get("resume"):
+            _remove_if_empty(run_dir)
+        sys.exit(error_status(e))
     return metrics.get("eval/success_rate", float("nan"))
 
 

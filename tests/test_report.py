@@ -1,5 +1,6 @@
 """python -m mammrl.report: per-algorithm means and bootstrap intervals over seeds."""
 
+import csv
 import json
 
 import numpy as np
@@ -60,12 +61,30 @@ def test_report_aggregates_seeds(tmp_path, capsys):
     assert main([str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| sac | 3/3 | 0.950 [" in out and "| td3 | 1/2 |" in out and "Unfinished jobs" in out
-    assert (tmp_path / "report.csv").read_text().startswith("algo,seeds,success_mean")
+    with open(tmp_path / "report.csv") as f:
+        rows = {r["group"]: r for r in csv.DictReader(f)}
+    assert (rows["sac"]["finished"], rows["td3"]["jobs"], rows["td3"]["finished"]) == ("3", "2", "1")
+    assert float(rows["sac"]["success_mean"]) == pytest.approx(0.95)
     assert (tmp_path / "fig8_learning_curves.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_report_bad_input(tmp_path):
-    with pytest.raises(SystemExit):
+def test_failed_jobs_are_counted_and_listed_with_their_error(tmp_path, capsys):
+    _job(tmp_path, "sac", 0, 0.9, 3.0)
+    failed = tmp_path / "sac" / "seed1"
+    (failed / ".hydra").mkdir(parents=True)  # failed before writing config.yaml and metrics.csv
+    (failed / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"algo": {"name": "sac"}, "seed": 1}))
+    (failed / "failed.json").write_text(json.dumps({"error": "ConfigError: train.max_frames=-5 is invalid"}))
+    groups = aggregate(tmp_path)
+    assert [j.status for j in groups["sac"]["jobs"]] == ["finished", "failed"]
+    assert main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| sac | 1/2 |" in out
+    assert f"- {failed}: ConfigError: train.max_frames=-5 is invalid" in out
+
+
+def test_report_bad_input(tmp_path, capsys):
+    with pytest.raises(SystemExit) as err:
         main([str(tmp_path / "nope")])
-    with pytest.raises(SystemExit):
-        main([str(tmp_path)])  # exists but holds no jobs
+    assert err.value.code == 2 and "does not exist" in capsys.readouterr().err
+    assert main([str(tmp_path)]) == 2  # exists but holds no jobs
+    assert capsys.readouterr().err.startswith("error: no job directories")

@@ -1,4 +1,4 @@
-# The MAMMDP of the paper (Table 2; shared/scene-reference.md). mammrl.envs.make_env takes
+# The MAMMDP of the paper (Table 2; docs/scene.md). mammrl.envs.make_env takes
 # every key here as a keyword, and these values are its defaults.
 alpha: 0.3813          # step size: q' = q + alpha * a + noise (rad)
 eta: 0.2               # goal reached when ||q - q_goal|| <= eta * alpha

@@ -1,7 +1,7 @@
 """Agents: goal-conditioned networks, HER, and the algorithms that share one training loop.
 
-An algorithm is a small module beside its config dataclass; ``ALGORITHMS`` maps the
-``algo=<name>`` of the Hydra config to both.
+An algorithm is a small module beside its config dataclass; ``ALGORITHMS`` maps each
+algorithm's ``name`` (the ``algo.name`` of the Hydra config, ``conf/algo/<name>.yaml``) to both.
 """
 
 from mammrl.agents.base import Algorithm
@@ -12,9 +12,8 @@ from mammrl.agents.sac_no_entropy import SACNoEntropy, SACNoEntropyConfig
 from mammrl.agents.td3 import TD3, TD3Config
 
 ALGORITHMS = {
-    "sac": (SAC, SACConfig),
-    "sac_no_entropy": (SACNoEntropy, SACNoEntropyConfig),
-    "td3": (TD3, TD3Config),
+    cls.name: (cls, cfg)
+    for cls, cfg in ((SAC, SACConfig), (SACNoEntropy, SACNoEntropyConfig), (TD3, TD3Config))
 }
 
 __all__ = ["ALGORITHMS", "Algorithm", "HERConfig", "HindsightReplay", "NetworkConfig", "make_algorithm"]
@@ -25,5 +24,5 @@ def make_algorithm(name: str, scene, alpha: float, action_spec, net: NetworkConf
     if name not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {name!r}; expected one of {list(ALGORITHMS)}")
     cls, cfg_cls = ALGORITHMS[name]
-    cfg = cfg_cls(**{"name": name, **algo_cfg})
+    cfg = cfg_cls(**algo_cfg)
     return cls(scene, alpha, action_spec, net, cfg)

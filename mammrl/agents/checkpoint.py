@@ -1,8 +1,12 @@
-"""Checkpoints: written atomically (temp file + rename), read with clear errors.
+"""A run's checkpoint: its file format, and rebuilding what the run trained from it.
 
 A checkpoint is one ``torch.save`` dict: ``format``, ``version``, the resolved ``config``,
 the algorithm's state (networks, optimisers, update count), the loop's ``counters`` and
-the ``rng`` states. The replay buffer, which can be large, goes to its own file beside it.
+the ``rng`` states; it is written atomically (temp file + rename) and read with errors that
+name the file. The replay buffer, which can be large, goes to its own file beside it.
+
+Training (to resume) and the planners (``PolicyPlanner.from_run``) both read run
+directories through this module, which sits below both.
 """
 
 from __future__ import annotations
@@ -12,8 +16,24 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
+from torchrl.data import Bounded
 
-__all__ = ["CheckpointError", "load_checkpoint", "save_atomic", "save_checkpoint"]
+from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
+from mammrl.envs import EnvConfig
+from mammrl.scene import Scene, load_scene, parse_scene_spec
+
+__all__ = [
+    "CheckpointError",
+    "build_algorithm",
+    "checkpoint_path",
+    "load_algorithm_state",
+    "load_checkpoint",
+    "planner_options",
+    "restore_actor",
+    "save_atomic",
+    "save_checkpoint",
+]
 
 FORMAT, VERSION = "mammrl-checkpoint", 1
 _REQUIRED = ("format", "version", "config", "algorithm", "counters")
@@ -71,3 +91,60 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     if state["version"] != VERSION:
         raise CheckpointError(f"checkpoint {path} has format version {state['version']}, expected {VERSION}")
     return state
+
+
+def checkpoint_path(path: str | Path) -> Path:
+    """A run directory's last checkpoint, or the file itself."""
+    path = Path(path)
+    if path.is_dir():
+        ckpt = path / "checkpoints" / "last.pt"
+        if not ckpt.is_file():
+            raise CheckpointError(f"run directory {str(path)!r} has no checkpoint (expected {ckpt})")
+        return ckpt
+    return path
+
+
+def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, Scene, EnvConfig]:
+    """Scene, env config and a freshly initialised algorithm from a resolved config dict."""
+    scene = load_scene(
+        parse_scene_spec(cfg["scene"], source=f"config of {cfg['algo']['name']}"), device=device
+    )
+    env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
+    algo_kwargs = {k: v for k, v in cfg["algo"].items() if k != "name"}
+    net = NetworkConfig(**cfg["network"])
+    spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
+    return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg
+
+
+def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
+    try:
+        algo.load_state_dict(state["algorithm"])
+    except (RuntimeError, KeyError, ValueError) as e:
+        raise CheckpointError(
+            f"checkpoint {source} does not match the {algo.name} networks it is loaded into "
+            f"(different algorithm, network sizes or scene?): {str(e).splitlines()[0]}"
+        ) from None
+
+
+def planner_options(cfg: Any) -> dict[str, Any]:
+    """The learned planner's procedure from a run config's ``eval`` section (a dict or a
+    DictConfig); keys a run predates take the paper's procedure."""
+    ev = cfg.get("eval", None) or {}
+    return {
+        "attempts": int(ev.get("attempts", 1) or 1),
+        "final_approach": bool(ev.get("final_approach", False)),
+        "exact_moves": bool(ev.get("exact_moves", False)),
+    }
+
+
+def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
+    """(actor, scene, env config, planner options from the run's ``eval`` config)."""
+    ckpt = checkpoint_path(path)
+    state = load_checkpoint(ckpt, map_location=device)
+    cfg = state["config"]
+    if not isinstance(cfg, dict):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    algo, scene, env_cfg = build_algorithm(cfg, device)
+    load_algorithm_state(algo, state, ckpt)
+    algo.actor.eval()
+    return algo.actor, scene, env_cfg, planner_options(cfg)

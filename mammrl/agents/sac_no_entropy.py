@@ -11,7 +11,6 @@ __all__ = ["SACNoEntropy", "SACNoEntropyConfig"]
 
 @dataclass
 class SACNoEntropyConfig(SACConfig):
-    name: str = "sac_no_entropy"
     beta: float = 0.0
 
     def __post_init__(self):

@@ -17,7 +17,6 @@ __all__ = ["TD3", "TD3Config"]
 
 @dataclass
 class TD3Config:
-    name: str = "td3"
     gamma: float = 0.98
     tau: float = 0.005
     lr: float = 3e-4
@@ -60,25 +59,25 @@ class TD3(Algorithm):
         self.exploration_policy = TensorDictSequential(self.actor, noise)
         self._last_actor_loss = float("nan")
 
-    def _critic_update(self, batch):
-        loss = self.loss_module.value_loss(batch)[0]
-        self._step(loss, ["qvalue"])
-        return loss.detach()
+    def _critic_loss(self, batch):
+        return self.loss_module.value_loss(batch)[0]
 
-    def _actor_update(self, batch):
-        loss = self.loss_module.actor_loss(batch)[0]
-        self._step(loss, ["actor"])
-        self.target_updater.step()
-        return loss.detach()
+    def _actor_loss(self, batch):
+        return self.loss_module.actor_loss(batch)[0]
 
     def compile(self) -> None:
-        self._critic_update = torch.compile(self._critic_update)
-        self._actor_update = torch.compile(self._actor_update)
+        # the losses only: optimiser steps and target updates stay eager (see SAC.compile)
+        self._critic_loss = torch.compile(self._critic_loss)
+        self._actor_loss = torch.compile(self._actor_loss)
 
     def update(self, batch) -> dict[str, float]:
-        critic_loss = self._critic_update(batch)
+        critic_loss = self._critic_loss(batch)
+        self._step(critic_loss, ["qvalue"])
         self.num_updates += 1
         if self.num_updates % self.cfg.policy_delay == 0:
             # with the critic just updated: the actor step, then the targets
-            self._last_actor_loss = self._actor_update(batch).item()
+            actor_loss = self._actor_loss(batch)
+            self._step(actor_loss, ["actor"])
+            self.target_updater.step()
+            self._last_actor_loss = actor_loss.item()
         return {"loss/actor": self._last_actor_loss, "loss/qvalue": critic_loss.item()}

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 
 from mammrl.training.logger import read_metric  # noqa: E402
 
-__all__ = ["cost_figures", "learning_curves", "path_figure", "training_figure"]
+__all__ = ["band_figure", "cost_figures", "learning_curves", "path_figure", "training_figure"]
 
 COLORS = {
     "prm": "tab:red",
@@ -56,6 +56,21 @@ def _finish(fig, ax, out: Path, xlabel: str, ylabel: str, title: str, legend: bo
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def band_figure(
+    series: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]],
+    out: Path,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+) -> Path:
+    """Curves with confidence bands: label -> (x, mean, low, high, colour key of COLORS)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, (x, mean, lo, hi, key) in series.items():
+        ax.plot(x, mean, color=COLORS.get(key), lw=2, label=label)
+        ax.fill_between(x, lo, hi, color=COLORS.get(key), alpha=0.2)
+    return _finish(fig, ax, out, xlabel, ylabel, title, legend=bool(series))
 
 
 def training_figure(run_dir: Path, out: Path, window: int = 10) -> Path:

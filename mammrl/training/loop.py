@@ -1,16 +1,20 @@
 """The one training loop that SAC, entropy-free SAC and TD3 share.
 
 collector (batched env, exploration policy) -> HER writer -> replay -> algorithm.update
--> target updates, with periodic deterministic evaluation on a fixed held-out query set,
-metrics to ``metrics.csv`` (and wandb), a progress bar, and atomic checkpoints that
-``resume=<run dir>`` continues from with the same counters, weights, optimisers, replay
-and random states.
+-> target updates, with periodic evaluation on a fixed held-out query set, metrics to
+``metrics.csv`` (and wandb), a progress bar over the run's budget, and atomic checkpoints
+that ``resume=<run dir>`` continues from with the same counters, weights, optimisers,
+replay and random states.
+
+:func:`train` reads top to bottom: resolve the config (resume, finished runs, checks),
+build (small ``make_*`` factories), restore, loop.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 import random
 import time
 from dataclasses import asdict, dataclass
@@ -23,19 +27,26 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from tqdm.auto import tqdm
 
-from mammrl.agents import HERConfig, HindsightReplay
-from mammrl.envs import MAMEnv, QuerySet, make_query_set
-from mammrl.envs.sampling import stream_generator
+from mammrl.agents import Algorithm, HERConfig, HindsightReplay
+from mammrl.agents.checkpoint import (
+    build_algorithm,
+    load_algorithm_state,
+    load_checkpoint,
+    planner_options,
+    save_atomic,
+    save_checkpoint,
+)
+from mammrl.envs import EnvConfig, MAMEnv, QuerySet, make_query_set
+from mammrl.envs.sampling import Stream, stream_generator
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.runtime import tune_malloc
-from mammrl.training.checkpoint import load_checkpoint, save_atomic, save_checkpoint
+from mammrl.scene import Scene
+from mammrl.training.config import LIMITS, ConfigError, check_config
 from mammrl.training.logger import RunLogger
-from mammrl.training.restore import build_algorithm, load_algorithm_state, planner_options
 
-__all__ = ["Counters", "train"]
+__all__ = ["Counters", "evaluate", "train"]
 
 log = logging.getLogger("mammrl.train")
-HER_STREAM = 2
 
 
 @dataclass
@@ -47,6 +58,92 @@ class Counters:
     next_log: int = 0
     next_eval: int = 0
     next_checkpoint: int = 0
+
+
+# --------------------------------------------------------------------------- the config
+
+
+def reached_limits(train_cfg: Any, c: Counters | dict) -> list[str]:
+    """The stopping limits (``max_frames=N`` ...) that the counters have reached."""
+    c = c if isinstance(c, dict) else asdict(c)
+    done = {"max_frames": c["frames"], "max_episodes": c["episodes"], "max_wall_time_s": c["elapsed_s"]}
+    return [f"{k}={train_cfg[k]}" for k in LIMITS if train_cfg[k] is not None and done[k] >= train_cfg[k]]
+
+
+def resume_config(run_dir: Path, state: dict, overrides: list[str] | tuple[str, ...]) -> DictConfig:
+    """A run's saved config with the command-line overrides on top.
+
+    The limits are totals over the run. A limit that the run has already reached is lifted
+    when the command line sets another one, so ``resume=RUN train.max_frames=4000000``
+    continues a run that stopped on its wall time up to 4,000,000 frames; a finished run
+    resumed without a new limit is an error, and so is a new limit it has already reached.
+    """
+    cfg = OmegaConf.create(state["config"])
+    extra = [o.lstrip("+") for o in overrides if not o.lstrip("+~").startswith("resume=")]
+    if extra:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
+    counters = state["counters"]
+    given = {k for k in LIMITS if any(o.startswith(f"train.{k}=") for o in extra)}
+    reached = [r.split("=")[0] for r in reached_limits(OmegaConf.create(state["config"])["train"], counters)]
+    if reached and not given:
+        raise ConfigError(
+            f"run {run_dir} is finished ({', '.join(reached)} reached at {counters['frames']} frames, "
+            f"{counters['elapsed_s']:.0f} s); to extend it, set a new limit, e.g. "
+            f"train.max_frames={2 * counters['frames']} or train.max_wall_time_s=<total seconds>"
+        )
+    for key in reached:
+        if key not in given:
+            log.info("resume: lifting train.%s=%s, which the run had reached", key, cfg.train[key])
+            cfg.train[key] = None
+    still = reached_limits(cfg.train, counters)
+    if still:
+        raise ConfigError(
+            f"run {run_dir} has already reached {', '.join(still)} ({counters['frames']} frames, "
+            f"{counters['episodes']} episodes, {counters['elapsed_s']:.0f} s); give a larger limit"
+        )
+    return cfg
+
+
+# --------------------------------------------------------------------------- factories
+
+
+def make_replay(cfg: DictConfig, env: MAMEnv, device: torch.device) -> HindsightReplay:
+    """HER in front of the replay buffer, with its own random stream of the seed."""
+    return HindsightReplay(
+        env.num_envs,
+        env.config.max_steps,
+        env.config.goal_tolerance,
+        int(cfg.replay.capacity),
+        int(cfg.replay.batch_size),
+        HERConfig(**cfg.her),
+        device,
+        stream_generator(int(cfg.seed), Stream.HER, device),
+    )
+
+
+def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> QuerySet:
+    """The held-out queries: ``eval.query_file``, or the evaluation stream of the seed."""
+    if cfg.eval.query_file:
+        return QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
+    return make_query_set(scene, int(cfg.eval.num_queries), int(cfg.seed), env_cfg.goal_tolerance)
+
+
+def make_eval_planner(cfg: DictConfig, algo: Algorithm, scene: Scene, env_cfg: EnvConfig) -> PolicyPlanner:
+    noise = cfg.eval.noise_std
+    eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
+    return PolicyPlanner(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
+
+
+def make_collector(cfg: DictConfig, env: MAMEnv, algo: Algorithm, c: Counters, device) -> Collector:
+    return Collector(
+        env,
+        algo.exploration_policy,
+        frames_per_batch=int(cfg.collector.frames_per_batch),
+        total_frames=-1,
+        init_random_frames=max(0, int(cfg.collector.init_random_frames) - c.frames),
+        device=device,
+        auto_register_policy_transforms=False,
+    )
 
 
 def _rng_state(env: MAMEnv, replay: HindsightReplay) -> dict[str, Any]:
@@ -67,15 +164,16 @@ def _set_rng_state(state: dict[str, Any], env: MAMEnv, replay: HindsightReplay) 
     replay.generator.set_state(state["her"])
 
 
-def _stop_reason(cfg: DictConfig, c: Counters) -> str | None:
-    t = cfg.train
-    if t.max_frames is not None and c.frames >= t.max_frames:
-        return f"max_frames={t.max_frames}"
-    if t.max_episodes is not None and c.episodes >= t.max_episodes:
-        return f"max_episodes={t.max_episodes}"
-    if t.max_wall_time_s is not None and c.elapsed_s >= t.max_wall_time_s:
-        return f"max_wall_time_s={t.max_wall_time_s}"
-    return None
+def _json_safe(value: Any) -> Any:
+    """NaN and inf as null, so that done.json is strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    return value
+
+
+# --------------------------------------------------------------------------- the loop's parts
 
 
 def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
@@ -99,163 +197,15 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     return metrics
 
 
-def make_replay(cfg: DictConfig, env: MAMEnv, device: torch.device) -> HindsightReplay:
-    """HER in front of the replay buffer, with its own random stream of the seed."""
-    return HindsightReplay(
-        env.num_envs,
-        env.config.max_steps,
-        env.config.goal_tolerance,
-        int(cfg.replay.capacity),
-        int(cfg.replay.batch_size),
-        HERConfig(**cfg.her),
-        device,
-        stream_generator(int(cfg.seed), HER_STREAM, device),
-    )
-
-
-def make_eval_queries(cfg: DictConfig, scene, env_cfg) -> QuerySet:
-    """The held-out queries: ``eval.query_file``, or the evaluation stream of the seed."""
-    if cfg.eval.query_file:
-        return QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
-    return make_query_set(scene, int(cfg.eval.num_queries), int(cfg.seed), env_cfg.goal_tolerance)
-
-
-def make_eval_planner(cfg: DictConfig, algo, scene, env_cfg) -> PolicyPlanner:
-    noise = cfg.eval.noise_std
-    eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
-    return PolicyPlanner(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
-
-
-def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:
-    """Run (or resume) training; returns the last evaluation's metrics.
-
-    With ``cfg.resume`` set to a run directory, the run's saved config is used, with the
-    command-line ``overrides`` (other than ``resume``) applied on top, e.g. to raise
-    ``train.max_frames`` of a finished run.
-    """
-    tune_malloc()
-    run_dir = Path(run_dir)
-    done_file = run_dir / "done.json"
-    if done_file.is_file() and not cfg.get("resume"):
-        # a finished run (e.g. a sweep job being rerun): keep it, do not train again
-        log.info("%s is finished (%s); skipping", run_dir, done_file.name)
-        return json.loads(done_file.read_text())["eval"]
-    ckpt_dir = run_dir / "checkpoints"
-    resume_state = None
-    if cfg.get("resume"):
-        run_dir = Path(cfg.resume)
-        ckpt_dir = run_dir / "checkpoints"
-        resume_state = load_checkpoint(ckpt_dir / "last.pt")
-        cfg = OmegaConf.create(resume_state["config"])
-        extra = [o for o in overrides if not o.lstrip("+~").startswith("resume=")]
-        if extra:
-            cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist([o.lstrip("+") for o in extra]))
-        log.info("resuming %s at %d frames", run_dir, resume_state["counters"]["frames"])
-    run_dir.mkdir(parents=True, exist_ok=True)
-    config = OmegaConf.to_container(cfg, resolve=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-
-    seed, device = int(cfg.seed), torch.device(cfg.device)
-    torch.manual_seed(seed)
-    np.random.seed(seed)  # noqa: NPY002 - seeds third-party code that uses the global state
-    random.seed(seed)
-
-    algo, scene, env_cfg = build_algorithm(config, device)
-    if cfg.train.get("compile", False):
-        algo.compile()
-    env = MAMEnv(scene, int(cfg.collector.num_envs), env_cfg, seed)
-    replay = make_replay(cfg, env, device)
-    queries = make_eval_queries(cfg, scene, env_cfg)
-    planner = make_eval_planner(cfg, algo, scene, env_cfg)
-
-    c = Counters()
-    if resume_state is not None:
-        load_algorithm_state(algo, resume_state, ckpt_dir / "last.pt")
-        c = Counters(**resume_state["counters"])
-        replay_file = ckpt_dir / "replay.pt"
-        if replay_file.is_file():
-            replay.load_state_dict(torch.load(replay_file, map_location=device, weights_only=False))
-        _set_rng_state(resume_state["rng"], env, replay)
-
-    def checkpoint() -> None:
-        if cfg.checkpoint.save_replay:
-            save_atomic(replay.state_dict(), ckpt_dir / "replay.pt")
-        save_checkpoint(ckpt_dir / "last.pt", config, algo.state_dict(), asdict(c), _rng_state(env, replay))
-
-    frames_per_batch = int(cfg.collector.frames_per_batch)
-    if frames_per_batch % env.num_envs:
-        raise ValueError(
-            f"collector.frames_per_batch={frames_per_batch} must be a multiple of num_envs={env.num_envs}"
-        )
-    collector = Collector(
-        env,
-        algo.exploration_policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=-1,
-        init_random_frames=max(0, int(cfg.collector.init_random_frames) - c.frames),
-        device=device,
-        auto_register_policy_transforms=False,
-    )
-    exp_name = f"{cfg.algo.name}-{cfg.scene.name}-seed{seed}"
-    logger = RunLogger(run_dir, dict(cfg.logger), config, exp_name)
-    bar = tqdm(total=cfg.train.max_frames, initial=c.frames, unit="frame", dynamic_ncols=True, disable=None)
-
-    window: list[dict[str, torch.Tensor]] = []
-    losses: dict[str, list[float]] = {}
-    last = {"frames": c.frames, "time": time.perf_counter(), "updates": c.updates}
-    start_time, start_elapsed = time.perf_counter(), c.elapsed_s
-    eval_metrics: dict[str, float] = {}
-    utd, batch_size = float(cfg.train.utd_ratio), int(cfg.replay.batch_size)
-    try:
-        for batch in collector:
-            c.frames += batch.numel()
-            finished = replay.extend(batch)
-            window += finished
-            c.episodes += sum(len(f["success"]) for f in finished)
-            if len(replay) >= batch_size:
-                n = int(c.frames * utd) - c.updates
-                for _ in range(max(0, n)):
-                    for k, v in algo.update(replay.sample()).items():
-                        losses.setdefault(k, []).append(v)
-                c.updates = max(c.updates, int(c.frames * utd))
-            collector.update_policy_weights_()
-            c.elapsed_s = start_elapsed + time.perf_counter() - start_time
-            bar.update(batch.numel())
-
-            if c.frames >= c.next_log:
-                now = time.perf_counter()
-                metrics = _window_metrics(window)
-                metrics.update({k: float(np.mean(v)) for k, v in losses.items()})
-                metrics["time/fps"] = (c.frames - last["frames"]) / max(now - last["time"], 1e-9)
-                metrics["time/updates_per_s"] = (c.updates - last["updates"]) / max(now - last["time"], 1e-9)
-                metrics["time/elapsed_s"] = c.elapsed_s
-                logger.log(metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
-                bar.set_postfix(
-                    success=f"{metrics.get('train/success_ratio', float('nan')):.2f}",
-                    fps=f"{metrics['time/fps']:.0f}",
-                )
-                window, losses = [], {}
-                last = {"frames": c.frames, "time": now, "updates": c.updates}
-                c.next_log = c.frames + int(cfg.train.log_every_frames)
-            stop = _stop_reason(cfg, c)
-            if c.frames >= c.next_eval or stop:
-                eval_metrics = evaluate(planner, queries)
-                logger.log(eval_metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
-                log.info("frames %d: eval %s", c.frames, eval_metrics)
-                c.next_eval = c.frames + int(cfg.eval.every_frames)
-            if c.frames >= c.next_checkpoint or stop:
-                c.next_checkpoint = c.frames + int(cfg.checkpoint.every_frames)
-                checkpoint()
-            if stop:
-                log.info("stopping: %s", stop)
-                done = {"reason": stop, "counters": asdict(c), "eval": eval_metrics}
-                (run_dir / "done.json").write_text(json.dumps(done, indent=1))
-                break
-    finally:
-        bar.close()
-        collector.shutdown()
-        logger.close()
-    return eval_metrics
+def _update(algo: Algorithm, replay: HindsightReplay, c: Counters, cfg: DictConfig, losses: dict) -> None:
+    """Catch the update count up with ``train.utd_ratio`` updates per collected frame."""
+    utd = float(cfg.train.utd_ratio)
+    if len(replay) < int(cfg.replay.batch_size):
+        return
+    for _ in range(max(0, int(c.frames * utd) - c.updates)):
+        for k, v in algo.update(replay.sample()).items():
+            losses.setdefault(k, []).append(v)
+    c.updates = max(c.updates, int(c.frames * utd))
 
 
 def _window_metrics(window: list[dict[str, torch.Tensor]]) -> dict[str, float]:
@@ -269,3 +219,143 @@ def _window_metrics(window: list[dict[str, torch.Tensor]]) -> dict[str, float]:
         "train/path_length": cat["path_length"].mean().item(),
         "train/episodes_in_window": float(len(cat["success"])),
     }
+
+
+class Progress:
+    """A progress bar over the run's budget: the fraction of the limit that is nearest to
+    being reached (wall time, frames or episodes), with the latest training and held-out
+    success in its postfix."""
+
+    def __init__(self, train_cfg: Any, c: Counters):
+        self.limits = {k: train_cfg[k] for k in LIMITS if train_cfg[k] is not None}
+        self.bar = tqdm(
+            total=100.0,
+            unit="%",
+            dynamic_ncols=True,
+            disable=None,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}{postfix}]",
+        )
+        self.postfix: dict[str, str] = {}
+        self.update(c)
+
+    def fraction(self, c: Counters) -> tuple[float, str]:
+        done = {"max_frames": c.frames, "max_episodes": c.episodes, "max_wall_time_s": c.elapsed_s}
+        return max((min(done[k] / v, 1.0), f"{k}={v}") for k, v in self.limits.items())
+
+    def update(self, c: Counters, **postfix: float) -> None:
+        frac, limit = self.fraction(c)
+        self.bar.set_description_str(f"train to {limit}", refresh=False)
+        self.postfix.update({k: f"{v:.2f}" for k, v in postfix.items() if not math.isnan(v)})
+        self.bar.set_postfix_str(
+            ", ".join([f"frames={c.frames}", *(f"{k}={v}" for k, v in self.postfix.items())])
+        )
+        self.bar.update(100.0 * frac - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+# --------------------------------------------------------------------------- train
+
+
+def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:
+    """Run (or resume) training; returns the last evaluation's metrics.
+
+    With ``cfg.resume`` set to a run directory, the run's saved config is used, with the
+    command-line ``overrides`` (other than ``resume``) applied on top (:func:`resume_config`).
+    Nothing is written before the config is checked and any checkpoint has loaded.
+    """
+    tune_malloc()
+    run_dir, state = Path(run_dir), None
+    if cfg.get("resume"):
+        run_dir = Path(cfg.resume)
+        state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+        cfg = resume_config(run_dir, state, overrides)
+        log.info("resuming %s at %d frames", run_dir, state["counters"]["frames"])
+    elif (run_dir / "done.json").is_file():  # a finished run (a sweep job rerun): keep it
+        log.info("%s is finished (done.json); skipping", run_dir)
+        return json.loads((run_dir / "done.json").read_text())["eval"]
+    check_config(cfg)
+    config = OmegaConf.to_container(cfg, resolve=True)
+
+    seed, device = int(cfg.seed), torch.device(cfg.device)
+    torch.manual_seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 - seeds third-party code that uses the global state
+    random.seed(seed)
+    algo, scene, env_cfg = build_algorithm(config, device)
+    env = MAMEnv(scene, int(cfg.collector.num_envs), env_cfg, seed)
+    replay = make_replay(cfg, env, device)
+    queries = make_eval_queries(cfg, scene, env_cfg)
+    planner = make_eval_planner(cfg, algo, scene, env_cfg)
+    ckpt_dir, c = run_dir / "checkpoints", Counters()
+    if state is not None:
+        load_algorithm_state(algo, state, ckpt_dir / "last.pt")
+        c = Counters(**state["counters"])
+        if (ckpt_dir / "replay.pt").is_file():
+            replay.load_state_dict(
+                torch.load(ckpt_dir / "replay.pt", map_location=device, weights_only=False)
+            )
+        _set_rng_state(state["rng"], env, replay)
+    if cfg.train.compile:
+        algo.compile()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+
+    collector = make_collector(cfg, env, algo, c, device)
+    logger = RunLogger(run_dir, dict(cfg.logger), config, f"{cfg.algo.name}-{cfg.scene.name}-seed{seed}")
+    progress = Progress(cfg.train, c)
+    window, losses, eval_metrics = [], {}, {}
+    last = {"frames": c.frames, "time": time.perf_counter(), "updates": c.updates}
+    start_time, start_elapsed = time.perf_counter(), c.elapsed_s
+    try:
+        for batch in collector:
+            c.frames += batch.numel()
+            finished = replay.extend(batch)  # the episodes that ended in this batch
+            window += finished
+            c.episodes += sum(len(f["success"]) for f in finished)
+            _update(algo, replay, c, cfg, losses)
+            collector.update_policy_weights_()
+            c.elapsed_s = start_elapsed + time.perf_counter() - start_time
+            if c.frames >= c.next_log:
+                metrics = _log_window(logger, c, window, losses, last)
+                progress.update(c, success=metrics.get("train/success_ratio", math.nan))
+                window, losses = [], {}
+                c.next_log = c.frames + int(cfg.train.log_every_frames)
+            stop = reached_limits(cfg.train, c)
+            if c.frames >= c.next_eval or stop:
+                eval_metrics = evaluate(planner, queries)
+                logger.log(eval_metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
+                log.info("frames %d: eval %s", c.frames, eval_metrics)
+                c.next_eval = c.frames + int(cfg.eval.every_frames)
+            if c.frames >= c.next_checkpoint or stop:
+                c.next_checkpoint = c.frames + int(cfg.checkpoint.every_frames)
+                if cfg.checkpoint.save_replay:
+                    save_atomic(replay.state_dict(), ckpt_dir / "replay.pt")
+                save_checkpoint(
+                    ckpt_dir / "last.pt", config, algo.state_dict(), asdict(c), _rng_state(env, replay)
+                )
+            progress.update(c, held_out=eval_metrics.get("eval/success_rate", math.nan))
+            if stop:
+                log.info("stopping: %s", ", ".join(stop))
+                done = {"reason": ", ".join(stop), "counters": asdict(c), "eval": eval_metrics}
+                (run_dir / "done.json").write_text(json.dumps(_json_safe(done), indent=1, allow_nan=False))
+                (run_dir / "failed.json").unlink(missing_ok=True)  # an earlier attempt's
+                break
+    finally:
+        progress.close()
+        collector.shutdown()
+        logger.close()
+    return eval_metrics
+
+
+def _log_window(logger: RunLogger, c: Counters, window: list, losses: dict, last: dict) -> dict[str, float]:
+    """Log the episodes and losses since the last log point, with throughput; returns them."""
+    now = time.perf_counter()
+    metrics = _window_metrics(window)
+    metrics.update({k: float(np.mean(v)) for k, v in losses.items()})
+    metrics["time/fps"] = (c.frames - last["frames"]) / max(now - last["time"], 1e-9)
+    metrics["time/updates_per_s"] = (c.updates - last["updates"]) / max(now - last["time"], 1e-9)
+    metrics["time/elapsed_s"] = c.elapsed_s
+    logger.log(metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
+    last.update(frames=c.frames, time=now, updates=c.updates)
+    return metrics

@@ -157,3 +157,35 @@ def test_deterministic_actor_output_is_tanh_of_the_mean():
         out = algo.actor(td.clone())
     torch.testing.assert_close(out["action"], torch.tanh(out["loc"]))
     assert isinstance(out, TensorDict)
+
+
+def test_learned_temperature_moves_beta_towards_the_target_entropy():
+    """target_entropy set: beta is a parameter trained so that the entropy tracks the target.
+    A near-uniform initial policy is above a target of -1 nat per joint, so beta falls; with a
+    target above any reachable entropy it rises. The fixed default never moves."""
+    env = make_env("dual_arm", num_envs=16, seed=2)
+    batch = _batch(env, 128)
+    betas = {}
+    for target in (-1.0, 10.0, None):
+        torch.manual_seed(2)
+        algo = make_algorithm(
+            "sac",
+            env.scene,
+            env.config.alpha,
+            env.action_spec_unbatched,
+            SMALL,
+            beta=0.2,
+            target_entropy=target,
+        )
+        if target is not None:
+            assert algo.loss_module.target_entropy.item() == pytest.approx(target * env.scene.dof)
+        for _ in range(20):
+            metrics = algo.update(batch.clone())
+        betas[target] = metrics["train/alpha"]
+    assert betas[-1.0] < 0.2 < betas[10.0]
+    assert betas[None] == pytest.approx(0.2)
+
+
+def test_learned_temperature_needs_a_starting_beta():
+    with pytest.raises(ValueError, match="a learned temperature needs an initial beta > 0"):
+        ALGORITHMS["sac"][1](beta=0.0, target_entropy=-1.0)

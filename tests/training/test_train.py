@@ -1,18 +1,22 @@
 """The training loop end to end with tiny settings: run directory, resume, checkpoints, configs."""
 
 import csv
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import MissingConfigException
 
+from mammrl.agents.checkpoint import CheckpointError, load_checkpoint, save_atomic
 from mammrl.paths import conf_dir
 from mammrl.planners import PolicyPlanner
-from mammrl.training.checkpoint import CheckpointError, load_checkpoint, save_atomic
+from mammrl.training.config import ConfigError
 from mammrl.training.loop import train
 
 TINY = [
@@ -190,3 +194,122 @@ def test_compiled_updates_train(tmp_path, algo):
     assert 0.0 <= metrics["eval/success_rate"] <= 1.0
     state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert state["algorithm"]["num_updates"] == 64
+
+
+# --------------------------------------------------------------------------- resume and config checks
+
+
+def _train_cli(cwd, *args, timeout=300):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(Path(__file__).parents[2])}
+    return subprocess.run(
+        [sys.executable, "-m", "mammrl.train", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+        env=env,
+    )
+
+
+def test_readme_resume_command_extends_a_run_that_stopped_on_its_wall_time(tmp_path):
+    """The README's `python -m mammrl.train resume=RUN train.max_frames=N` on a run whose
+    wall-time limit ended it: it continues to N frames, in RUN, and makes no other directory."""
+    run = tmp_path / "run"
+    train(config("train.max_frames=null", "train.max_wall_time_s=0.5"), run)
+    first = load_checkpoint(run / "checkpoints" / "last.pt")["counters"]
+    assert first["elapsed_s"] >= 0.5
+    target = first["frames"] + 256
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    assert "python -m mammrl.train resume=outputs/dual_arm/sac/<run> train.max_frames=4000000" in readme
+    proc = _train_cli(tmp_path, f"resume={run}", f"train.max_frames={target}")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    second = load_checkpoint(run / "checkpoints" / "last.pt")["counters"]
+    assert second["frames"] == target
+    assert json.loads((run / "done.json").read_text())["reason"] == f"max_frames={target}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no stray outputs/ directory
+
+
+def test_finished_run_resumed_without_a_new_limit_is_an_error(tmp_path):
+    train(config("train.max_frames=128"), tmp_path)
+    with pytest.raises(ConfigError, match=r"is finished \(max_frames reached at 128 frames.*set a new limit"):
+        train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}"])
+    with pytest.raises(ConfigError, match=r"already reached max_frames=64"):
+        train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}", "train.max_frames=64"])
+
+
+def test_failed_resume_keeps_the_run_config(tmp_path):
+    train(config("train.max_frames=128"), tmp_path)
+    before = (tmp_path / "config.yaml").read_bytes()
+    overrides = [f"resume={tmp_path}", "network.actor=[64]", "train.max_frames=256"]
+    with pytest.raises(CheckpointError, match="does not match the sac networks"):
+        train(config(f"resume={tmp_path}"), tmp_path, overrides=overrides)
+    assert (tmp_path / "config.yaml").read_bytes() == before
+
+
+def test_failed_resume_from_the_command_line_is_one_line_and_leaves_nothing(tmp_path):
+    run = tmp_path / "run"
+    train(config("train.max_frames=128"), run)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    proc = _train_cli(tmp_path, f"resume={run}", "network.actor=[64]", "train.max_frames=256")
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("error: checkpoint") and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    after = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert {p: after[p] for p in before} == before  # nothing saved is changed or lost ...
+    assert {p.name for p in set(after) - set(before)} <= {"train.log"}  # ... only Hydra's log is added
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("train.max_frames=-5", r"train.max_frames=-5 is invalid; expected null or an integer >= 1"),
+        ("+train.max_framez=100", r"unknown config key train.'max_framez'; did you mean 'max_frames'\?"),
+        ("+trian.max_frames=100", r"unknown config key 'trian'; did you mean 'train'\?"),
+        ("algo.beta=-1", r"invalid SAC config"),
+        ("+algo.betta=0.1", r"unknown config key algo.'betta'; did you mean 'beta'\?"),
+        ("eval.attempts=0", r"eval.attempts=0 is invalid; expected an integer >= 1"),
+        ("collector.frames_per_batch=60", r"frames_per_batch=60 must be a multiple of collector.num_envs=8"),
+        ("train.max_frames=null", r"set at least one of train.max_frames"),
+        ("device=tpu", r"device='tpu' is not"),
+    ],
+)
+def test_bad_config_values_fail_before_anything_is_created(tmp_path, override, message):
+    run = tmp_path / "run"
+    with pytest.raises(ValueError, match=message):
+        train(config(override), run)
+    assert not run.exists()
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
+def test_cuda_on_a_machine_without_it_is_a_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match=r"device='cuda', but CUDA is not available on this machine"):
+        train(config("device=cuda"), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    proc = _train_cli(tmp_path, "device=cuda", "hydra.run.dir=run")
+    assert proc.returncode == 2 and proc.stderr.startswith("error: device='cuda'")
+    assert "Traceback" not in proc.stderr and not (tmp_path / "run").exists()
+
+
+def test_done_json_is_strict_json(tmp_path):
+    train(config("train.max_frames=64", "eval.num_queries=2"), tmp_path)
+
+    def reject(constant):
+        raise ValueError(f"non-standard JSON constant {constant}")
+
+    done = json.loads((tmp_path / "done.json").read_text(), parse_constant=reject)
+    assert done["counters"]["frames"] == 64
+    assert all(v is None or np.isfinite(v) for v in done["eval"].values())
+
+
+def test_progress_follows_the_nearest_limit():
+    from mammrl.training.loop import Counters, Progress
+
+    cfg = config("train.max_frames=1000", "train.max_wall_time_s=100").train
+    progress = Progress(cfg, Counters(frames=100, elapsed_s=50.0))
+    try:
+        assert progress.fraction(Counters(frames=100, elapsed_s=50.0)) == (0.5, "max_wall_time_s=100")
+        assert progress.fraction(Counters(frames=900, elapsed_s=50.0)) == (0.9, "max_frames=1000")
+        progress.update(Counters(frames=900, elapsed_s=50.0), held_out=0.75)
+        assert progress.postfix == {"held_out": "0.75"}
+    finally:
+        progress.close()
