@@ -9,7 +9,9 @@ defaults:
   - env: paper
   - algo: sac
   - logger: wandb
+  - optional scene_algo: ${scene}_${algo}   # one scene's settings for one algorithm (conf/scene_algo)
   - preset: fast
+  - optional preset_algo: ${preset}_${algo}  # what a preset changes for one algorithm (conf/preset_algo)
 
 seed: 0
 device: cpu               # cpu or cuda[:i]: networks, replay and the batched env

@@ -7,10 +7,12 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs, step_mdp
 
 from mammrl.envs import make_env, make_query_set
+from tests.conftest import SCENES
 
 
-def test_dm_control_specs_pass():
-    check_env_specs(make_env("dual_arm", backend="dm_control", seed=0))
+@pytest.mark.parametrize("scene", SCENES)
+def test_dm_control_specs_pass(scene):
+    check_env_specs(make_env(scene, backend="dm_control", seed=0))
 
 
 def _run(env, start, goal, actions_fn, dtype):
@@ -37,13 +39,14 @@ def _run(env, start, goal, actions_fn, dtype):
     return rows
 
 
-@pytest.mark.parametrize("max_steps", [100, 12])
-def test_same_trajectories_rewards_and_terminations(max_steps):
-    torch_env = make_env("dual_arm", num_envs=1, noise_std=0.0, dtype=torch.float64, max_steps=max_steps)
-    dm_env = make_env("dual_arm", backend="dm_control", noise_std=0.0, max_steps=max_steps)
+@pytest.mark.parametrize("scene,max_steps", [*((s, 100) for s in SCENES), ("dual_arm", 12)])
+def test_same_trajectories_rewards_and_terminations(scene, max_steps):
+    torch_env = make_env(scene, num_envs=1, noise_std=0.0, dtype=torch.float64, max_steps=max_steps)
+    dm_env = make_env(scene, backend="dm_control", noise_std=0.0, max_steps=max_steps)
     queries = make_query_set(torch_env.scene, 8, seed=3, min_distance=torch_env.goal_tolerance)
     gen = torch.Generator().manual_seed(0)
-    random_actions = (torch.rand(8, 200, 6, generator=gen, dtype=torch.float64) * 2 - 1) * 1.5
+    dof = torch_env.scene.dof
+    random_actions = (torch.rand(8, 200, dof, generator=gen, dtype=torch.float64) * 2 - 1) * 1.5
 
     blocked = terminated = truncated = 0
     for i in range(len(queries)):
@@ -51,7 +54,7 @@ def test_same_trajectories_rewards_and_terminations(max_steps):
         def actions(t, obs, goal, i=i):
             if t < 10:  # random first (norms above 1 exercise the projection), then straight at the goal
                 return random_actions[i, t]
-            return (goal.reshape(-1) - obs) / 0.3813
+            return (goal.reshape(-1) - obs) / torch_env.config.alpha
 
         a = _run(torch_env, queries.start[i : i + 1], queries.goal[i : i + 1], actions, torch.float64)
         b = _run(dm_env, queries.start[i : i + 1], queries.goal[i : i + 1], actions, torch.float64)

@@ -9,6 +9,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from mammrl.envs import EnvConfig, goal_reached, goal_reward, make_env
+from tests.conftest import SCENES
 
 HOME = [0.0, -math.pi / 2, math.pi / 2]
 BAR_ANGLE = math.atan2(0.18, 0.25)
@@ -32,9 +33,9 @@ def quiet_env(num_envs=1, **kw):
 FAR_GOAL = q([-1.5, -1.2, 1.2], [1.5, -1.2, 1.2])  # both arms turned away
 
 
-def test_specs_pass_for_torch_backend():
-    check_env_specs(make_env("dual_arm", num_envs=8, seed=1))
-    check_env_specs(make_env("triple_arm", num_envs=3, seed=1))
+@pytest.mark.parametrize("scene", SCENES)
+def test_specs_pass_for_torch_backend(scene):
+    check_env_specs(make_env(scene, num_envs=3, seed=1))
 
 
 def test_defaults_are_the_papers():

@@ -66,7 +66,14 @@ def test_dual_arm_matches_reference_tables():
 
 @pytest.mark.parametrize(
     "name,dof,arms",
-    [("dual_arm", 6, 2), ("dual_arm_free", 6, 2), ("dual_arm_4dof", 8, 2), ("triple_arm", 9, 3)],
+    [
+        ("dual_arm", 6, 2),
+        ("dual_arm_free", 6, 2),
+        ("dual_arm_4dof", 8, 2),
+        ("triple_arm", 9, 3),
+        ("quad_arm", 12, 4),
+        ("hex_arm", 18, 6),
+    ],
 )
 def test_shipped_scenes_dimensions(name, dof, arms):
     scene = load_scene(name)
