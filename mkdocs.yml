@@ -13,6 +13,7 @@ nav:
   - Configuration reference: configuration.md
   - Metrics: metrics.md
   - How the learned planner plans: planning.md
+  - More arms: scaling.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md
       - Run the ablation sweep: tutorials/sweeps.md

@@ -22,6 +22,10 @@ network:                  # mammrl.agents.networks.NetworkConfig
   critic: [256, 256]
   activation: relu
   features: [q, goal, delta]   # [q, goal] is the paper's input (12-D on dual_arm)
+  arch: mlp               # mlp: on the concatenated joints; arms: shared per-arm encoder + attention
+  arm_embed: 128          # arms: token width
+  attention_layers: 2     # arms: attention blocks across the arms
+  attention_heads: 4
 
 collector:
   num_envs: 64            # parallel episodes in the batched env

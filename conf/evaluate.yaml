@@ -1,12 +1,15 @@
 # python -m mammrl.evaluate runs.sac=<run dir> [runs.td3=<run dir> ...] [queries.file=<npz>]
 # (another name: +runs.<name>=<run dir>)
 # Every planner plans the same queries; the outputs go to the Hydra run directory.
-scene: dual_arm           # the scene of the queries (each run must have been trained on it)
+defaults:
+  - _self_
+  - scene: dual_arm       # the scene of the queries, as in training: scene=<name> (each run must be on it)
+
 runs:                     # learned planners: name -> training run directory (or checkpoint); null: skip
   sac: null
   sac_no_entropy: null
   td3: null
-sweep: null               # a sweep directory: each finished job is added as <algo>-seed<seed>
+sweep: null               # a sweep directory: each finished job is added as <group>-seed<seed> (mammrl.evaluation.sweep)
 # The learned planners' procedure (mammrl.planners.policy, docs/planning.md), the same for
 # every run; null: each run's own eval setting. attempts: 1, final_approach: false,
 # exact_moves: false is the paper's procedure (one deterministic rollout).

@@ -12,8 +12,10 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import shutil
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 __all__ = [
     "COMMANDS",
@@ -22,6 +24,7 @@ __all__ = [
     "command",
     "dispatch",
     "error_status",
+    "remove_if_only_hydra",
     "main",
     "user_errors",
     "vector",
@@ -64,6 +67,14 @@ def error_status(e: Exception) -> int:
         raise e
     print(f"error: {e}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def remove_if_only_hydra(run_dir: Path) -> None:
+    """Remove a Hydra app's run directory that holds nothing but what Hydra put there (its
+    ``.hydra/`` record and job log), so that a command refused for bad input leaves nothing."""
+    run_dir = Path(run_dir)
+    if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra", "train.log", "evaluate.log"}:
+        shutil.rmtree(run_dir, ignore_errors=True)
 
 
 def command(main: Main) -> Callable[[list[str] | None], int]:

@@ -17,9 +17,9 @@ from pathlib import Path  # noqa: E402
 
 import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.cli import error_status  # noqa: E402
+from mammrl.cli import error_status, remove_if_only_hydra, user_errors  # noqa: E402
 from mammrl.paths import hydra_config_path  # noqa: E402
 
 __all__ = ["run_evaluation"]
@@ -31,12 +31,12 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
     from mammrl.planners import PolicyPlanner, make_prm, make_reference
     from mammrl.runtime import tune_malloc
-    from mammrl.scene import load_scene
+    from mammrl.scene import load_scene, parse_scene_spec
 
     tune_malloc()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scene = load_scene(cfg.scene)
+    scene = load_scene(parse_scene_spec(cfg.scene, source="the evaluation's scene"))
     tol = EnvConfig.from_file().goal_tolerance
     if cfg.queries.file:
         queries = QuerySet.load(cfg.queries.file, scene)
@@ -88,6 +88,8 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         first = next(iter(runs.values()))
         files["fig6_7"] = training_figure(first, out_dir / "fig6_7_training.png")
         files["fig8"] = learning_curves(runs, out_dir / "fig8_learning_curves.png")
+    files["config"] = out_dir / "config.yaml"  # what was evaluated (mammrl.bench scaling reads it)
+    files["config"].write_text(OmegaConf.to_yaml(cfg, resolve=True))
     _log_to_tracker(cfg, out_dir, ev, files)
     print(files["markdown"].read_text())
     return ev, files
@@ -126,9 +128,12 @@ def _log_to_tracker(cfg: DictConfig, out_dir: Path, ev, files: dict[str, Path]) 
 
 @hydra.main(config_path=hydra_config_path(), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
-        run_evaluation(cfg, Path(HydraConfig.get().runtime.output_dir))
+        run_evaluation(cfg, out_dir)
     except Exception as e:
+        if isinstance(e, user_errors()):
+            remove_if_only_hydra(out_dir)
         sys.exit(error_status(e))
 
 

@@ -144,8 +144,6 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mammrl.report", description=__doc__.split("\n\n")[0])
     p.add_argument("sweep_dir", type=Path)
     a = p.parse_args(argv)
-    if not a.sweep_dir.is_dir():
-        p.error(f"sweep directory {str(a.sweep_dir)!r} does not exist")
     groups = aggregate(a.sweep_dir)
     if not groups:
         raise ValueError(f"no job directories (with config.yaml or .hydra/config.yaml) below {a.sweep_dir}")

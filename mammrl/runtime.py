@@ -2,11 +2,11 @@
 
 PyTorch's CPU allocator gets its memory from glibc ``malloc``. With glibc's defaults, large
 temporaries are handed back to the kernel on free and faulted in again on the next
-allocation, and that page-fault churn can halve the speed of a loop of eager batched ops
-(measured: the collision checker at 0.7M vs 1.4M configurations/s). Raising the mmap and
-trim thresholds keeps freed memory in the process, which is what jemalloc/tcmalloc do and
-what PyTorch's CPU performance guides recommend preloading. Set ``MAMMRL_MALLOC_TUNING=0``
-to leave malloc alone.
+allocation, and that page-fault churn slows a loop of eager batched ops (``python -m
+mammrl.bench collision`` with and without ``MAMMRL_MALLOC_TUNING=0`` shows by how much).
+Raising the mmap and trim thresholds keeps freed memory in the process, which is what
+jemalloc/tcmalloc do and what PyTorch's CPU performance guides recommend preloading. Set
+``MAMMRL_MALLOC_TUNING=0`` to leave malloc alone.
 """
 
 from __future__ import annotations

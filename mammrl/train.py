@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.cli import error_status, user_errors  # noqa: E402
+from mammrl.cli import error_status, remove_if_only_hydra, user_errors  # noqa: E402
 from mammrl.paths import hydra_config_path  # noqa: E402
 
 
@@ -40,12 +39,6 @@ OmegaConf.register_new_resolver("mammrl.run_dir", _run_dir, replace=True)
 OmegaConf.register_new_resolver("mammrl.output_subdir", _output_subdir, replace=True)
 
 
-def _remove_if_empty(run_dir: Path) -> None:
-    """Remove a run directory that holds nothing but what Hydra put there."""
-    if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra", "train.log"}:
-        shutil.rmtree(run_dir, ignore_errors=True)
-
-
 @hydra.main(config_path=hydra_config_path(), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     from mammrl.training.loop import train
@@ -59,8 +52,8 @@ def main(cfg: DictConfig) -> float:
             error = {"error": f"{type(e).__name__}: {e}"}
             (run_dir / "failed.json").write_text(json.dumps(error, indent=1))
             raise
-        if isinstance(e, user_errors()) and not cfg.get("resume"):
-            _remove_if_empty(run_dir)
+        if isinstance(e, user_errors()):
+            remove_if_only_hydra(run_dir)
         sys.exit(error_status(e))
     return metrics.get("eval/success_rate", float("nan"))
 

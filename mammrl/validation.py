@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["as_batch"]
+__all__ = ["as_batch", "check_device"]
 
 
 def as_batch(
@@ -54,3 +54,21 @@ def as_batch(
         rows = torch.nonzero(~finite).flatten()[:5].tolist()
         raise ValueError(f"{name} contains NaN or inf (rows {rows}, first: {t[rows[0]].tolist()})")
     return t, batched
+
+
+def check_device(device: Any) -> torch.device:
+    """``device`` as a torch.device, if this machine has it; else a ``ValueError`` naming it."""
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"device={device!r} is not a device; expected 'cpu', 'cuda' or 'cuda:<i>'") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device={device!r}, but CUDA is not available on this machine; use device=cpu")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ValueError(
+                f"device={device!r}, but this machine has {torch.cuda.device_count()} CUDA device(s)"
+            )
+    elif dev.type != "cpu":
+        raise ValueError(f"device={device!r} is not supported; expected 'cpu', 'cuda' or 'cuda:<i>'")
+    return dev

@@ -44,8 +44,13 @@ def installed(tmp_path_factory):
     """A fresh venv with the mammrl wheel installed into it; its dependencies come from this
     environment's site-packages through a .pth file (so nothing is downloaded)."""
     tmp = tmp_path_factory.mktemp("wheel")
+    source = tmp / "source"  # a copy, so that the build leaves nothing in the checkout
+    ignore = shutil.ignore_patterns(
+        ".*", "outputs", "multirun", "build", "site", "wandb", "*.egg-info", "__pycache__"
+    )
+    shutil.copytree(ROOT, source, ignore=ignore)
     build = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", tmp, ROOT],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", tmp, source],
         capture_output=True,
         text=True,
         timeout=300,

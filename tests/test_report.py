@@ -83,8 +83,8 @@ def test_failed_jobs_are_counted_and_listed_with_their_error(tmp_path, capsys):
 
 
 def test_report_bad_input(tmp_path, capsys):
-    with pytest.raises(SystemExit) as err:
-        main([str(tmp_path / "nope")])
-    assert err.value.code == 2 and "does not exist" in capsys.readouterr().err
+    assert main([str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: sweep directory") and "does not exist" in err
     assert main([str(tmp_path)]) == 2  # exists but holds no jobs
     assert capsys.readouterr().err.startswith("error: no job directories")

@@ -22,6 +22,7 @@ from torchrl.data import Bounded
 from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
 from mammrl.envs import EnvConfig
 from mammrl.scene import Scene, load_scene, parse_scene_spec
+from mammrl.validation import check_device
 
 __all__ = [
     "CheckpointError",
@@ -101,6 +102,8 @@ def checkpoint_path(path: str | Path) -> Path:
         if not ckpt.is_file():
             raise CheckpointError(f"run directory {str(path)!r} has no checkpoint (expected {ckpt})")
         return ckpt
+    if not path.exists():
+        raise CheckpointError(f"no run directory or checkpoint file {str(path)!r}")
     return path
 
 
@@ -139,6 +142,7 @@ def planner_options(cfg: Any) -> dict[str, Any]:
 
 def restore_actor(path: str | Path, device: str | torch.device = "cpu"):
     """(actor, scene, env config, planner options from the run's ``eval`` config)."""
+    check_device(device)
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
     cfg = state["config"]

@@ -5,6 +5,10 @@ and builds its input itself, so that HER can relabel ``desired_goal`` in the rep
 without anything downstream going stale. Inputs are scaled to about [-1, 1] with the
 scene's joint limits; ``features`` chooses the input: ``[q, goal]`` is the paper's 12-D
 input, ``delta`` adds ``(goal - q) / alpha`` (the move left, in steps).
+
+``arch`` chooses the body: ``mlp`` (the paper's, on the concatenated m·n joints) or ``arms``
+(:mod:`mammrl.agents.arm_attention`: one encoder shared by the arms, attention across them;
+``actor``/``critic`` are then the encoder's hidden sizes).
 """
 
 from __future__ import annotations
@@ -27,17 +31,28 @@ __all__ = [
 ]
 
 FEATURES = ("q", "goal", "delta")
+ARCHS = ("mlp", "arms")
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "silu": nn.SiLU}
 
 
 @dataclass
 class NetworkConfig:
-    actor: list[int] = field(default_factory=lambda: [256, 256, 256])
-    critic: list[int] = field(default_factory=lambda: [256, 256, 256])
+    actor: list[int] = field(default_factory=lambda: [256, 256])
+    critic: list[int] = field(default_factory=lambda: [256, 256])
     activation: str = "relu"
     features: list[str] = field(default_factory=lambda: ["q", "goal", "delta"])
+    arch: str = "mlp"  # mlp | arms
+    arm_embed: int = 128  # arms: token width
+    attention_layers: int = 2  # arms: self-attention blocks across the arms
+    attention_heads: int = 4
 
     def __post_init__(self):
+        if self.arch not in ARCHS:
+            raise ValueError(f"network.arch {self.arch!r} is unknown; expected one of {list(ARCHS)}")
+        for name in ("arm_embed", "attention_layers", "attention_heads"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= (0 if name == "attention_layers" else 1)):
+                raise ValueError(f"network.{name}={value!r} is invalid; expected a positive integer")
         bad = [f for f in self.features if f not in FEATURES]
         if bad or not self.features:
             raise ValueError(
@@ -92,7 +107,27 @@ def _mlp(in_features: int, out_features: int, cells: list[int], activation: str)
 
 def _goal_net(
     scene, alpha, cfg: NetworkConfig, cells, extra_in: int, out: int, head: nn.Module | None = None
-) -> GoalInput:
+) -> nn.Module:
+    """The body for ``out`` outputs from (q, goal[, extra_in action numbers]); an actor's
+    ``out`` is a multiple of the dof (its per-joint outputs), a critic's is 1."""
+    if cfg.arch == "arms":
+        from mammrl.agents.arm_attention import ArmAttentionNet
+
+        per_arm = out // scene.dof if out % scene.dof == 0 and out >= scene.dof else 0
+        body = ArmAttentionNet(
+            scene,
+            alpha,
+            cfg.features,
+            cells,
+            cfg.arm_embed,
+            cfg.attention_layers,
+            cfg.attention_heads,
+            ACTIVATIONS[cfg.activation],
+            action_in=extra_in > 0,
+            per_arm=per_arm,
+            pooled_out=0 if per_arm else out,
+        )
+        return body if head is None else _Then(body, head)
     n_in = GoalInput.in_features(scene.dof, cfg.features) + extra_in
     body = _mlp(n_in, out, cells, cfg.activation)
     return GoalInput(
@@ -102,6 +137,17 @@ def _goal_net(
         cfg.features,
         body if head is None else nn.Sequential(body, head),
     )
+
+
+class _Then(nn.Module):
+    """``head(body(*inputs))``: a head after a body that takes several inputs."""
+
+    def __init__(self, body: nn.Module, head: nn.Module):
+        super().__init__()
+        self.body, self.head = body, head
+
+    def forward(self, *inputs: torch.Tensor):
+        return self.head(self.body(*inputs))
 
 
 def make_stochastic_actor(

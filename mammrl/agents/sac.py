@@ -23,7 +23,7 @@ __all__ = ["SAC", "SACConfig", "NoEntropySACLoss"]
 @dataclass
 class SACConfig:
     beta: float = 0.2  # entropy temperature: fixed, or the initial value when learned
-    target_entropy: float | None = None  # per action dimension; None: beta stays fixed
+    target_entropy: float | None = -1.0  # per action dimension; None: beta stays fixed
     gamma: float = 0.98
     tau: float = 0.005  # soft-update rate of the target V
     lr: float = 3e-4

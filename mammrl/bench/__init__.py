@@ -13,6 +13,7 @@ BENCHMARKS = {
     "learning": "mammrl.bench.learning",
     "planner": "mammrl.bench.planner",
     "prm": "mammrl.bench.prm",
+    "scaling": "mammrl.bench.scaling",
 }
 
 

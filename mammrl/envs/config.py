@@ -1,4 +1,6 @@
-"""The MDP's constants, with the paper's values from ``conf/env/paper.yaml`` as defaults."""
+"""The MDP's constants. Their one source is ``conf/env/<name>.yaml`` (the paper's values in
+``paper.yaml``): :meth:`EnvConfig.from_file` reads it, and the dataclass has no defaults of
+its own."""
 
 from __future__ import annotations
 
@@ -16,12 +18,12 @@ __all__ = ["EnvConfig"]
 
 @dataclass(frozen=True)
 class EnvConfig:
-    alpha: float = 0.3813
-    eta: float = 0.2
-    noise_std: float = 0.002
-    substeps: int = 5
-    max_steps: int = 100
-    exact_check_step: float | None = None
+    alpha: float  # step size: q' = q + alpha * a + noise (rad)
+    eta: float  # goal reached when ||q - q_goal|| <= eta * alpha
+    noise_std: float  # sigma_e of the environment noise (rad)
+    substeps: int  # points at which a move is checked, ending at q'
+    max_steps: int  # T: an episode is truncated after this many steps
+    exact_check_step: float | None  # also check each executed move at this spacing (rad)
 
     def __post_init__(self):
         def check(name, ok, expected):
@@ -63,6 +65,9 @@ class EnvConfig:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"unknown env option(s) {unknown}; expected some of {sorted(known)}")
+        missing = sorted(known - set(values))
+        if missing:
+            raise ValueError(f"env config is missing {missing} (conf/env/paper.yaml has every key)")
         return cls(**values)
 
     def replace(self, **changes: Any) -> EnvConfig:

@@ -21,7 +21,7 @@ from dm_env import specs
 from torchrl.envs import DMControlWrapper
 
 from mammrl.envs.config import EnvConfig
-from mammrl.envs.mammdp import goal_reached
+from mammrl.envs.mammdp import goal_reached, goal_reward
 from mammrl.envs.queries import check_queries
 from mammrl.scene import Scene
 from mammrl.scene.mjcf import build_mjcf, qpos_addresses
@@ -122,7 +122,7 @@ class MAMTask(base.Task):
         )
 
     def get_reward(self, physics) -> float:
-        return 0.0 if self._reached() else -1.0
+        return float(goal_reward(torch.tensor(self._reached())))
 
     def get_termination(self, physics) -> float | None:
         if self._reached():

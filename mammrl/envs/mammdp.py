@@ -57,7 +57,7 @@ class MAMEnv(EnvBase):
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         super().__init__(device=scene.device, batch_size=torch.Size([num_envs]))
-        self.scene, self.config = scene, config or EnvConfig()
+        self.scene, self.config = scene, config or EnvConfig.from_file()
         self.num_envs, self.dof = num_envs, scene.dof
         n, d, dev, dt = num_envs, scene.dof, scene.device, scene.dtype
         self._q = torch.zeros(n, d, dtype=dt, device=dev)

@@ -33,9 +33,6 @@ class Stream(IntEnum):
     PRM = 3  #: PRM roadmap samples (``PRMPlanner``; its ``seed`` parameter is the seed)
 
 
-# An alias of Stream.EVAL for mammrl.envs.queries, which imports this name.
-
-
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:
     """A torch generator for one of the independent random streams of ``seed``."""
     if stream not in list(Stream):

@@ -15,10 +15,11 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
-import torch
 from omegaconf import DictConfig, OmegaConf
 
-__all__ = ["ConfigError", "LIMITS", "check_config", "check_device"]
+from mammrl.validation import check_device
+
+__all__ = ["ConfigError", "LIMITS", "check_config"]
 
 
 class ConfigError(ValueError):
@@ -94,26 +95,6 @@ def _unknown(where: str, key: str, known: list[str]) -> ConfigError:
     return ConfigError(f"unknown config key {where}{key!r}{hint} (known keys: {sorted(known)})")
 
 
-def check_device(device: Any) -> torch.device:
-    """``device`` as a torch.device, if this machine has it; else a :class:`ConfigError`."""
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError):
-        raise ConfigError(
-            f"device={device!r} is not a device; expected 'cpu', 'cuda' or 'cuda:<i>'"
-        ) from None
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ConfigError(f"device={device!r}, but CUDA is not available on this machine; use device=cpu")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise ConfigError(
-                f"device={device!r}, but this machine has {torch.cuda.device_count()} CUDA device(s)"
-            )
-    elif dev.type != "cpu":
-        raise ConfigError(f"device={device!r} is not supported; expected 'cpu', 'cuda' or 'cuda:<i>'")
-    return dev
-
-
 def check_config(cfg: DictConfig | Mapping[str, Any]) -> None:
     """Raise :class:`ConfigError` (or the section's own error) naming the first bad key."""
     from mammrl.agents import ALGORITHMS, HERConfig, NetworkConfig
@@ -143,7 +124,10 @@ def check_config(cfg: DictConfig | Mapping[str, Any]) -> None:
 
     if not (isinstance(data["seed"], int) and not isinstance(data["seed"], bool)):
         raise ConfigError(f"seed={data['seed']!r} is invalid; expected an integer")
-    check_device(data["device"])
+    try:
+        check_device(data["device"])
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
     train, collector, replay = data["train"], data["collector"], data["replay"]
     if all(train[k] is None for k in LIMITS):
         raise ConfigError(f"set at least one of train.{', train.'.join(LIMITS)}: the run would never stop")

@@ -80,6 +80,15 @@ def resume_config(run_dir: Path, state: dict, overrides: list[str] | tuple[str, 
     """
     cfg = OmegaConf.create(state["config"])
     extra = [o.lstrip("+") for o in overrides if not o.lstrip("+~").startswith("resume=")]
+    for o in overrides:
+        key = o.lstrip("+~").split("=", 1)[0]
+        if o.startswith("~"):
+            raise ConfigError(f"resume: {o!r} would delete {key!r} from the run's saved config")
+        if "." not in key and isinstance(cfg.get(key), DictConfig):
+            raise ConfigError(
+                f"resume: {o!r} would replace the whole {key!r} section of the run's saved config "
+                f"(a config group cannot change in a resumed run); override its keys instead"
+            )
     if extra:
         cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
     counters = state["counters"]

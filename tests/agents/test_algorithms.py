@@ -129,7 +129,7 @@ def test_td3_updates_the_actor_every_policy_delay_steps():
     "name,kwargs,message",
     [
         ("sac", {"beta": -0.1}, r"invalid SAC config"),
-        ("sac_no_entropy", {"beta": 0.2}, r"beta = 0 by definition, got beta=0.2"),
+        ("sac_no_entropy", {"beta": 0.2}, r"beta = 0 by definition \(and no target_entropy\), got beta=0.2"),
         ("td3", {"policy_delay": 0}, r"invalid TD3 config"),
         ("ppo", {}, r"unknown algorithm 'ppo'; expected one of \['sac', 'sac_no_entropy', 'td3'\]"),
     ],
@@ -189,3 +189,25 @@ def test_learned_temperature_moves_beta_towards_the_target_entropy():
 def test_learned_temperature_needs_a_starting_beta():
     with pytest.raises(ValueError, match="a learned temperature needs an initial beta > 0"):
         ALGORITHMS["sac"][1](beta=0.0, target_entropy=-1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["sac", "td3"])
+def test_compiled_losses_compile_once(name):
+    """compile() compiles the losses and their gradients once: later updates on new replay
+    batches (and the optimiser steps and target updates, which stay eager) never recompile."""
+    torch.manual_seed(0)
+    env = make_env("dual_arm", num_envs=16, seed=3, max_steps=20)
+    algo = make_algorithm(name, env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
+    her = HindsightReplay(16, 20, env.goal_tolerance, 20_000, 64, HERConfig("future", 4))
+    collector = Collector(env, algo.exploration_policy, frames_per_batch=16 * 20, total_frames=16 * 20 * 2)
+    for batch in collector:
+        her.extend(batch)
+    collector.shutdown()
+    algo.compile()
+    for _ in range(2):  # TD3 computes its actor loss on the second update
+        algo.update(her.sample())
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for _ in range(6):
+            algo.update(her.sample())
+    assert algo.num_updates == 8

@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 
@@ -32,10 +33,10 @@ def test_a_row_that_does_not_fit_the_header_is_an_error():
 
 
 def test_unknown_benchmark():
-    with pytest.raises(
-        ValueError,
-        match=r"unknown command 'nope'; usage: mammrl bench \{collision,env,learning,planner,prm\}",
-    ):
+    from mammrl.bench import BENCHMARKS
+
+    names = ",".join(BENCHMARKS)
+    with pytest.raises(ValueError, match=rf"unknown command 'nope'; usage: mammrl bench \{{{names}\}}"):
         bench_main(["nope"])
 
 
@@ -105,3 +106,44 @@ def test_planner_benchmark_ablates_the_procedure(tmp_path, capsys):
         assert f"| {name} |" in out
     assert summary["prm"]["success"] == summary["reference"]["success"] == 1.0
     assert "| prm | 1.000 |" in out
+
+
+def test_scaling_benchmark_reads_an_evaluation(tmp_path, capsys):
+    import json
+
+    from hydra import compose, initialize_config_dir
+
+    from mammrl.bench import scaling
+    from mammrl.evaluate import run_evaluation
+    from mammrl.paths import conf_dir
+    from mammrl.scene import load_scene
+    from mammrl.training.logger import read_metric
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path / "sac"
+    train(config("train.max_frames=256", "eval.attempts=1"), run)
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose(
+            "evaluate",
+            overrides=[f"runs.sac={run}", "queries.num=6", "queries.batched=true", "prm.n_samples=400"]
+            + ["reference.n_samples=400", "logger.backend=none", f"cache_dir={tmp_path / 'cache'}"],
+        )
+    run_evaluation(cfg, tmp_path / "eval")
+    (r,) = scaling.run([tmp_path / "eval"])
+    out = capsys.readouterr().out
+    assert "| dual_arm | 6 | 2 |" in out and "dual_arm: success" in out
+    ours = json.loads((tmp_path / "eval" / "planner_sac.json").read_text())["queries"]
+    ref = json.loads((tmp_path / "eval" / "planner_reference.json").read_text())["queries"]
+    both = [(a["cost"], b["cost"]) for a, b in zip(ours, ref, strict=True) if a["success"] and b["success"]]
+    if both:
+        assert r["cost_ratio"] == pytest.approx(np.mean([a / b for a, b in both]))
+    # the blocked fraction, by dense sampling of each straight line (not segment_valid)
+    scene = load_scene("dual_arm", dtype=torch.float64)
+    s, g = torch.tensor([q["start"] for q in ref]), torch.tensor([q["goal"] for q in ref])
+    t = torch.linspace(0, 1, 2001, dtype=torch.float64)[:, None, None]
+    points = (s + t * (g - s)).reshape(-1, 6)
+    blocked = (~scene.is_valid(points).reshape(2001, -1).all(0)).double().mean().item()
+    assert r["blocked"] == pytest.approx(blocked)
+    assert r["prm_samples"] == 400 and r["prm_k"] == 10 and r["prm_build_s"] > 0
+    assert r["success_paper"] == read_metric(run, "eval/success_rate_deterministic")[-1]["value"]

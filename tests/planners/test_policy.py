@@ -53,7 +53,7 @@ def noisy_straight_actor(scale):
 
 
 def planner(scene, **env):
-    cfg = EnvConfig(**{"noise_std": 0.0, **env})
+    cfg = EnvConfig.from_file(**{"noise_std": 0.0, **env})
     actor = TensorDictModule(
         StraightLine(cfg.alpha), in_keys=["observation", "desired_goal"], out_keys=["action"]
     )
@@ -225,7 +225,7 @@ def test_attempts_keep_the_shortest_valid_path(scene):
     """With a stochastic actor, more attempts can only keep or shorten each successful path."""
     actor = noisy_straight_actor(0.3)
     qs = make_query_set(scene, 32, seed=4, min_distance=0.0763)
-    cfg = EnvConfig(noise_std=0.0)
+    cfg = EnvConfig.from_file(noise_std=0.0)
     one = PolicyPlanner(actor, scene, cfg).plan(qs.start, qs.goal)
     many = PolicyPlanner(actor, scene, cfg, attempts=4).plan(qs.start, qs.goal)
     assert many.success.sum() >= one.success.sum()
@@ -258,7 +258,7 @@ class FullStep(nn.Module):
 
 def full_step_planner(scene, **kw):
     actor = TensorDictModule(FullStep(), in_keys=["observation", "desired_goal"], out_keys=["action"])
-    return PolicyPlanner(actor, scene, EnvConfig(noise_std=0.0), **kw)
+    return PolicyPlanner(actor, scene, EnvConfig.from_file(noise_std=0.0), **kw)
 
 
 def test_final_approach_lands_on_the_goal(scene):
@@ -267,7 +267,7 @@ def test_final_approach_lands_on_the_goal(scene):
     costs exactly the straight distance."""
     qs = make_query_set(scene, 64, seed=2, min_distance=0.0763)
     free = scene.segment_valid(qs.start, qs.goal, 0.01).numpy()
-    cfg = EnvConfig()
+    cfg = EnvConfig.from_file()
     d = torch.linalg.vector_norm(qs.goal.double() - qs.start.double(), dim=-1).numpy()
     rem = np.mod(d, cfg.alpha)
     circles = free & (rem > cfg.goal_tolerance) & (rem < cfg.alpha - cfg.goal_tolerance)
@@ -326,7 +326,7 @@ def test_sampling_only_while_stuck(scene, monkeypatch):
 def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
     actor = noisy_straight_actor(0.5)
     qs = make_query_set(scene, 16, seed=5, min_distance=0.0763)
-    p = PolicyPlanner(actor, scene, EnvConfig(), attempts=3, sampling="always")
+    p = PolicyPlanner(actor, scene, EnvConfig.from_file(), attempts=3, sampling="always")
     state = torch.get_rng_state()
     first, second = p.plan(qs.start, qs.goal), p.plan(qs.start, qs.goal)
     assert torch.equal(state, torch.get_rng_state())
@@ -347,7 +347,7 @@ def test_planner_options_are_checked_and_restored(scene):
         with p.configured(attempt=2):
             pass
     actor = p.actor
-    cfg = EnvConfig()
+    cfg = EnvConfig.from_file()
     with pytest.raises(ValueError, match="sampling must be one of .*, got 'often'"):
         PolicyPlanner(actor, scene, cfg, sampling="often")
     with pytest.raises(ValueError, match=r"patience must be an integer >= 1 \(steps\), got 0"):

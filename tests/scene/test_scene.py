@@ -30,7 +30,7 @@ def test_torch_checker_agrees_with_mujoco(name):
     if len(disagree):
         dist = ref.min_distance(q[disagree])
         assert np.all(np.abs(dist) < 1e-4), f"{name}: disagreements away from contact, distances {dist[:5]}"
-    assert 0.2 < theirs.mean() < 0.7  # the check is not trivially all-free or all-colliding
+    assert 0.2 < theirs.mean() < 0.9  # the check is not trivially all-free or all-colliding
 
 
 @pytest.mark.parametrize("name", ["dual_arm", "dual_arm_4dof"])

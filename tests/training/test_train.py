@@ -148,7 +148,7 @@ def test_planner_from_run_plans(sac_run):
     assert result.success.shape == (8,) and len(result.paths) == 8 and result.time_s > 0
 
 
-@pytest.mark.parametrize("group,bad", [("algo", "ppo"), ("preset", "turbo"), ("scene", "quad_arm")])
+@pytest.mark.parametrize("group,bad", [("algo", "ppo"), ("preset", "turbo"), ("scene", "octo_arm")])
 def test_unknown_config_names_list_the_options(group, bad):
     with pytest.raises(MissingConfigException, match=rf"Could not find '{group}/{bad}'") as err:
         config(f"{group}={bad}")
@@ -282,7 +282,7 @@ def test_bad_config_values_fail_before_anything_is_created(tmp_path, override, m
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
 def test_cuda_on_a_machine_without_it_is_a_clear_error(tmp_path):
-    with pytest.raises(ConfigError, match=r"device='cuda', but CUDA is not available on this machine"):
+    with pytest.raises(ValueError, match=r"device=.cuda., but CUDA is not available on this machine"):
         train(config("device=cuda"), tmp_path / "run")
     assert not (tmp_path / "run").exists()
     proc = _train_cli(tmp_path, "device=cuda", "hydra.run.dir=run")
@@ -313,3 +313,28 @@ def test_progress_follows_the_nearest_limit():
         assert progress.postfix == {"held_out": "0.75"}
     finally:
         progress.close()
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("algo=td3", r"'algo=td3' would replace the whole 'algo' section"),
+        ("logger=none", r"'logger=none' would replace the whole 'logger' section"),
+        ("~train.max_episodes", r"would delete 'train.max_episodes'"),
+    ],
+)
+def test_resume_refuses_to_replace_a_section(tmp_path, override, message):
+    train(config("train.max_frames=128"), tmp_path)
+    overrides = [f"resume={tmp_path}", override, "train.max_frames=256"]
+    with pytest.raises(ConfigError, match=message):
+        train(config(f"resume={tmp_path}"), tmp_path, overrides=overrides)
+
+
+def test_resume_of_a_missing_run_leaves_no_directory(tmp_path):
+    proc = _train_cli(tmp_path, f"resume={tmp_path / 'typo'}")
+    assert (
+        proc.returncode == 2
+        and proc.stderr.startswith("error: checkpoint")
+        and "does not exist" in proc.stderr
+    )
+    assert not (tmp_path / "typo").exists()

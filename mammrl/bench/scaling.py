@@ -1,0 +1,150 @@
+"""How the learned planner and the baselines scale with the number of arms.
+
+One row per scene, read from finished work (nothing is trained or planned again): an
+evaluation directory of ``python -m mammrl.evaluate scene=S runs.sac=RUN queries.num=1000
+queries.batched=true`` and the training run it evaluated. Per scene: dof, arms, the fraction
+of the evaluation's straight-line queries that are blocked, the run's wall time to 95% and
+99% held-out success, the final success with the evaluation's procedure (its Table 3) and
+with the paper's (the run's last ``eval/success_rate_deterministic``, on the same held-out
+queries), the mean cost relative to the near-optimal reference over the queries both solved,
+planning time per query, and PRM's roadmap (samples, k, build time from its cache) and
+queries (time, success) beside the reference's time. The last line checks the targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from mammrl.bench.common import print_table
+from mammrl.scene import load_scene, parse_scene_spec
+from mammrl.training.logger import read_metric
+
+__all__ = ["row", "run"]
+
+#: Held-out success each scene must reach in its default budget, and the cost bound.
+TARGETS = {"dual_arm": 0.99, "dual_arm_4dof": 0.99, "triple_arm": 0.99, "quad_arm": 0.98, "hex_arm": 0.90}
+COST_TARGET = 1.05
+
+
+def _time_to(run: Path, level: float) -> float:
+    for r in read_metric(run, "eval/success_rate"):
+        if r["value"] >= level:
+            return r["time_s"]
+    return math.nan
+
+
+def _last(run: Path, metric: str) -> float:
+    rows = read_metric(run, metric)
+    return rows[-1]["value"] if rows else math.nan
+
+
+def _records(eval_dir: Path, name: str) -> list[dict]:
+    return json.loads((eval_dir / f"planner_{name}.json").read_text())["queries"]
+
+
+def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
+    """The figures of one scene from its evaluation directory (and the run it names)."""
+    eval_dir = Path(eval_dir)
+    cfg = yaml.safe_load((eval_dir / "config.yaml").read_text())
+    run = Path(cfg["runs"][learned])
+    scene = load_scene(parse_scene_spec(cfg["scene"], source=str(eval_dir / "config.yaml")))
+    with open(eval_dir / "table3.csv") as f:
+        table = {r["planner"]: r for r in csv.DictReader(f)}
+    ours, ref = _records(eval_dir, learned), _records(eval_dir, "reference")
+    both = [i for i, (a, b) in enumerate(zip(ours, ref, strict=True)) if a["success"] and b["success"]]
+    ratio = float(np.mean([ours[i]["cost"] / ref[i]["cost"] for i in both])) if both else math.nan
+    start = torch.tensor([q["start"] for q in ref], dtype=scene.dtype)
+    goal = torch.tensor([q["goal"] for q in ref], dtype=scene.dtype)
+    blocked = float((~scene.segment_valid(start, goal, float(cfg["validate_step"]))).float().mean())
+    prm = {}
+    if "prm" in table:
+        from mammrl.planners import make_prm
+
+        planner = make_prm(scene, {k: v for k, v in cfg["prm"].items() if k != "enabled"}, cfg["cache_dir"])
+        prm = {"samples": planner.params.n_samples, "k": planner.params.k, "build_s": planner.roadmap.build_s}
+    return {
+        "scene": scene.name,
+        "dof": scene.dof,
+        "arms": len(scene.arm_names),
+        "blocked": blocked,
+        "t95": _time_to(run, 0.95),
+        "t99": _time_to(run, 0.99),
+        "success": float(table[learned]["success"]),
+        "success_paper": _last(run, "eval/success_rate_deterministic"),
+        "cost_ratio": ratio,
+        "plan_ms": float(table[learned]["time_ms_median"]),
+        "prm_samples": prm.get("samples", math.nan),
+        "prm_k": prm.get("k", math.nan),
+        "prm_build_s": prm.get("build_s", math.nan),
+        "prm_ms": float(table["prm"]["time_ms_median"]) if "prm" in table else math.nan,
+        "prm_success": float(table["prm"]["success"]) if "prm" in table else math.nan,
+        "ref_ms": float(table["reference"]["time_ms_median"]),
+        "queries": len(ref),
+    }
+
+
+def _f(x: float | str, spec: str) -> str:
+    if isinstance(x, str):
+        return x
+    return "-" if math.isnan(x) else format(x, spec)
+
+
+def run(eval_dirs: list[Path]) -> list[dict]:
+    rows = [row(d) for d in eval_dirs]
+    header = [
+        "scene", "dof", "arms", "lines blocked", "time to 95%", "time to 99%", "success",
+        "success (paper's)", "cost / reference", "plan ms/query", "PRM samples, k",
+        "PRM build s", "PRM ms/query", "PRM success", "reference ms/query",
+    ]  # fmt: skip
+    cells = [
+        [
+            r["scene"],
+            str(r["dof"]),
+            str(r["arms"]),
+            _f(r["blocked"], ".3f"),
+            _f(r["t95"], ".0f") + " s",
+            _f(r["t99"], ".0f") + " s",
+            _f(r["success"], ".3f"),
+            _f(r["success_paper"], ".3f"),
+            _f(r["cost_ratio"], ".3f"),
+            _f(r["plan_ms"], ".1f"),
+            f"{_f(r['prm_samples'], ',.0f')}, {_f(r['prm_k'], '.0f')}",
+            _f(r["prm_build_s"], ".1f"),
+            _f(r["prm_ms"], ".1f"),
+            _f(r["prm_success"], ".3f"),
+            _f(r["ref_ms"], ".1f"),
+        ]
+        for r in rows
+    ]
+    print_table("Scaling with the number of arms", torch.device("cpu"), header, cells)
+    for r in rows:
+        target = TARGETS.get(r["scene"])
+        if target is None:
+            continue
+        ok = r["success"] >= target and r["cost_ratio"] <= COST_TARGET
+        print(
+            f"{r['scene']}: success {r['success']:.3f} (target >= {target}), cost {r['cost_ratio']:.3f}x "
+            f"the reference (target <= {COST_TARGET}) on {r['queries']} queries: "
+            f"{'meets' if ok else 'MISSES'} the targets"
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="mammrl bench scaling", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "evals", nargs="+", type=Path, help="evaluation directories of mammrl.evaluate, one per scene"
+    )
+    a = p.parse_args(argv)
+    for d in a.evals:
+        if not (d / "table3.csv").is_file():
+            raise FileNotFoundError(f"{d} is not an evaluation directory (no table3.csv)")
+    run(a.evals)

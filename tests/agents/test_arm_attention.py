@@ -1,0 +1,81 @@
+"""The arm-structured network: equivariant to the order of the arms, independent of their
+number, and a drop-in body for every algorithm."""
+
+import pytest
+import torch
+
+from mammrl.agents import NetworkConfig, make_algorithm
+from mammrl.agents.arm_attention import ArmAttentionNet
+from mammrl.envs import make_env
+from mammrl.scene import load_scene
+
+ARMS = NetworkConfig(
+    actor=[32], critic=[32], arch="arms", arm_embed=16, attention_layers=1, attention_heads=2
+)
+
+
+def _net(scene, **kw):
+    torch.manual_seed(0)
+    return ArmAttentionNet(scene, 0.3813, ["q", "goal", "delta"], [32], 16, 2, 2, torch.nn.ReLU, **kw)
+
+
+def _permute(x, perm, n):
+    return x.reshape(*x.shape[:-1], -1, n)[..., perm, :].reshape(x.shape)
+
+
+def test_actor_output_follows_the_arms_and_the_critic_ignores_their_order():
+    scene = load_scene("triple_arm")
+    actor, critic = _net(scene, per_arm=2), _net(scene, action_in=True, pooled_out=1)
+    q, g, a = scene.sample_uniform(5), scene.sample_uniform(5), torch.rand(5, 9) * 2 - 1
+    out, value = actor(q, g), critic(q, g, a)
+    assert out.shape == (5, 18) and value.shape == (5, 1)
+    perm = [2, 0, 1]
+    for net in (actor, critic):  # the same arms listed in another order: base poses move too
+        net.base = net.base[perm]
+    loc, scale = out[:, :9], out[:, 9:]
+    p_out = actor(_permute(q, perm, 3), _permute(g, perm, 3))
+    torch.testing.assert_close(p_out[:, :9], _permute(loc, perm, 3), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(p_out[:, 9:], _permute(scale, perm, 3), atol=1e-5, rtol=1e-5)
+    p_val = critic(_permute(q, perm, 3), _permute(g, perm, 3), _permute(a, perm, 3))
+    torch.testing.assert_close(p_val, value, atol=1e-5, rtol=1e-5)
+
+
+def test_weights_for_three_arms_plan_four():
+    """No weight depends on the arm count: a 3-arm network's weights load into a 4-arm one
+    and give every one of its 12 joints a finite output."""
+    three, four = _net(load_scene("triple_arm"), per_arm=1), _net(load_scene("quad_arm"), per_arm=1)
+    four.load_state_dict(three.state_dict())
+    quad = load_scene("quad_arm")
+    q, g = quad.sample_uniform(4), quad.sample_uniform(4)
+    assert four(q, g).shape == (4, 12) and torch.isfinite(four(q, g)).all()
+    with pytest.raises(ValueError, match="arms of 3 joints, scene 'dual_arm_4dof' has 4"):
+        three.rebind(load_scene("dual_arm_4dof"))
+
+
+@pytest.mark.parametrize("name", ["sac", "td3"])
+def test_algorithms_train_with_the_arm_network(name):
+    torch.manual_seed(0)
+    env = make_env("triple_arm", num_envs=8, seed=0, max_steps=10)
+    algo = make_algorithm(name, env.scene, env.config.alpha, env.action_spec_unbatched, ARMS)
+    batch = env.rollout(4).reshape(-1)
+    before = {k: v.clone() for k, v in algo.loss_module.state_dict().items() if "actor" in k}
+    metrics = [algo.update(batch.clone()) for _ in range(4)]
+    assert all(torch.isfinite(torch.tensor(v)) for m in metrics for v in m.values() if v == v)
+    after = algo.loss_module.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    td = algo.actor(env.reset())
+    assert td["action"].shape == (8, 9) and td["action"].abs().max() <= 1
+
+
+def test_mixed_joint_counts_are_refused():
+    spec = load_scene("dual_arm_4dof").spec
+    from dataclasses import replace
+
+    from mammrl.scene import Scene
+
+    arms = (spec.arms[0], replace(spec.arms[1], type="omx3"))
+    mixed = replace(
+        spec, arm_types={**spec.arm_types, "omx3": load_scene("dual_arm").spec.arm_types["omx3"]}, arms=arms
+    )
+    with pytest.raises(ValueError, match="needs arms with equal joint counts"):
+        _net(Scene(mixed), per_arm=1)
