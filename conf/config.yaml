@@ -9,6 +9,7 @@ defaults:
   - env: paper
   - algo: sac
   - logger: wandb
+  - optional scene_train: ${scene}          # one scene's training settings (conf/scene_train)
   - optional scene_algo: ${scene}_${algo}   # one scene's settings for one algorithm (conf/scene_algo)
   - preset: fast
   - optional preset_algo: ${preset}_${algo}  # what a preset changes for one algorithm (conf/preset_algo)

@@ -42,3 +42,20 @@ def test_env_config_has_no_defaults_but_the_file():
 
 def test_every_algo_file_is_an_algorithm():
     assert sorted(p.stem for p in (conf_dir() / "algo").glob("*.yaml")) == sorted(ALGORITHMS)
+
+
+@pytest.mark.parametrize(
+    "overrides,wall_time,target_entropy",
+    [
+        ([], 1800, None),  # the paper's scene keeps the paper's fixed temperature
+        (["scene=triple_arm"], 1800, -1.0),  # every other scene learns it
+        (["scene=hex_arm"], 3600, -1.0),  # the stretch scene's own budget
+        (["scene=triple_arm", "preset=paper"], None, None),  # the paper's Table 2 on any scene
+        (["scene=hex_arm", "train.max_wall_time_s=60"], 60, -1.0),  # the command line wins
+    ],
+)
+def test_scene_and_preset_specialisations(overrides, wall_time, target_entropy):
+    cfg = config(*overrides, tiny=False)
+    assert cfg.train.max_wall_time_s == wall_time
+    assert cfg.algo.target_entropy == target_entropy
+    assert "target_entropy" not in config(*overrides, "algo=td3", tiny=False).algo
