@@ -41,6 +41,11 @@ her:                      # mammrl.agents.her.HERConfig
   strategy: future        # future | final | episode | none
   k: 4                    # relabelled goals per real transition
 
+demos:                    # PRM's paths written into the replay before training (mammrl.training.demos)
+  episodes: 0             # random queries PRM plans; 0: no demonstrations
+  n_samples: 35000        # PRM's roadmap (cached under outputs/prm_cache)
+  k: 10
+
 train:                    # the run stops at the first limit it reaches (null: no such limit)
   utd_ratio: 0.1          # gradient updates per collected env step
   max_frames: null        # env steps ...

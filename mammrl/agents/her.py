@@ -130,9 +130,16 @@ class HindsightReplay:
 
     def _flush(self, rows: torch.Tensor) -> None:
         """Write the finished episodes of ``rows`` (real and relabelled) and clear them."""
-        ep = self._pending[rows]  # (E, T)
-        length = self._length[rows]  # (E,)
-        e, t_max = len(rows), self.max_steps
+        self.add_episodes(self._pending[rows], self._length[rows])
+        self._pending[rows] = 0
+        self._length[rows] = 0
+
+    def add_episodes(self, ep: TensorDictBase, length: torch.Tensor) -> None:
+        """Write whole episodes, real and relabelled: ``ep`` (E, max_steps) with the flat keys
+        of a pending episode (``observation``, ..., ``next_reward``, ...), ``length`` (E,) the
+        steps of each that count (e.g. demonstrations from a classical planner)."""
+        ep, length = ep.to(self.device), length.to(self.device)
+        e, t_max = len(length), self.max_steps
         steps = torch.arange(t_max, device=self.device).expand(e, t_max)
         valid = steps < length.unsqueeze(-1)
         ids = self.episodes_written + torch.arange(e, device=self.device)
@@ -148,8 +155,6 @@ class HindsightReplay:
         data = torch.cat(parts)
         self.buffer.extend(data)
         self.transitions_written += len(data)
-        self._pending[rows] = 0
-        self._length[rows] = 0
 
     def _goal_steps(self, length: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
         """(E, T) the step t' whose next achieved goal becomes the goal of step t."""

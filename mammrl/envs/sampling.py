@@ -31,6 +31,7 @@ class Stream(IntEnum):
     EVAL = 1  #: held-out query sets (``make_query_set``)
     HER = 2  #: HER's choice of relabelled goals (the training loop)
     PRM = 3  #: PRM roadmap samples (``PRMPlanner``; its ``seed`` parameter is the seed)
+    DEMO = 4  #: the queries of the demonstrations written into the replay (``mammrl.training.demos``)
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:

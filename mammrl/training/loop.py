@@ -39,9 +39,11 @@ from mammrl.agents.checkpoint import (
 from mammrl.envs import EnvConfig, MAMEnv, QuerySet, make_query_set
 from mammrl.envs.sampling import Stream, stream_generator
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
+from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.runtime import tune_malloc
 from mammrl.scene import Scene
 from mammrl.training.config import LIMITS, ConfigError, check_config
+from mammrl.training.demos import add_demonstrations
 from mammrl.training.logger import RunLogger
 
 __all__ = ["Counters", "evaluate", "train"]
@@ -305,6 +307,11 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
                 torch.load(ckpt_dir / "replay.pt", map_location=device, weights_only=False)
             )
         _set_rng_state(state["rng"], env, replay)
+    else:
+        demos = dict(cfg.demos)
+        n = add_demonstrations(replay, scene, env_cfg, demos.pop("episodes"), seed, demos, DEFAULT_CACHE_DIR)
+        if n:
+            log.info("wrote %d PRM demonstrations into the replay (%d transitions)", n, len(replay))
     if cfg.train.compile:
         algo.compile()
     run_dir.mkdir(parents=True, exist_ok=True)

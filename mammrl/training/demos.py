@@ -1,0 +1,98 @@
+"""Demonstrations from a classical planner, written into the replay before training starts.
+
+PRM plans random training queries (their own random stream of the seed); each path is cut
+into the MDP's moves: points along it at arc-length spacing alpha (the last move shorter),
+the action of a move being its displacement over alpha (norm <= 1, a legal action), the
+reward and termination the MDP's own goal test. The episode ends at the first point within
+eta * alpha of the goal, as an episode of the environment would. Every move follows a path
+segment that PRM validated, so no demonstrated move is one the MDP would refuse. HER
+relabels demonstrations like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from mammrl.agents import HindsightReplay
+from mammrl.envs import EnvConfig, goal_reached, goal_reward
+from mammrl.envs.sampling import Stream, sample_queries, stream_generator
+from mammrl.planners import PRMPlanner
+from mammrl.scene import Scene
+
+__all__ = ["add_demonstrations", "demonstration_episodes", "path_moves"]
+
+
+def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
+    """Points along ``path`` (L, dof) at arc length alpha apart, from its start to exactly its end."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.append(np.arange(0.0, arc[-1], alpha), arc[-1])
+    i = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(seg) - 1)
+    frac = np.where(seg[i] > 0, (s - arc[i]) / np.where(seg[i] > 0, seg[i], 1.0), 0.0)
+    return path[i] + frac[:, None] * (path[i + 1] - path[i])
+
+
+def demonstration_episodes(
+    scene: Scene, env_cfg: EnvConfig, paths: list[np.ndarray], goals: torch.Tensor
+) -> tuple[TensorDict, torch.Tensor]:
+    """The MDP episodes (E, max_steps) that follow ``paths``, and their lengths (E,); paths
+    that need more than ``max_steps`` moves are left out."""
+    t_max, dof, dtype = env_cfg.max_steps, scene.dof, scene.dtype
+    rows, lengths = [], []
+    for path, goal in zip(paths, goals, strict=True):
+        pts = torch.as_tensor(path_moves(np.asarray(path, dtype=np.float64), env_cfg.alpha), dtype=dtype)
+        reached = goal_reached(pts[1:], goal.expand(len(pts) - 1, dof), env_cfg.goal_tolerance)
+        if not bool(reached.any()):
+            continue
+        n = int(torch.nonzero(reached)[0]) + 1  # moves up to the first point within the goal ball
+        if n > t_max:
+            continue
+        rows.append((pts[: n + 1], goal))
+        lengths.append(n)
+    e = len(rows)
+    ep = TensorDict(
+        {
+            k: torch.zeros(e, t_max, dof, dtype=dtype)
+            for k in ("observation", "achieved_goal", "desired_goal", "action", "next_observation")
+        }
+        | {"next_achieved_goal": torch.zeros(e, t_max, dof, dtype=dtype)}
+        | {"next_reward": torch.zeros(e, t_max, 1, dtype=dtype)}
+        | {k: torch.zeros(e, t_max, 1, dtype=torch.bool) for k in ("next_terminated", "next_truncated")},
+        batch_size=[e, t_max],
+    )
+    for r, ((pts, goal), n) in enumerate(zip(rows, lengths, strict=True)):
+        q, q_next = pts[:n], pts[1 : n + 1]
+        done = goal_reached(q_next, goal.expand(n, dof), env_cfg.goal_tolerance).unsqueeze(-1)
+        ep["observation"][r, :n] = ep["achieved_goal"][r, :n] = q
+        ep["next_observation"][r, :n] = ep["next_achieved_goal"][r, :n] = q_next
+        ep["desired_goal"][r, :n] = goal
+        ep["action"][r, :n] = (q_next - q) / env_cfg.alpha
+        ep["next_reward"][r, :n] = goal_reward(done, dtype)
+        ep["next_terminated"][r, :n] = done
+    return ep, torch.tensor(lengths, dtype=torch.long)
+
+
+def add_demonstrations(
+    replay: HindsightReplay,
+    scene: Scene,
+    env_cfg: EnvConfig,
+    episodes: int,
+    seed: int,
+    prm: dict,
+    cache_dir: str | None,
+) -> int:
+    """Plan ``episodes`` random queries with PRM (``prm``: its parameters) and write the paths
+    it finds into ``replay``; returns how many episodes were written."""
+    if episodes <= 0:
+        return 0
+    start, goal = sample_queries(
+        scene, episodes, stream_generator(seed, Stream.DEMO, scene.device), env_cfg.goal_tolerance
+    )
+    result = PRMPlanner(scene, cache_dir=cache_dir, **prm).plan(start, goal)
+    ok = [i for i, p in enumerate(result.paths) if p is not None]
+    ep, length = demonstration_episodes(scene, env_cfg, [result.paths[i] for i in ok], goal[ok].cpu())
+    if len(length):
+        replay.add_episodes(ep, length)
+    return len(length)

@@ -1,0 +1,67 @@
+"""PRM demonstrations become episodes that follow the MDP's own rules."""
+
+import numpy as np
+import pytest
+import torch
+
+from mammrl.agents import HERConfig, HindsightReplay
+from mammrl.envs import EnvConfig, make_query_set
+from mammrl.planners import PRMPlanner
+from mammrl.scene import load_scene
+from mammrl.training.demos import add_demonstrations, demonstration_episodes, path_moves
+
+
+def test_path_moves_are_alpha_apart_along_the_path():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]])  # arc length 1.5
+    pts = path_moves(path, 0.4)
+    expected = [[0, 0], [0.4, 0], [0.8, 0], [1.0, 0.2], [1.0, 0.5]]  # 0, 0.4, 0.8, 1.2, then the end
+    np.testing.assert_allclose(pts, expected, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def demos():
+    scene = load_scene("dual_arm")
+    env_cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 6, seed=4, min_distance=env_cfg.goal_tolerance)
+    result = PRMPlanner(scene, cache_dir=None, n_samples=600, k=10).plan(qs.start, qs.goal)
+    ok = [i for i, p in enumerate(result.paths) if p is not None]
+    assert ok, "the small roadmap solved nothing"
+    ep, length = demonstration_episodes(scene, env_cfg, [result.paths[i] for i in ok], qs.goal[ok])
+    return scene, env_cfg, qs.start[ok], qs.goal[ok], ep, length
+
+
+def test_demonstrations_follow_the_mdp(demos):
+    scene, cfg, start, goal, ep, length = demos
+    for r, n in enumerate(length.tolist()):
+        q, a, q_next = ep["observation"][r, :n], ep["action"][r, :n], ep["next_observation"][r, :n]
+        torch.testing.assert_close(q[0], start[r])
+        assert (torch.linalg.vector_norm(a, dim=-1) <= 1 + 1e-5).all()  # legal actions
+        torch.testing.assert_close(q_next, q + cfg.alpha * a, atol=1e-5, rtol=0)  # the noise-free move
+        torch.testing.assert_close(q[1:], q_next[:-1])
+        assert scene.segment_valid(q, q_next, 0.01).all()  # no move the MDP would refuse
+        dist = torch.linalg.vector_norm(q_next - goal[r], dim=-1)
+        assert dist[-1] <= cfg.goal_tolerance and (dist[:-1] > cfg.goal_tolerance).all()
+        reward, terminated = ep["next_reward"][r, :n, 0], ep["next_terminated"][r, :n, 0]
+        assert reward.tolist() == [-1.0] * (n - 1) + [0.0]
+        assert terminated.tolist() == [False] * (n - 1) + [True]
+        torch.testing.assert_close(ep["desired_goal"][r, :n], goal[r].expand(n, -1))
+
+
+def test_demonstrations_go_through_her(tmp_path):
+    scene, cfg = load_scene("dual_arm"), EnvConfig.from_file()
+    replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 8, HERConfig("future", 2))
+    prm = {"n_samples": 600, "k": 10}
+    n = add_demonstrations(replay, scene, cfg, 5, seed=0, prm=prm, cache_dir=str(tmp_path))
+    assert 0 < n <= 5 and replay.episodes_written == n
+    assert len(replay) == replay.transitions_written and len(replay) % 3 == 0  # real + 2 relabelled
+    assert add_demonstrations(replay, scene, cfg, 0, seed=0, prm=prm, cache_dir=None) == 0
+
+
+def test_a_run_with_demonstrations_starts_from_them(tmp_path, caplog):
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    cfg = config("demos.episodes=4", "demos.n_samples=600", "train.max_frames=64", "eval.num_queries=2")
+    with caplog.at_level("INFO", logger="mammrl.train"):
+        train(cfg, tmp_path / "run")
+    assert "PRM demonstrations into the replay" in caplog.text
