@@ -5,9 +5,11 @@ Each arm is a token built from its own joints (scaled q, goal and the move left,
 pose (position and the first two columns of its rotation). One encoder MLP maps every token,
 ``layers`` pre-norm self-attention blocks let the arms see each other, and then either a
 per-arm head writes each arm's share of the output (the actor) or the mean over the arms
-goes through a head MLP (Q and V). No weight depends on the number of arms, so a network
-built for m arms loads the weights of one trained with another m (Ha et al. 2020 and the
-graph-network planners use the same idea); every arm needs the same number of joints.
+goes through a head MLP (Q and V). No weight depends on the number of arms, so a bare
+network built for m arms loads the weights (``state_dict``) of one built for another m (Ha
+et al. 2020 and the graph-network planners use the same idea); every arm needs the same
+number of joints. A loss module stores the scene's buffers with the weights, so moving a
+trained algorithm to another arm count means loading its networks' weights into a new one.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ def arm_layout(scene) -> tuple[int, int, torch.Tensor]:
             f"network.arch=arms needs arms with equal joint counts; scene {scene.name!r} has {dofs}"
         )
     base = [np.concatenate([a.pos, np.asarray(a.rot)[:, 0], np.asarray(a.rot)[:, 1]]) for a in spec.arms]
-    return len(dofs), next(iter(dofs.values())), torch.tensor(np.array(base), dtype=scene.dtype)
+    base_t = torch.tensor(np.array(base), dtype=scene.dtype, device=scene.device)
+    return len(spec.arms), next(iter(dofs.values())), base_t
 
 
 class _Attention(nn.Module):
@@ -98,7 +101,8 @@ class ArmAttentionNet(nn.Module):
             )
 
     def rebind(self, scene) -> ArmAttentionNet:
-        """The same weights for another scene's arms (any number, same joints per arm)."""
+        """The same weights for another scene's arms (any number, same joints per arm); for a
+        bare network, not one a loss module has taken its parameters from."""
         arms, joints, base = arm_layout(scene)
         if joints != self.joints:
             raise ValueError(

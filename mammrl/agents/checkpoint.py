@@ -114,6 +114,8 @@ def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, S
     )
     env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
     algo_kwargs = {k: v for k, v in cfg["algo"].items() if k != "name"}
+    if cfg["algo"]["name"] == "sac":  # a run saved before target_entropy existed kept beta fixed
+        algo_kwargs.setdefault("target_entropy", None)
     net = NetworkConfig(**cfg["network"])
     spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
     return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg

@@ -4,9 +4,11 @@ One row per scene, read from finished work (nothing is trained or planned again)
 evaluation directory of ``python -m mammrl.evaluate scene=S runs.sac=RUN queries.num=1000
 queries.batched=true`` and the training run it evaluated. Per scene: dof, arms, the fraction
 of the evaluation's straight-line queries that are blocked, the run's wall time to 95% and
-99% held-out success, the final success with the evaluation's procedure (its Table 3) and
-with the paper's (the run's last ``eval/success_rate_deterministic``, on the same held-out
-queries), the mean cost relative to the near-optimal reference over the queries both solved,
+99% held-out success and the final success with the paper's procedure (the run's own
+held-out evaluation, ``eval.num_queries`` queries of the evaluation stream: with the
+defaults the same 1,000 as the evaluation's), the final success with the evaluation's
+procedure (its Table 3), the mean cost relative to the near-optimal reference over the
+queries both solved,
 planning time per query, and PRM's roadmap (samples, k, build time from its cache) and
 queries (time, success) beside the reference's time. The last line checks the targets.
 """
@@ -54,7 +56,11 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
     """The figures of one scene from its evaluation directory (and the run it names)."""
     eval_dir = Path(eval_dir)
     cfg = yaml.safe_load((eval_dir / "config.yaml").read_text())
+    if not (cfg.get("runs") or {}).get(learned):
+        raise ValueError(f"{eval_dir} evaluated no run named {learned!r} (runs.{learned}=RUN)")
     run = Path(cfg["runs"][learned])
+    if not (run / "metrics.csv").is_file():
+        raise FileNotFoundError(f"{eval_dir} evaluated {run}, which is not a run directory with metrics.csv")
     scene = load_scene(parse_scene_spec(cfg["scene"], source=str(eval_dir / "config.yaml")))
     with open(eval_dir / "table3.csv") as f:
         table = {r["planner"]: r for r in csv.DictReader(f)}
@@ -69,7 +75,9 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
         from mammrl.planners import make_prm
 
         planner = make_prm(scene, {k: v for k, v in cfg["prm"].items() if k != "enabled"}, cfg["cache_dir"])
-        prm = {"samples": planner.params.n_samples, "k": planner.params.k, "build_s": planner.roadmap.build_s}
+        cached = planner._load()  # the roadmap the evaluation built; never built again here
+        build_s = cached.build_s if cached is not None else math.nan
+        prm = {"samples": planner.params.n_samples, "k": planner.params.k, "build_s": build_s}
     return {
         "scene": scene.name,
         "dof": scene.dof,
@@ -78,7 +86,10 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
         "t95": _time_to(run, 0.95),
         "t99": _time_to(run, 0.99),
         "success": float(table[learned]["success"]),
-        "success_paper": _last(run, "eval/success_rate_deterministic"),
+        # the run's own procedure when that is the paper's (it then logs no separate figure)
+        "success_paper": _last(run, "eval/success_rate_deterministic")
+        if read_metric(run, "eval/success_rate_deterministic")
+        else _last(run, "eval/success_rate"),
         "cost_ratio": ratio,
         "plan_ms": float(table[learned]["time_ms_median"]),
         "prm_samples": prm.get("samples", math.nan),

@@ -132,7 +132,11 @@ def find_jobs(sweep_dir: Path) -> list[Job]:
     sweep_dir = Path(sweep_dir)
     if not sweep_dir.is_dir():
         raise FileNotFoundError(f"sweep directory {str(sweep_dir)!r} does not exist")
-    candidates = {p.parent for p in sweep_dir.rglob("config.yaml") if p.parent.name != ".hydra"}
+    candidates = {
+        p.parent
+        for p in sweep_dir.rglob("config.yaml")
+        if p.parent.name != ".hydra" and "wandb" not in p.relative_to(sweep_dir).parts  # wandb's own
+    }
     candidates |= {p.parent.parent for p in sweep_dir.rglob(".hydra/config.yaml")}
     jobs = [j for j in (_job(p) for p in sorted(candidates)) if j is not None]
     group_jobs(jobs)

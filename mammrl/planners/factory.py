@@ -40,11 +40,7 @@ def make_prm(
 ) -> PRMPlanner:
     """The paper's PRM baseline from ``section`` (n_samples, k, edge_step, seed; the rest default).
     ``name`` is the section's name in error messages."""
-    params = _params(section, PRM_KEYS, name)
-    try:
-        return PRMPlanner(scene, cache_dir=cache_dir, **params)
-    except ValueError as e:
-        raise ValueError(f"{name}.{e}") from None
+    return _build(PRMPlanner, scene, _params(section, PRM_KEYS, name), cache_dir, name)
 
 
 def make_reference(
@@ -55,8 +51,12 @@ def make_reference(
 ) -> ReferencePlanner:
     """The near-optimal reference from ``section`` (n_samples, seed, edge_step; the rest default).
     ``name`` is the section's name in error messages."""
-    params = _params(section, REFERENCE_KEYS, name)
+    return _build(ReferencePlanner, scene, _params(section, REFERENCE_KEYS, name), cache_dir, name)
+
+
+def _build(cls, scene: Scene, params: dict[str, Any], cache_dir: str | Path | None, name: str):
+    """``cls(scene, ...)`` with a bad parameter's error prefixed by the section's name."""
     try:
-        return ReferencePlanner(scene, cache_dir=cache_dir, **params)
+        return cls(scene, cache_dir=cache_dir, **params)
     except ValueError as e:
         raise ValueError(f"{name}.{e}") from None

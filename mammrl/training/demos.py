@@ -1,11 +1,12 @@
 """Demonstrations from a classical planner, written into the replay before training starts.
 
 PRM plans random training queries (their own random stream of the seed); each path is cut
-into the MDP's moves: points along it at arc-length spacing alpha (the last move shorter),
-the action of a move being its displacement over alpha (norm <= 1, a legal action), the
-reward and termination the MDP's own goal test. The episode ends at the first point within
-eta * alpha of the goal, as an episode of the environment would. Every move follows a path
-segment that PRM validated, so no demonstrated move is one the MDP would refuse. HER
+into the MDP's moves: points along it at arc-length spacing alpha, plus every vertex of the
+path (so a move never cuts a corner: each lies on one segment that PRM validated, and no
+demonstrated move is one the MDP would refuse), the action of a move being its displacement
+over alpha (norm <= 1, a legal action), the reward and termination the MDP's own goal test.
+The episode ends at the first point within eta * alpha of the goal, as an episode of the
+environment would. Demonstrated moves carry no environment noise. HER
 relabels demonstrations like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
 """
 
@@ -25,10 +26,11 @@ __all__ = ["add_demonstrations", "demonstration_episodes", "path_moves"]
 
 
 def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
-    """Points along ``path`` (L, dof) at arc length alpha apart, from its start to exactly its end."""
+    """Points along ``path`` (L, dof) at arc length alpha apart and at its vertices, from its
+    start to exactly its end: consecutive points are at most alpha apart, on one segment."""
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.append(np.arange(0.0, arc[-1], alpha), arc[-1])
+    s = np.union1d(np.arange(0.0, arc[-1], alpha), arc)
     i = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(seg) - 1)
     frac = np.where(seg[i] > 0, (s - arc[i]) / np.where(seg[i] > 0, seg[i], 1.0), 0.0)
     return path[i] + frac[:, None] * (path[i + 1] - path[i])
@@ -68,7 +70,8 @@ def demonstration_episodes(
         ep["observation"][r, :n] = ep["achieved_goal"][r, :n] = q
         ep["next_observation"][r, :n] = ep["next_achieved_goal"][r, :n] = q_next
         ep["desired_goal"][r, :n] = goal
-        ep["action"][r, :n] = (q_next - q) / env_cfg.alpha
+        action = (q_next - q) / env_cfg.alpha
+        ep["action"][r, :n] = action / torch.linalg.vector_norm(action, dim=-1, keepdim=True).clamp(min=1.0)
         ep["next_reward"][r, :n] = goal_reward(done, dtype)
         ep["next_terminated"][r, :n] = done
     return ep, torch.tensor(lengths, dtype=torch.long)

@@ -72,21 +72,31 @@ def reached_limits(train_cfg: Any, c: Counters | dict) -> list[str]:
     return [f"{k}={train_cfg[k]}" for k in LIMITS if train_cfg[k] is not None and done[k] >= train_cfg[k]]
 
 
-def resume_config(run_dir: Path, state: dict, overrides: list[str] | tuple[str, ...]) -> DictConfig:
+#: Hydra's config groups of conf/config.yaml: a resumed run keeps its choices.
+GROUPS = ("scene", "env", "algo", "logger", "preset", "scene_train", "scene_algo", "preset_algo")
+
+
+def resume_config(
+    run_dir: Path, state: dict, overrides: list[str] | tuple[str, ...], defaults: DictConfig | None = None
+) -> DictConfig:
     """A run's saved config with the command-line overrides on top.
 
     The limits are totals over the run. A limit that the run has already reached is lifted
     when the command line sets another one, so ``resume=RUN train.max_frames=4000000``
     continues a run that stopped on its wall time up to 4,000,000 frames; a finished run
     resumed without a new limit is an error, and so is a new limit it has already reached.
+    A section the run's config predates is taken from ``defaults`` (today's config).
     """
     cfg = OmegaConf.create(state["config"])
+    for key in defaults or {}:
+        if key not in cfg and key != "resume":
+            cfg[key] = defaults[key]
     extra = [o.lstrip("+") for o in overrides if not o.lstrip("+~").startswith("resume=")]
     for o in overrides:
         key = o.lstrip("+~").split("=", 1)[0]
         if o.startswith("~"):
             raise ConfigError(f"resume: {o!r} would delete {key!r} from the run's saved config")
-        if "." not in key and isinstance(cfg.get(key), DictConfig):
+        if "." not in key and (key in GROUPS or isinstance(cfg.get(key), DictConfig)):
             raise ConfigError(
                 f"resume: {o!r} would replace the whole {key!r} section of the run's saved config "
                 f"(a config group cannot change in a resumed run); override its keys instead"
@@ -281,7 +291,7 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
     if cfg.get("resume"):
         run_dir = Path(cfg.resume)
         state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
-        cfg = resume_config(run_dir, state, overrides)
+        cfg = resume_config(run_dir, state, overrides, defaults=cfg)
         log.info("resuming %s at %d frames", run_dir, state["counters"]["frames"])
     elif (run_dir / "done.json").is_file():  # a finished run (a sweep job rerun): keep it
         log.info("%s is finished (done.json); skipping", run_dir)

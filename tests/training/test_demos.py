@@ -14,7 +14,8 @@ from mammrl.training.demos import add_demonstrations, demonstration_episodes, pa
 def test_path_moves_are_alpha_apart_along_the_path():
     path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]])  # arc length 1.5
     pts = path_moves(path, 0.4)
-    expected = [[0, 0], [0.4, 0], [0.8, 0], [1.0, 0.2], [1.0, 0.5]]  # 0, 0.4, 0.8, 1.2, then the end
+    # arc length 0, 0.4, 0.8, the vertex at 1.0 (no move cuts the corner), 1.2, then the end
+    expected = [[0, 0], [0.4, 0], [0.8, 0], [1.0, 0.0], [1.0, 0.2], [1.0, 0.5]]
     np.testing.assert_allclose(pts, expected, atol=1e-12)
 
 

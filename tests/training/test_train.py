@@ -321,6 +321,7 @@ def test_progress_follows_the_nearest_limit():
         ("algo=td3", r"'algo=td3' would replace the whole 'algo' section"),
         ("logger=none", r"'logger=none' would replace the whole 'logger' section"),
         ("~train.max_episodes", r"would delete 'train.max_episodes'"),
+        ("preset=paper", r"'preset=paper' would replace the whole 'preset' section"),
     ],
 )
 def test_resume_refuses_to_replace_a_section(tmp_path, override, message):
@@ -338,3 +339,13 @@ def test_resume_of_a_missing_run_leaves_no_directory(tmp_path):
         and "does not exist" in proc.stderr
     )
     assert not (tmp_path / "typo").exists()
+
+
+def test_resume_fills_a_section_the_run_predates(tmp_path):
+    """A run saved before a config section existed (here: demos) resumes with today's default."""
+    train(config("train.max_frames=128"), tmp_path)
+    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    del state["config"]["demos"]
+    save_atomic(state, tmp_path / "checkpoints" / "last.pt")
+    train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}", "train.max_frames=192"])
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["counters"]["frames"] == 192
