@@ -108,6 +108,10 @@ def _f(x: float | str, spec: str) -> str:
     return "-" if math.isnan(x) else format(x, spec)
 
 
+def _seconds(x: float) -> str:
+    return "not reached" if math.isnan(x) else f"{x:.0f} s"
+
+
 def run(eval_dirs: list[Path]) -> list[dict]:
     rows = [row(d) for d in eval_dirs]
     header = [
@@ -121,8 +125,8 @@ def run(eval_dirs: list[Path]) -> list[dict]:
             str(r["dof"]),
             str(r["arms"]),
             _f(r["blocked"], ".3f"),
-            _f(r["t95"], ".0f") + " s",
-            _f(r["t99"], ".0f") + " s",
+            _seconds(r["t95"]),
+            _seconds(r["t99"]),
             _f(r["success"], ".3f"),
             _f(r["success_paper"], ".3f"),
             _f(r["cost_ratio"], ".3f"),
