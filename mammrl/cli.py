@@ -60,11 +60,14 @@ def user_errors() -> tuple[type[Exception], ...]:
     )
 
 
-def error_status(e: Exception) -> int:
+def error_status(e: Exception, run_dir: Path | None = None) -> int:
     """Report ``e`` as ``error: <message>`` and return status 2 if it is bad input
-    (:func:`user_errors`); re-raise it otherwise, traceback and all."""
+    (:func:`user_errors`), first removing a Hydra app's ``run_dir`` if Hydra's files are all it
+    holds (:func:`remove_if_only_hydra`); re-raise ``e`` otherwise, traceback and all."""
     if not isinstance(e, user_errors()):
         raise e
+    if run_dir is not None:
+        remove_if_only_hydra(run_dir)
     print(f"error: {e}", file=sys.stderr)
     return EXIT_USAGE
 

@@ -19,7 +19,7 @@ import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.cli import error_status, remove_if_only_hydra, user_errors  # noqa: E402
+from mammrl.cli import error_status  # noqa: E402
 from mammrl.paths import hydra_config_path  # noqa: E402
 
 __all__ = ["run_evaluation"]
@@ -132,9 +132,7 @@ def main(cfg: DictConfig) -> None:
     try:
         run_evaluation(cfg, out_dir)
     except Exception as e:
-        if isinstance(e, user_errors()):
-            remove_if_only_hydra(out_dir)
-        sys.exit(error_status(e))
+        sys.exit(error_status(e, out_dir))
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.cli import error_status, remove_if_only_hydra, user_errors  # noqa: E402
+from mammrl.cli import error_status  # noqa: E402
 from mammrl.paths import hydra_config_path  # noqa: E402
 
 
@@ -52,9 +52,7 @@ def main(cfg: DictConfig) -> float:
             error = {"error": f"{type(e).__name__}: {e}"}
             (run_dir / "failed.json").write_text(json.dumps(error, indent=1))
             raise
-        if isinstance(e, user_errors()):
-            remove_if_only_hydra(run_dir)
-        sys.exit(error_status(e))
+        sys.exit(error_status(e, run_dir))
     return metrics.get("eval/success_rate", float("nan"))
 
 

@@ -43,9 +43,13 @@ def _time_to(run: Path, level: float) -> float:
     return math.nan
 
 
-def _last(run: Path, metric: str) -> float:
-    rows = read_metric(run, metric)
-    return rows[-1]["value"] if rows else math.nan
+def _last(run: Path, *metrics: str) -> float:
+    """The last value of the first of ``metrics`` that the run logged."""
+    for metric in metrics:
+        rows = read_metric(run, metric)
+        if rows:
+            return rows[-1]["value"]
+    return math.nan
 
 
 def _records(eval_dir: Path, name: str) -> list[dict]:
@@ -87,9 +91,7 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
         "t99": _time_to(run, 0.99),
         "success": float(table[learned]["success"]),
         # the run's own procedure when that is the paper's (it then logs no separate figure)
-        "success_paper": _last(run, "eval/success_rate_deterministic")
-        if read_metric(run, "eval/success_rate_deterministic")
-        else _last(run, "eval/success_rate"),
+        "success_paper": _last(run, "eval/success_rate_deterministic", "eval/success_rate"),
         "cost_ratio": ratio,
         "plan_ms": float(table[learned]["time_ms_median"]),
         "prm_samples": prm.get("samples", math.nan),

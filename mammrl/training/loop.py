@@ -65,11 +65,20 @@ class Counters:
 # --------------------------------------------------------------------------- the config
 
 
-def reached_limits(train_cfg: Any, c: Counters | dict) -> list[str]:
-    """The stopping limits (``max_frames=N`` ...) that the counters have reached."""
+def _spent(c: Counters | dict) -> dict[str, float]:
+    """What each stopping limit counts, so far: limit name -> frames, episodes or seconds."""
     c = c if isinstance(c, dict) else asdict(c)
-    done = {"max_frames": c["frames"], "max_episodes": c["episodes"], "max_wall_time_s": c["elapsed_s"]}
-    return [f"{k}={train_cfg[k]}" for k in LIMITS if train_cfg[k] is not None and done[k] >= train_cfg[k]]
+    return {"max_frames": c["frames"], "max_episodes": c["episodes"], "max_wall_time_s": c["elapsed_s"]}
+
+
+def reached_limits(train_cfg: Any, c: Counters | dict) -> list[str]:
+    """The names of the stopping limits that the counters have reached."""
+    spent = _spent(c)
+    return [k for k in LIMITS if train_cfg[k] is not None and spent[k] >= train_cfg[k]]
+
+
+def _named(train_cfg: Any, limits: list[str]) -> str:
+    return ", ".join(f"{k}={train_cfg[k]}" for k in limits)
 
 
 #: Hydra's config groups of conf/config.yaml: a resumed run keeps its choices.
@@ -88,6 +97,7 @@ def resume_config(
     A section the run's config predates is taken from ``defaults`` (today's config).
     """
     cfg = OmegaConf.create(state["config"])
+    reached = reached_limits(cfg.train, state["counters"])  # by the limits the run was saved with
     for key in defaults or {}:
         if key not in cfg and key != "resume":
             cfg[key] = defaults[key]
@@ -105,7 +115,6 @@ def resume_config(
         cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
     counters = state["counters"]
     given = {k for k in LIMITS if any(o.startswith(f"train.{k}=") for o in extra)}
-    reached = [r.split("=")[0] for r in reached_limits(OmegaConf.create(state["config"])["train"], counters)]
     if reached and not given:
         raise ConfigError(
             f"run {run_dir} is finished ({', '.join(reached)} reached at {counters['frames']} frames, "
@@ -119,7 +128,7 @@ def resume_config(
     still = reached_limits(cfg.train, counters)
     if still:
         raise ConfigError(
-            f"run {run_dir} has already reached {', '.join(still)} ({counters['frames']} frames, "
+            f"run {run_dir} has already reached {_named(cfg.train, still)} ({counters['frames']} frames, "
             f"{counters['episodes']} episodes, {counters['elapsed_s']:.0f} s); give a larger limit"
         )
     return cfg
@@ -260,8 +269,8 @@ class Progress:
         self.update(c)
 
     def fraction(self, c: Counters) -> tuple[float, str]:
-        done = {"max_frames": c.frames, "max_episodes": c.episodes, "max_wall_time_s": c.elapsed_s}
-        return max((min(done[k] / v, 1.0), f"{k}={v}") for k, v in self.limits.items())
+        spent = _spent(c)
+        return max((min(spent[k] / v, 1.0), f"{k}={v}") for k, v in self.limits.items())
 
     def update(self, c: Counters, **postfix: float) -> None:
         frac, limit = self.fraction(c)
@@ -362,8 +371,8 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
                 )
             progress.update(c, held_out=eval_metrics.get("eval/success_rate", math.nan))
             if stop:
-                log.info("stopping: %s", ", ".join(stop))
-                done = {"reason": ", ".join(stop), "counters": asdict(c), "eval": eval_metrics}
+                log.info("stopping: %s", _named(cfg.train, stop))
+                done = {"reason": _named(cfg.train, stop), "counters": asdict(c), "eval": eval_metrics}
                 (run_dir / "done.json").write_text(json.dumps(_json_safe(done), indent=1, allow_nan=False))
                 (run_dir / "failed.json").unlink(missing_ok=True)  # an earlier attempt's
                 break
