@@ -327,10 +327,16 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
             )
         _set_rng_state(state["rng"], env, replay)
     else:
-        demos = dict(cfg.demos)
+        demos, t0 = dict(cfg.demos), time.perf_counter()
         n = add_demonstrations(replay, scene, env_cfg, demos.pop("episodes"), seed, demos, DEFAULT_CACHE_DIR)
-        if n:
-            log.info("wrote %d PRM demonstrations into the replay (%d transitions)", n, len(replay))
+        if n:  # planning them is part of the run's wall time, so budgets compare fairly
+            c.elapsed_s = time.perf_counter() - t0
+            log.info(
+                "wrote %d PRM demonstrations into the replay (%d transitions) in %.0f s",
+                n,
+                len(replay),
+                c.elapsed_s,
+            )
     if cfg.train.compile:
         algo.compile()
     run_dir.mkdir(parents=True, exist_ok=True)
