@@ -73,7 +73,7 @@ SECTIONS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
         "exact_moves": _BOOL,
     },
     "checkpoint": {"every_frames": _int(1), "save_replay": _BOOL},
-    "demos": {"episodes": _int(0), "n_samples": _int(2), "k": _int(1)},
+    "demos": {"episodes": _int(0), "n_samples": _int(2), "k": _int(1), "shortcut": _BOOL},
     "logger": {
         "backend": ((lambda x: x in ("none", "wandb")), "'none' or 'wandb'"),
         "project": _STR_OR_NULL,

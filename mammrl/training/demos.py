@@ -1,13 +1,15 @@
 """Demonstrations from a classical planner, written into the replay before training starts.
 
-PRM plans random training queries (their own random stream of the seed); each path is cut
-into the MDP's moves: points along it at arc-length spacing alpha, plus every vertex of the
-path (so a move never cuts a corner: each lies on one segment that PRM validated, and no
+PRM plans random training queries (their own random stream of the seed). With ``shortcut``
+(the default) each path is first shortened greedily, as the reference planner does, so that
+the replay holds near-shortest paths rather than PRM's detours. Each path is then cut into
+the MDP's moves: points along it at arc-length spacing alpha, plus every vertex of the path
+(so a move never cuts a corner: each lies on one segment that was validated, and no
 demonstrated move is one the MDP would refuse), the action of a move being its displacement
 over alpha (norm <= 1, a legal action), the reward and termination the MDP's own goal test.
 The episode ends at the first point within eta * alpha of the goal, as an episode of the
-environment would. Demonstrated moves carry no environment noise. HER
-relabels demonstrations like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
+environment would. Demonstrated moves carry no environment noise. HER relabels
+demonstrations like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from mammrl.agents import HindsightReplay
 from mammrl.envs import EnvConfig, goal_reached, goal_reward
 from mammrl.envs.sampling import Stream, sample_queries, stream_generator
 from mammrl.planners import PRMPlanner
+from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.scene import Scene
 
 __all__ = ["add_demonstrations", "demonstration_episodes", "path_moves"]
@@ -85,17 +88,23 @@ def add_demonstrations(
     seed: int,
     prm: dict,
     cache_dir: str | None,
+    shortcut: bool = True,
 ) -> int:
     """Plan ``episodes`` random queries with PRM (``prm``: its parameters) and write the paths
-    it finds into ``replay``; returns how many episodes were written."""
+    it finds (shortcut first, with ``shortcut``) into ``replay``; returns how many episodes
+    were written."""
     if episodes <= 0:
         return 0
     start, goal = sample_queries(
         scene, episodes, stream_generator(seed, Stream.DEMO, scene.device), env_cfg.goal_tolerance
     )
-    result = PRMPlanner(scene, cache_dir=cache_dir, **prm).plan(start, goal)
+    planner = PRMPlanner(scene, cache_dir=cache_dir, **prm)
+    result = planner.plan(start, goal)
     ok = [i for i, p in enumerate(result.paths) if p is not None]
-    ep, length = demonstration_episodes(scene, env_cfg, [result.paths[i] for i in ok], goal[ok].cpu())
+    paths = [result.paths[i] for i in ok]
+    if shortcut:
+        paths = [shortcut_path(scene, p, planner.params.edge_step) for p in paths]
+    ep, length = demonstration_episodes(scene, env_cfg, paths, goal[ok].cpu())
     if len(length):
         replay.add_episodes(ep, length)
     return len(length)

@@ -328,7 +328,8 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
         _set_rng_state(state["rng"], env, replay)
     else:
         demos, t0 = dict(cfg.demos), time.perf_counter()
-        n = add_demonstrations(replay, scene, env_cfg, demos.pop("episodes"), seed, demos, DEFAULT_CACHE_DIR)
+        episodes, shortcut = demos.pop("episodes"), demos.pop("shortcut")
+        n = add_demonstrations(replay, scene, env_cfg, episodes, seed, demos, DEFAULT_CACHE_DIR, shortcut)
         if n:  # planning them is part of the run's wall time, so budgets compare fairly
             c.elapsed_s = time.perf_counter() - t0
             log.info(

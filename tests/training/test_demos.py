@@ -58,6 +58,21 @@ def test_demonstrations_go_through_her(tmp_path):
     assert add_demonstrations(replay, scene, cfg, 0, seed=0, prm=prm, cache_dir=None) == 0
 
 
+def test_shortcut_demonstrations_are_shorter_and_still_legal(tmp_path):
+    """With shortcut (the default) every demonstrated episode is at most as long as the one
+    from PRM's own path, some are shorter, and every move still passes the segment check."""
+    scene, cfg = load_scene("dual_arm"), EnvConfig.from_file()
+    prm = {"n_samples": 600, "k": 10}
+    lengths = {}
+    for shortcut in (False, True):
+        replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 8, HERConfig("none", 0))
+        add_demonstrations(replay, scene, cfg, 12, 3, prm, str(tmp_path), shortcut=shortcut)
+        data = replay.buffer[: len(replay)]
+        assert scene.segment_valid(data["observation"], data["next", "observation"], 0.01).all()
+        lengths[shortcut] = len(replay)
+    assert lengths[True] < lengths[False]
+
+
 def test_a_run_with_demonstrations_starts_from_them(tmp_path, caplog):
     from mammrl.training.loop import train
     from tests.training.test_train import config
