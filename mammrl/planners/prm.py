@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -114,7 +115,7 @@ class PRMPlanner:
                 n = len(d["nodes"])
                 graph = coo_matrix((d["w"], (d["i"], d["j"])), shape=(n, n)).tocsr()
                 return Roadmap(d["nodes"], graph + graph.T, float(d["build_s"]), self.key)
-        except (OSError, ValueError, KeyError):
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             return None  # a damaged cache file is rebuilt, never trusted
 
     def build(self) -> Roadmap:
@@ -169,10 +170,15 @@ class PRMPlanner:
         a, c = a[ok], c[ok]
         w = np.linalg.norm(ends[a] - rm.nodes[c], axis=1)
         m = n + len(ends)
-        extra = coo_matrix((w, (n + a, c)), shape=(m, m)).tocsr()
+        # directed: a start only leaves, a goal is only entered, so no query's path runs
+        # through another query's start or goal (a batch plans as each query alone would)
+        out = a < b
+        rows = np.where(out, n + a, c)
+        cols = np.where(out, c, n + a)
+        extra = coo_matrix((w, (rows, cols)), shape=(m, m)).tocsr()
         base = coo_matrix(rm.graph).tocsr()
         base.resize((m, m))
-        graph = base + extra + extra.T
+        graph = base + extra
         paths: list[np.ndarray | None] = [None] * b
         reason = ["" for _ in range(b)]
         for i in range(b):
@@ -182,7 +188,7 @@ class PRMPlanner:
         for lo in range(0, len(todo), 64):
             idx = todo[lo : lo + 64]
             dist, pred = dijkstra(
-                graph, directed=False, indices=[n + i for i in idx], return_predecessors=True
+                graph, directed=True, indices=[n + i for i in idx], return_predecessors=True
             )
             for row, i in enumerate(idx):
                 target = n + b + i

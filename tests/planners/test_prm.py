@@ -85,13 +85,96 @@ def test_cache_is_reused_and_rebuilt_on_a_changed_parameter(scene, tmp_path):
     assert not np.array_equal(other_seed.roadmap.nodes, rm.nodes)
 
 
-def test_damaged_cache_file_is_rebuilt(scene, tmp_path):
+def test_cache_key_follows_every_build_parameter_and_the_geometry(scene):
+    from mammrl.scene import parse_scene_spec
+    from tests.scene.test_spec import _dual_arm_dict
+
+    key = PRMPlanner(scene, cache_dir=None, n_samples=300, k=5).key
+    assert PRMPlanner(load_scene("dual_arm"), cache_dir=None, n_samples=300, k=5).key == key
+    for changed in ({"n_samples": 301}, {"edge_step": 0.02}, {"k": 6}, {"seed": 1}):
+        assert PRMPlanner(scene, cache_dir=None, **{"n_samples": 300, "k": 5, **changed}).key != key
+    data = _dual_arm_dict()
+    bar = next(o for o in data["obstacles"] if o["name"] != "floor")
+    bar["center"][2] += 0.01  # the same scene name, an obstacle 1 cm higher
+    moved = load_scene(parse_scene_spec(data, "moved"))
+    assert moved.name == scene.name
+    assert PRMPlanner(moved, cache_dir=None, n_samples=300, k=5).key != key
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "wrong key"])
+def test_damaged_cache_file_is_rebuilt(scene, tmp_path, monkeypatch, damage):
     first = PRMPlanner(scene, cache_dir=tmp_path, n_samples=200, k=4)
     nodes = first.roadmap.nodes
     path = next(tmp_path.glob("*.npz"))
-    path.write_bytes(b"garbage")
+    good = path.read_bytes()
+    if damage == "garbage":
+        path.write_bytes(b"garbage")
+    elif damage == "truncated":  # a zip whose central directory is gone
+        path.write_bytes(good[: len(good) // 2])
+    else:  # a readable file written for other parameters under this name
+        with np.load(path) as d:
+            np.savez(path, **{**d, "key": "0" * 20})
     rebuilt = PRMPlanner(scene, cache_dir=tmp_path, n_samples=200, k=4)
     np.testing.assert_array_equal(rebuilt.roadmap.nodes, nodes)
+    with np.load(path) as d:  # the rebuilt roadmap replaced the damaged file ...
+        assert str(d["key"]) == first.key
+
+    def no_build(self):
+        raise AssertionError("rebuilt a roadmap that is cached")
+
+    monkeypatch.setattr(PRMPlanner, "build", no_build)  # ... and is what a third planner loads
+    np.testing.assert_array_equal(
+        PRMPlanner(scene, cache_dir=tmp_path, n_samples=200, k=4).roadmap.nodes, nodes
+    )
+
+
+def _floyd_warshall(w: np.ndarray) -> np.ndarray:
+    """All shortest path lengths of a dense weight matrix (inf: no edge)."""
+    d = w.copy()
+    np.fill_diagonal(d, 0.0)
+    for k in range(len(d)):
+        d = np.minimum(d, d[:, k : k + 1] + d[k : k + 1, :])
+    return d
+
+
+def test_query_costs_match_floyd_warshall_and_do_not_depend_on_the_batch(scene):
+    """Each query alone: the roadmap, its start and goal joined to their k nearest nodes by
+    valid segments (brute-force neighbours), the direct segment when valid; all shortest
+    paths by Floyd-Warshall. The batched plan must give each query exactly that cost, so a
+    query never routes through another query's start or goal."""
+    from mammrl.envs import make_query_set
+
+    k = 4
+    prm = PRMPlanner(scene, cache_dir=None, n_samples=120, k=k)
+    nodes, n = prm.roadmap.nodes, len(prm.roadmap.nodes)
+    base = prm.roadmap.graph.toarray()
+    base[base == 0] = np.inf
+    qs = make_query_set(scene, 24, seed=5, min_distance=0.1)
+    s, g = qs.start.double().numpy(), qs.goal.double().numpy()
+    batched = prm.plan(s, g)
+    expected = []
+    for i in range(len(s)):
+        w = np.full((n + 2, n + 2), np.inf)
+        w[:n, :n] = base
+        for end, row in ((s[i], n), (g[i], n + 1)):
+            dist = np.linalg.norm(nodes - end, axis=1)
+            near = np.argsort(dist)[:k]
+            ok = scene.segment_valid(
+                torch.as_tensor(np.repeat(end[None], k, 0)), torch.as_tensor(nodes[near]), 0.01
+            )
+            for j, valid in zip(near, ok.tolist(), strict=True):
+                if valid:
+                    w[row, j] = w[j, row] = dist[j]
+        if scene.segment_valid(torch.as_tensor(s[i]), torch.as_tensor(g[i]), 0.01):
+            w[n, n + 1] = w[n + 1, n] = np.linalg.norm(s[i] - g[i])
+        expected.append(_floyd_warshall(w)[n, n + 1])
+        alone = prm.plan(s[i : i + 1], g[i : i + 1])
+        assert alone.cost[0] == pytest.approx(expected[-1], rel=1e-9) or (
+            np.isinf(alone.cost[0]) and np.isinf(expected[-1])
+        )
+    np.testing.assert_allclose(batched.cost, expected, rtol=1e-9)
+    routed = [i for i, p in enumerate(batched.paths) if p is not None and len(p) > 2]
+    assert len(routed) >= 5, "the queries should include some that go through the roadmap"
 
 
 def test_unconnected_query_fails_with_a_reason(scene):
