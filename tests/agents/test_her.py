@@ -80,10 +80,15 @@ def test_relabelled_goals_come_from_their_own_trajectory(strategy):
         )
         assert bool(td["next", "terminated"]) == bool(reached)
         assert td["next", "reward"].item() == (0.0 if reached else -1.0)
-        assert bool(td["next", "done"]) == bool(reached) or bool(td["next", "truncated"])
+        # truncated: the real step hit the time limit and the new goal is not reached there
+        truncated = bool(ep[t]["next", "truncated"]) and not bool(reached)
+        assert bool(td["next", "truncated"]) == truncated
+        assert bool(td["next", "done"]) == (bool(reached) or truncated)
     # a future goal taken at the step itself is reached by construction
     same = relabelled[relabelled["goal_step"] == relabelled["step"]]
     assert len(same) and same["next", "terminated"].all()
+    # the time limit was exercised: relabelled copies of truncated real steps were checked
+    assert (real["next", "truncated"].any()) and len(relabelled[relabelled["step"] == T - 1])
 
 
 def test_real_transitions_keep_the_env_reward_and_flags():

@@ -5,4 +5,5 @@ from tests.conftest import SCENES
 
 
 def test_shipped_scenes_are_listed():
-    assert set(SCENES) <= set(available_scenes()), f"shipped: {available_scenes()}"
+    # equal, not a subset: a newly shipped scene must join the tests parametrised over SCENES
+    assert sorted(SCENES) == sorted(available_scenes())
