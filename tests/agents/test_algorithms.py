@@ -26,16 +26,23 @@ def test_smoke_run_losses_finite_weights_change(name):
     her = HindsightReplay(16, 20, env.goal_tolerance, 50_000, 128, HERConfig("future", 4))
     before = _params(algo.loss_module)
     collector = Collector(env, algo.exploration_policy, frames_per_batch=16 * 10, total_frames=16 * 10 * 8)
-    metrics, successes = [], 0
+    metrics, successes, ended, terminated = [], 0, 0, 0
     for batch in collector:
+        ended += int(batch["next", "done"].sum())  # counted from the env's own flags
+        terminated += int(batch["next", "terminated"].sum())
         for f in her.extend(batch):
             successes += int(f["success"].sum())
         if len(her) >= 128:
             for _ in range(10):
                 metrics.append(algo.update(her.sample()))
     collector.shutdown()
-    assert her.episodes_written >= 16 * 3  # the success counters move: episodes finish
-    assert metrics and all(math.isfinite(v) for m in metrics for v in m.values() if not math.isnan(v))
+    assert her.episodes_written == ended and successes == terminated
+    assert metrics
+    for i, m in enumerate(metrics):
+        for k, v in m.items():  # TD3 reports no actor loss before its first delayed update
+            assert math.isfinite(v) or (
+                name == "td3" and k == "loss/actor" and i < algo.cfg.policy_delay - 1
+            ), f"update {i}: {k} = {v}"
     after = _params(algo.loss_module)
     changed = [k for k in before if not torch.equal(before[k], after[k])]
     assert any("actor" in k for k in changed) and any("qvalue" in k for k in changed)
@@ -108,6 +115,93 @@ def test_beta_zero_value_target_is_min_q():
         action = lm.actor_network.get_dist(td.clone()).rsample()
     q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
     torch.testing.assert_close(loss_value, ((v - q) ** 2).mean(), rtol=1e-4, atol=1e-6)  # l2: no 1/2
+
+
+def test_sac_targets_with_a_fixed_temperature_by_hand():
+    """beta = 0.2: the V target is min_i Q_i(s, a) - beta log pi(a|s) with a ~ pi and the
+    current Q networks; the Q target is r + gamma (1 - terminated) V_target(s'), each Q on
+    its own half of the batch. A terminated row's target is its reward alone."""
+    torch.manual_seed(4)
+    env = make_env("dual_arm", num_envs=16, seed=4)
+    algo = make_algorithm(
+        "sac", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL, beta=0.2, target_entropy=None
+    )
+    lm = algo.loss_module
+    batch = _batch(env)
+    batch["next", "terminated"][0] = batch["next", "done"][0] = True
+    batch["next", "reward"][0] = 0.0
+    lm.target_value_network_params.apply(lambda p: p.data.add_(0.05))  # V_target != V
+    for a, b in zip(
+        lm.target_qvalue_network_params.values(True, True),
+        lm.qvalue_network_params.values(True, True),
+        strict=True,
+    ):
+        assert torch.equal(a, b)  # the V target's Q networks are the current ones
+
+    torch.manual_seed(7)
+    loss_v, _ = lm.value_loss(batch.clone())
+    torch.manual_seed(7)
+    td = batch.select("observation", "desired_goal").clone()
+    with lm.value_network_params.to_module(lm.value_network):
+        v = lm.value_network(td.clone())["state_value"].squeeze(-1)
+    with set_exploration_type(ExplorationType.RANDOM), lm.actor_network_params.to_module(lm.actor_network):
+        dist = lm.actor_network.get_dist(td.clone())
+        action = dist.rsample()
+        log_pi = dist.log_prob(action)
+    q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
+    torch.testing.assert_close(loss_v, ((v - (q - 0.2 * log_pi)) ** 2).mean(), rtol=1e-4, atol=1e-6)
+
+    loss_q, _ = lm.qvalue_v1_loss(batch.clone())
+    nxt = batch["next"].select("observation", "desired_goal").clone()
+    with lm.target_value_network_params.to_module(lm.value_network):
+        v_next = lm.value_network(nxt)["state_value"].squeeze(-1)
+    r, term = batch["next", "reward"].squeeze(-1), batch["next", "terminated"].squeeze(-1).float()
+    y = r + 0.98 * (1 - term) * v_next
+    assert y[0].item() == 0.0 and v_next[0].item() != 0.0
+    half = len(batch) // 2
+    pred = torch.cat(
+        [_q(lm, 0, batch[:half], batch["action"][:half]), _q(lm, 1, batch[half:], batch["action"][half:])]
+    )
+    torch.testing.assert_close(loss_q, ((pred - y) ** 2).mean(), rtol=1e-4, atol=1e-6)
+
+
+def test_td3_critics_change_every_update_and_targets_on_delay_steps():
+    """policy_delay = 3, tau = 0.3: Q changes on every update; the target actor and critics
+    stay bitwise unchanged between delay steps and move to (1 - tau) old + tau online on them."""
+    torch.manual_seed(6)
+    env = make_env("dual_arm", num_envs=16, seed=6)
+    algo = make_algorithm(
+        "td3", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL, policy_delay=3, tau=0.3
+    )
+    lm, batch = algo.loss_module, _batch(env)
+
+    def flat(params):
+        return torch.cat([p.detach().reshape(-1).clone() for p in params.values(True, True)])
+
+    for step in range(1, 7):
+        q0, tq0, ta0 = (
+            flat(p)
+            for p in (
+                lm.qvalue_network_params,
+                lm.target_qvalue_network_params,
+                lm.target_actor_network_params,
+            )
+        )
+        algo.update(batch.clone())
+        q1, tq1, ta1 = (
+            flat(p)
+            for p in (
+                lm.qvalue_network_params,
+                lm.target_qvalue_network_params,
+                lm.target_actor_network_params,
+            )
+        )
+        assert not torch.equal(q0, q1), f"update {step}: the critics did not change"
+        if step % 3:
+            assert torch.equal(tq0, tq1) and torch.equal(ta0, ta1), f"update {step}: a target moved"
+        else:
+            torch.testing.assert_close(tq1, 0.7 * tq0 + 0.3 * q1)
+            torch.testing.assert_close(ta1, 0.7 * ta0 + 0.3 * flat(lm.actor_network_params))
 
 
 def test_td3_updates_the_actor_every_policy_delay_steps():

@@ -1,6 +1,8 @@
 """The arm-structured network: equivariant to the order of the arms, independent of their
 number, and a drop-in body for every algorithm."""
 
+import math
+
 import pytest
 import torch
 
@@ -60,7 +62,10 @@ def test_algorithms_train_with_the_arm_network(name):
     batch = env.rollout(4).reshape(-1)
     before = {k: v.clone() for k, v in algo.loss_module.state_dict().items() if "actor" in k}
     metrics = [algo.update(batch.clone()) for _ in range(4)]
-    assert all(torch.isfinite(torch.tensor(v)) for m in metrics for v in m.values() if v == v)
+    for i, m in enumerate(metrics):  # TD3 reports no actor loss before its first delayed update
+        assert all(
+            math.isfinite(v) or (k == "loss/actor" and i < algo.cfg.policy_delay - 1) for k, v in m.items()
+        )
     after = algo.loss_module.state_dict()
     assert any(not torch.equal(before[k], after[k]) for k in before)
     td = algo.actor(env.reset())
