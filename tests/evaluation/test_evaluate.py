@@ -2,6 +2,7 @@
 
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -63,7 +64,42 @@ def test_metrics_against_hand_values(setup):
     assert summary["prm"]["gap_to_reference_percent"] == pytest.approx(100 * np.mean(detour / straight - 1))
     assert summary["sac"]["gap_to_reference_percent"] == pytest.approx(0.0)
     assert summary["sac"]["roughness"] == pytest.approx(0.0, abs=1e-9)
-    assert summary["prm"]["roughness"] > 0
+    # the detour's one corner is resample point 50 of 101, its second difference there
+    # 100 L (u2 - u1) with |u2 - u1|^2 = 0.04 / (L/2)^2: 1600, averaged over 99 points
+    assert summary["prm"]["roughness"] == pytest.approx(1600 / 99, rel=1e-6)
+
+
+class FailsOn:
+    """A scripted planner that fails the queries starting at ``starts``."""
+
+    def __init__(self, inner, starts):
+        self.inner, self.starts = inner, np.asarray(starts, float)
+
+    def plan(self, start, goal):
+        if any(np.array_equal(np.asarray(start, float)[0], s) for s in self.starts):
+            return PlanResult(np.array([False]), [None], np.array([np.inf]), 0.0, ["scripted failure"])
+        return self.inner.plan(start, goal)
+
+
+def test_table3_averages_over_the_queries_every_planner_solved(setup):
+    """sac fails query 1: every planner's costs and ratios are over query 0 alone, while
+    success still counts both queries."""
+    scene, qs = setup
+    up = np.array([0, 0, 0, 0, 0, 0.1])
+    planners = {
+        "prm": Scripted("detour", up),
+        "reference": Scripted("straight"),
+        "sac": FailsOn(Scripted("straight"), qs.start[1:].double().numpy()),
+    }
+    summary = evaluate_planners(planners, scene, qs, 0.01).summary
+    straight = float(np.linalg.norm((qs.goal[0] - qs.start[0]).double().numpy()))
+    detour = 2 * np.sqrt((straight / 2) ** 2 + 0.1**2)
+    assert [summary[n]["common_queries"] for n in planners] == [1, 1, 1]
+    assert [summary[n]["success"] for n in planners] == [1.0, 1.0, 0.5]
+    assert summary["sac"]["path_cost"] == pytest.approx(straight)
+    assert summary["prm"]["path_cost"] == pytest.approx(detour)
+    assert summary["sac"]["cost_percent_of_prm"] == pytest.approx(100 * straight / detour)
+    assert summary["prm"]["gap_to_reference_percent"] == pytest.approx(100 * (detour / straight - 1))
 
 
 def test_batched_evaluation_gives_the_same_paths(setup):
@@ -73,7 +109,31 @@ def test_batched_evaluation_gives_the_same_paths(setup):
     assert one.summary["sac"]["success"] == 1.0
     batch = evaluate_planners({"sac": BatchStraight()}, scene, qs, batched=True)
     np.testing.assert_allclose(batch.records["sac"].cost, one.records["sac"].cost)
-    assert len(set(batch.records["sac"].time_s)) == 1
+    for a, b in zip(batch.records["sac"].paths, one.records["sac"].paths, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_planning_time_per_query(setup, monkeypatch):
+    """One at a time: each query its own call's time; batched: the call's time over B."""
+    import mammrl.evaluation.core as core
+
+    scene, qs = setup
+    clock = {"t": 0.0}
+    monkeypatch.setattr(core, "time", SimpleNamespace(perf_counter=lambda: clock["t"]))
+
+    class Slow:
+        def __init__(self, inner, seconds):
+            self.inner, self.seconds = inner, seconds
+
+        def plan(self, start, goal):
+            clock["t"] += self.seconds
+            return self.inner.plan(start, goal)
+
+    single = evaluate_planners({"sac": Slow(Scripted("straight"), 0.1)}, scene, qs)
+    np.testing.assert_allclose(single.records["sac"].time_s, [0.1, 0.1])
+    batch = evaluate_planners({"sac": Slow(BatchStraight(), 0.3)}, scene, qs, batched=True)
+    np.testing.assert_allclose(batch.records["sac"].time_s, [0.15, 0.15])
+    assert batch.summary["sac"]["time_ms_median"] == pytest.approx(150.0)
 
 
 class BatchStraight:
