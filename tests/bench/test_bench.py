@@ -1,7 +1,6 @@
 """The benchmark command runs and prints its table (tiny settings; speed targets are not tested)."""
 
 import os
-import re
 import subprocess
 import sys
 
@@ -13,16 +12,36 @@ from mammrl.bench import collision
 from mammrl.bench import main as bench_main
 
 
-def test_collision_benchmark_prints_table(capsys):
+def _scripted_times(monkeypatch, module, times):
+    """``module.median_time`` returns ``times`` in call order (each timed function still runs
+    once), so every figure of the table follows by hand."""
+    queue = list(times)
+
+    def fake(fn, repeats, device, min_time=0.05):
+        fn()
+        return queue.pop(0)
+
+    monkeypatch.setattr(module, "median_time", fake)
+    return queue
+
+
+@pytest.mark.parametrize("t_torch_64,verdict", [(2e-3, "meets"), (4e-3, "MISSES")])
+def test_collision_benchmark_prints_table(capsys, monkeypatch, t_torch_64, verdict):
+    # batch 1: torch 1 ms, MuJoCo 10 ms; batch 64: torch t_torch_64, MuJoCo 10 ms; segments 0.1 s
+    left = _scripted_times(monkeypatch, collision, [1e-3, 1e-2, t_torch_64, 1e-2, 0.1])
     figures = collision.run("dual_arm", batches=(1, 64), repeats=1, segments=8)
     out = capsys.readouterr().out
+    assert not left
     assert "machine: Linux" in out and "command: python -m mammrl.bench" in out
-    rows = [line for line in out.splitlines() if line.startswith("| torch") or line.startswith("| mujoco")]
-    assert len(rows) == 4
-    assert re.search(r"torch / MuJoCo at batch 64: [\d.]+x", out)
-    assert "segment_valid" in out
-    assert figures["torch@64"] > 0 and figures["mujoco@64"] > 0
-    assert figures["ratio"] == pytest.approx(figures["torch@64"] / figures["mujoco@64"])
+    assert figures["torch@1"] == pytest.approx(1000) and figures["mujoco@1"] == pytest.approx(100)
+    assert figures["torch@64"] == pytest.approx(64 / t_torch_64) and figures["mujoco@64"] == pytest.approx(
+        6400
+    )
+    assert figures["segments/s"] == pytest.approx(80)
+    assert "| torch (cpu) | 1 | 1,000 | 10.00 |" in out
+    ratio = 64 / t_torch_64 / 6400
+    assert f"| torch (cpu) | 64 | {64 / t_torch_64:,.0f} | {ratio:.2f} |" in out
+    assert f"torch / MuJoCo at batch 64: {ratio:.2f}x ({verdict} the target of 5x)" in out
 
 
 def test_a_row_that_does_not_fit_the_header_is_an_error():
@@ -54,14 +73,19 @@ def test_a_missing_run_is_an_error_line_and_status_2(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
-def test_env_benchmark_prints_table(capsys):
+def test_env_benchmark_prints_table(capsys, monkeypatch):
     from mammrl.bench import env
 
+    # dm_control 1 ms a step; torch 1 ms for N=1 and 0.2 ms for N=8: 1,000 and 40,000 steps/s
+    left = _scripted_times(monkeypatch, env, [1e-3, 1e-3, 2e-4])
     figures = env.run("dual_arm", sizes=(1, 8), repeats=1)
     out = capsys.readouterr().out
-    assert "| dm_control (MuJoCo checks) | 1 |" in out
-    assert re.search(r"torch at N=8: [\d,]+ steps/s .*, \d+x dm_control", out)
-    assert figures["ratio"] == pytest.approx(figures["torch@8"] / figures["dm_control@1"])
+    assert not left
+    assert figures["dm_control@1"] == pytest.approx(1000) and figures["torch@8"] == pytest.approx(40_000)
+    assert "| dm_control (MuJoCo checks) | 1 | 1,000 | 1.0 |" in out
+    assert "| torch (cpu) | 8 | 40,000 | 40.0 |" in out
+    verdict = "torch at N=8: 40,000 steps/s (MISSES the target of 100,000), 40x dm_control"
+    assert f"{verdict} (MISSES the target of 100x)" in out
 
 
 def test_learning_report_of_a_finished_run(tmp_path, capsys):
@@ -85,11 +109,20 @@ def test_learning_report_of_a_finished_run(tmp_path, capsys):
 
 def test_prm_benchmark_prints_table(capsys):
     from mammrl.bench import prm
+    from mammrl.envs import EnvConfig, make_query_set
+    from mammrl.planners import PRMPlanner
+    from mammrl.scene import load_scene
 
-    figures = prm.run("dual_arm", n_samples=300, k=5, queries=4)
+    figures = prm.run("dual_arm", n_samples=120, k=4, queries=12)
     out = capsys.readouterr().out
-    assert "| roadmap build | 300 samples, k=5 |" in out and "query, batched" in out
-    assert figures["build_s"] > 0 and 0.0 <= figures["success"] <= 1.0
+    assert "| roadmap build | 120 samples, k=4 |" in out and "query, batched" in out
+    # the same roadmap and queries, planned here one by one: the success the table must show
+    scene = load_scene("dual_arm")
+    qs = make_query_set(scene, 12, seed=0, min_distance=EnvConfig.from_file().goal_tolerance)
+    planner = PRMPlanner(scene, cache_dir=None, n_samples=120, k=4)
+    solved = [bool(planner.plan(qs.start[i : i + 1], qs.goal[i : i + 1]).success[0]) for i in range(12)]
+    assert figures["success"] == sum(solved) / 12
+    assert f"success {sum(solved) / 12:.2f}" in out and figures["build_s"] > 0
 
 
 def test_planner_benchmark_ablates_the_procedure(tmp_path, capsys):
