@@ -323,6 +323,36 @@ def test_sampling_only_while_stuck(scene, monkeypatch):
     assert calls
 
 
+class AwayFromGoal(nn.Module):
+    """Backs away from the goal by 0.05 alpha a step: never closer, never refused."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls = 0
+
+    def forward(self, q, goal):
+        self.calls += 1
+        d = goal - q
+        return -0.05 * d / torch.linalg.vector_norm(d, dim=-1, keepdim=True)
+
+
+@pytest.mark.parametrize("patience", [1, 3, 5])
+def test_patience_steps_without_progress_start_the_sampling(scene, monkeypatch, patience):
+    """No move brings the rollout closer: after ``patience`` such steps it samples, so the
+    first sample comes with actor call patience + 1."""
+    away = AwayFromGoal()
+    actor = TensorDictModule(away, in_keys=["observation", "desired_goal"], out_keys=["action"])
+    p = PolicyPlanner(actor, scene, EnvConfig.from_file(noise_std=0.0), patience=patience)
+    first = []
+    original = PolicyPlanner._sample
+    monkeypatch.setattr(
+        PolicyPlanner, "_sample", lambda self, *a: first.append(away.calls) or original(self, *a)
+    )
+    s, g = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[-1.5] + HOME[1:] + HOME])
+    assert p._rollout(s, g, sample=True) == [None]
+    assert first[0] == patience + 1
+
+
 def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
     actor = noisy_straight_actor(0.5)
     qs = make_query_set(scene, 16, seed=5, min_distance=0.0763)
