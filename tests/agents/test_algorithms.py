@@ -6,7 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType, RandomPolicy, set_exploration_type
 
 from mammrl.agents import ALGORITHMS, HERConfig, HindsightReplay, NetworkConfig, make_algorithm
 from mammrl.envs import make_env
@@ -287,21 +287,39 @@ def test_learned_temperature_needs_a_starting_beta():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sac", "td3"])
-def test_compiled_losses_compile_once(name):
-    """compile() compiles the losses and their gradients once: later updates on new replay
-    batches (and the optimiser steps and target updates, which stay eager) never recompile."""
+def test_compiled_losses_match_eager_and_compile_once(name):
+    """compile() compiles the losses and their gradients once: the compiled updates give the
+    eager losses and weights on the same batches (inductor draws its random numbers like
+    eager with fallback_random), and later updates never recompile."""
     torch.manual_seed(0)
     env = make_env("dual_arm", num_envs=16, seed=3, max_steps=20)
-    algo = make_algorithm(name, env.scene, env.config.alpha, env.action_spec_unbatched, SMALL)
     her = HindsightReplay(16, 20, env.goal_tolerance, 20_000, 64, HERConfig("future", 4))
-    collector = Collector(env, algo.exploration_policy, frames_per_batch=16 * 20, total_frames=16 * 20 * 2)
+    collector = Collector(
+        env, RandomPolicy(env.action_spec), frames_per_batch=16 * 20, total_frames=16 * 20 * 2
+    )
     for batch in collector:
         her.extend(batch)
     collector.shutdown()
-    algo.compile()
-    for _ in range(2):  # TD3 computes its actor loss on the second update
-        algo.update(her.sample())
-    with torch._dynamo.config.patch(error_on_recompile=True):
-        for _ in range(6):
-            algo.update(her.sample())
-    assert algo.num_updates == 8
+    batches = [her.sample() for _ in range(8)]
+    algos = []
+    for _ in range(2):
+        torch.manual_seed(1)
+        algos.append(make_algorithm(name, env.scene, env.config.alpha, env.action_spec_unbatched, SMALL))
+    eager, compiled = algos
+    compiled.compile()
+    with torch._inductor.config.patch(fallback_random=True):
+        for i, b in enumerate(batches):
+            torch.manual_seed(100 + i)
+            expected = eager.update(b.clone())
+            torch.manual_seed(100 + i)
+            if i < 2:  # TD3 computes its actor loss on the second update
+                got = compiled.update(b.clone())
+            else:
+                with torch._dynamo.config.patch(error_on_recompile=True):
+                    got = compiled.update(b.clone())
+            for k, v in expected.items():
+                assert got[k] == pytest.approx(v, rel=1e-4, abs=1e-6, nan_ok=True), (i, k)
+    a, c = _params(eager.loss_module), _params(compiled.loss_module)
+    for k in a:
+        torch.testing.assert_close(c[k], a[k], rtol=1e-4, atol=1e-5)
+    assert compiled.num_updates == 8

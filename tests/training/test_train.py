@@ -50,22 +50,58 @@ def read_metrics(run_dir: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _mixed_queries(path: Path) -> Path:
+    """16 held-out queries: 8 whose goal is a visible 0.1 rad away (the final approach solves
+    them in one step, whatever the policy) and 8 drawn like the evaluation's."""
+    from mammrl.envs import EnvConfig, make_query_set
+    from mammrl.scene import load_scene
+
+    scene, tol = load_scene("dual_arm"), EnvConfig.from_file().goal_tolerance
+    qs = make_query_set(scene, 64, seed=0, min_distance=tol)
+    direction = torch.nn.functional.normalize(
+        torch.randn(64, 6, generator=torch.Generator().manual_seed(1)), dim=-1
+    )
+    near = qs.start + 0.1 * direction
+    ok = (scene.is_valid(near) & scene.segment_valid(qs.start, near, 0.01)).nonzero().flatten()[:8]
+    assert len(ok) == 8
+    np.savez(path, start=torch.cat([qs.start[ok], qs.start[-8:]]), goal=torch.cat([near[ok], qs.goal[-8:]]))
+    return path
+
+
 @pytest.fixture(scope="module")
 def sac_run(tmp_path_factory):
+    """A tiny SAC run on mixed held-out queries, and the algorithm object it trained."""
+    import mammrl.training.loop as loop
+
     run_dir = tmp_path_factory.mktemp("sac")
-    metrics = train(config("algo=sac"), run_dir)
-    return run_dir, metrics
+    queries = _mixed_queries(tmp_path_factory.mktemp("queries") / "mixed.npz")
+    trained = []
+    build = loop.build_algorithm
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(loop, "build_algorithm", lambda *a: trained.append(build(*a)) or trained[-1])
+        metrics = train(config("algo=sac", f"eval.query_file={queries}"), run_dir)
+    return run_dir, metrics, queries, trained[0][0]
 
 
 def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
-    run_dir, metrics = sac_run
+    run_dir, metrics, queries, _ = sac_run
     assert (run_dir / "config.yaml").is_file()
     rows = read_metrics(run_dir)
     names = {r["metric"] for r in rows}
     expected = ["train/success_ratio", "train/episode_reward", "eval/success_rate", "eval/time_s"]
     expected += ["loss/actor", "loss/qvalue", "loss/value", "time/fps"]
     assert set(expected) <= names
-    assert 0.0 <= metrics["eval/success_rate"] <= 1.0
+    # the run's last evaluation, recomputed from its saved actor on the same queries
+    from mammrl.envs import QuerySet
+    from mammrl.training.loop import evaluate
+
+    planner = PolicyPlanner.from_run(run_dir)
+    again = evaluate(planner, QuerySet.load(queries, planner.scene))
+    assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
+    for key in ("eval/success_rate", "eval/path_cost", "eval/success_rate_deterministic"):
+        np.testing.assert_equal(again[key], metrics[key])
+    last = [r for r in rows if r["metric"] == "eval/success_rate"][-1]
+    assert float(last["value"]) == metrics["eval/success_rate"]
     state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
     assert state["counters"]["frames"] == 512
     assert state["counters"]["updates"] == int(512 * 0.25)
@@ -75,8 +111,17 @@ def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
 
 @pytest.mark.parametrize("algo", ["sac_no_entropy", "td3"])
 def test_other_algorithms_share_the_loop(tmp_path, algo):
-    metrics = train(config(f"algo={algo}", "train.max_frames=256"), tmp_path)
-    assert 0.0 <= metrics["eval/success_rate"] <= 1.0
+    from mammrl.envs import QuerySet
+    from mammrl.training.loop import evaluate
+
+    queries = _mixed_queries(tmp_path / "mixed.npz")
+    metrics = train(config(f"algo={algo}", "train.max_frames=256", f"eval.query_file={queries}"), tmp_path)
+    planner = PolicyPlanner.from_run(tmp_path)
+    assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
+    assert (
+        evaluate(planner, QuerySet.load(queries, planner.scene))["eval/success_rate"]
+        == metrics["eval/success_rate"]
+    )
     assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["config"]["algo"]["name"] == algo
 
 
@@ -116,7 +161,7 @@ def test_crash_mid_checkpoint_keeps_the_previous_one(tmp_path, monkeypatch):
 
 
 def test_corrupted_checkpoint_is_a_clear_error(sac_run, tmp_path):
-    run_dir, _ = sac_run
+    run_dir = sac_run[0]
     good = (run_dir / "checkpoints" / "last.pt").read_bytes()
     bad = tmp_path / "bad.pt"
     bad.write_bytes(good[: len(good) // 2])
@@ -130,7 +175,7 @@ def test_corrupted_checkpoint_is_a_clear_error(sac_run, tmp_path):
 
 
 def test_mismatched_checkpoint_is_a_clear_error(sac_run, tmp_path):
-    run_dir, _ = sac_run
+    run_dir = sac_run[0]
     state = load_checkpoint(run_dir / "checkpoints" / "last.pt")
     state["config"]["network"]["actor"] = [64, 64]  # the weights are [32, 32]
     save_atomic(state, tmp_path / "mismatch.pt")
@@ -139,13 +184,25 @@ def test_mismatched_checkpoint_is_a_clear_error(sac_run, tmp_path):
 
 
 def test_planner_from_run_plans(sac_run):
-    run_dir, _ = sac_run
-    planner = PolicyPlanner.from_run(run_dir)
+    """The restored actor acts as the trained one did, and plans the same paths."""
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     from mammrl.envs import make_query_set
 
+    run_dir, _, _, trained = sac_run
+    planner = PolicyPlanner.from_run(run_dir)
     qs = make_query_set(planner.scene, 8, seed=9, min_distance=planner.env_config.goal_tolerance)
+    td = TensorDict({"observation": qs.start, "desired_goal": qs.goal}, [8])
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        assert torch.equal(trained.actor(td.clone())["action"], planner.actor(td.clone())["action"])
     result = planner.plan(qs.start, qs.goal)
-    assert result.success.shape == (8,) and len(result.paths) == 8 and result.time_s > 0
+    same = PolicyPlanner(trained.actor, planner.scene, planner.env_config, **planner.options).plan(
+        qs.start, qs.goal
+    )
+    assert result.success.tolist() == same.success.tolist()
+    for a, b in zip(result.paths, same.paths, strict=True):
+        assert (a is None and b is None) or np.array_equal(a, b)
 
 
 @pytest.mark.parametrize("group,bad", [("algo", "ppo"), ("preset", "turbo"), ("scene", "octo_arm")])
@@ -186,14 +243,19 @@ def test_wandb_offline_run_holds_the_metrics(tmp_path):
         assert name in data
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("algo", ["sac", "td3"])
-def test_compiled_updates_train(tmp_path, algo):
-    """The fast preset compiles the update; the compiled path trains and checkpoints."""
-    metrics = train(config(f"algo={algo}", "train.compile=true", "train.max_frames=256"), tmp_path)
-    assert 0.0 <= metrics["eval/success_rate"] <= 1.0
-    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
-    assert state["algorithm"]["num_updates"] == 64
+def test_train_compile_compiles_the_algorithm(tmp_path, monkeypatch):
+    """train.compile=true (the default) calls the algorithm's compile() before the first update;
+    that compiled updates match eager ones is tests/agents/test_algorithms.py's to show."""
+    from mammrl.agents.sac import SAC
+
+    calls = []
+    original = SAC.update
+    monkeypatch.setattr(SAC, "compile", lambda self: calls.append(self.num_updates))
+    monkeypatch.setattr(SAC, "update", lambda self, b: calls.append("update") or original(self, b))
+    train(config("train.compile=true", "train.max_frames=256"), tmp_path)
+    updates = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["algorithm"]["num_updates"]
+    assert updates > 0 and calls == [0] + ["update"] * updates
+    assert config(tiny=False).train.compile is True
 
 
 # --------------------------------------------------------------------------- resume and config checks
