@@ -291,6 +291,37 @@ def test_readme_resume_command_extends_a_run_that_stopped_on_its_wall_time(tmp_p
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no stray outputs/ directory
 
 
+@pytest.mark.parametrize(
+    "limit,column",
+    [("train.max_wall_time_s=0.5", "time/elapsed_s"), ("train.max_episodes=20", "episodes")],
+)
+def test_a_run_stops_at_the_first_batch_past_its_limit(tmp_path, limit, column):
+    """With a log row per batch: the last row is past the limit, the one before is not."""
+    train(config("train.max_frames=null", limit, "train.log_every_frames=64"), tmp_path)
+    name, value = limit.removeprefix("train.").split("=")
+    assert json.loads((tmp_path / "done.json").read_text())["reason"] == f"{name}={value}"
+    rows = [r for r in read_metrics(tmp_path) if r["metric"] == "time/elapsed_s"]
+    seen = [float(r["value"]) if column == "time/elapsed_s" else int(r[column]) for r in rows]
+    assert len(seen) >= 2 and seen[-1] >= float(value) > seen[-2]
+    counters = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["counters"]
+    key = {"time/elapsed_s": "elapsed_s", "episodes": "episodes"}[column]
+    assert counters[key] >= float(value) and counters["frames"] == int(rows[-1]["frames"])
+
+
+def test_reached_limits_names_each_limit_reached():
+    from mammrl.training.loop import Counters, reached_limits
+
+    cfg = config("train.max_frames=100", "train.max_episodes=5", "train.max_wall_time_s=2.0").train
+    assert reached_limits(cfg, Counters(frames=99, episodes=4, elapsed_s=1.9)) == []
+    assert reached_limits(cfg, Counters(frames=100, episodes=4, elapsed_s=2.0)) == [
+        "max_frames",
+        "max_wall_time_s",
+    ]
+    assert reached_limits(cfg, Counters(frames=0, episodes=5)) == ["max_episodes"]
+    default = config(tiny=False).train  # make run: the 30-minute wall time is its only limit
+    assert (default.max_frames, default.max_episodes, default.max_wall_time_s) == (None, None, 1800)
+
+
 def test_finished_run_resumed_without_a_new_limit_is_an_error(tmp_path):
     train(config("train.max_frames=128"), tmp_path)
     with pytest.raises(ConfigError, match=r"is finished \(max_frames reached at 128 frames.*set a new limit"):
