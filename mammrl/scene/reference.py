@@ -51,6 +51,18 @@ class MujocoChecker:
             out[i] = d.ncon > 0
         return out
 
+    def contact_pairs(self, q: Any) -> list[set[frozenset[str]]]:
+        """For each configuration, the pairs of MuJoCo geoms (by name) in contact: the oracle
+        for :meth:`Scene.colliding_pairs` (a pair may hold several contacts, hence sets)."""
+        m, d = self.model, self.data
+        out = []
+        for qi in self._as_numpy(q):
+            self._set(qi)
+            mujoco.mj_collision(m, d)
+            name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g))  # noqa: E731
+            out.append({frozenset((name(c.geom1), name(c.geom2))) for c in d.contact[: d.ncon]})
+        return out
+
     def min_distance(self, q: Any, distmax: float = 0.05) -> np.ndarray:
         """(B,) smallest signed distance over the checked pairs (negative: penetration),
         capped at ``distmax``."""

@@ -89,13 +89,32 @@ def test_self_collision_only():
     found = scene.colliding_pairs(q)[0]
     assert found and all(a.startswith("arm1/") and b.startswith("arm1/") for a, b in found)
     assert ("arm1/base", "arm1/gripper") in found
-    assert MujocoChecker(scene.spec).in_collision([q])[0]
+    assert _mujoco_names(found) == MujocoChecker(scene.spec).contact_pairs([q])[0]
     # In the 3-DOF scene the same fold needs q3 beyond its limit: link 3 folded back over link 2.
     dual = load_scene("dual_arm", dtype=torch.float64)
     q3 = [0.0, 0.0, -math.radians(150)] + HOME
     assert not dual.within_limits(q3)
-    assert dual.colliding_pairs(q3)[0] == [("arm1/link1", "arm1/gripper"), ("arm1/link2", "arm1/gripper")]
+    found = dual.colliding_pairs(q3)[0]
+    assert found and all(a.startswith("arm1/") and b.startswith("arm1/") for a, b in found)
+    assert _mujoco_names(found) == MujocoChecker(dual.spec).contact_pairs([q3])[0]
     assert dual.in_collision(q3)
+
+
+def _mujoco_names(pairs: list[tuple[str, str]]) -> set[frozenset[str]]:
+    """Scene pair names ("arm1/gripper") as MuJoCo geom names ("arm1_gripper")."""
+    from mammrl.scene.mjcf import geom_name
+
+    return {frozenset(geom_name(*n.split("/")) if "/" in n else n for n in pair) for pair in pairs}
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_colliding_pairs_are_mujocos_contacts(name):
+    """On random configurations, every pair the checker reports is a MuJoCo contact and back."""
+    scene = load_scene(name, dtype=torch.float64)
+    q = scene.sample_uniform(200, torch.Generator().manual_seed(11))
+    ours = [_mujoco_names(p) for p in scene.colliding_pairs(q)]
+    theirs = MujocoChecker(scene.spec).contact_pairs(q)
+    assert ours == theirs and sum(map(len, ours)) > 30
 
 
 def test_within_limits_is_strict(dual_arm):
@@ -133,12 +152,15 @@ def test_segment_valid_matches_dense_sampling(dual_arm):
     q0, q1 = dual_arm.sample_uniform(300, g), dual_arm.sample_uniform(300, g)
     step = 0.02
     got = dual_arm.segment_valid(q0, q1, step)
-    n = torch.ceil(torch.linalg.vector_norm(q1 - q0, dim=-1) / step).long()
-    for i in range(len(q0)):
-        t = torch.linspace(0, 1, int(n[i]) + 1).unsqueeze(-1)
-        dense = dual_arm.is_valid(q0[i] + t * (q1[i] - q0[i])).all()
-        assert bool(got[i]) == bool(dense)
+    misses = 0
+    for i in range(len(q0)):  # an independent check, ten times finer than the step
+        n = 10 * math.ceil(float(torch.linalg.vector_norm(q1[i] - q0[i])) / step)
+        t = torch.linspace(0, 1, n + 1).unsqueeze(-1)
+        fine = bool(dual_arm.is_valid(q0[i] + t * (q1[i] - q0[i])).all())
+        assert bool(got[i]) or not fine, f"segment {i}: refused, but valid at step {step / 10}"
+        misses += bool(got[i]) and not fine  # a collision thinner than the step, between its points
     assert 0 < got.float().mean() < 1
+    assert misses <= 0.02 * len(q0)
 
 
 def test_segment_valid_chunks_long_batches():
