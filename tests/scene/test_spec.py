@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 from hydra import compose, initialize_config_dir
 
@@ -87,10 +88,28 @@ def test_shipped_scenes_dimensions(name, dof, arms):
     assert len(scene.pairs) == self_pairs + cross + n_arm * len(scene.spec.obstacles)
 
 
-def test_4dof_wrist_range():
-    spec = load_scene_spec("dual_arm_4dof")
-    wrist = spec.arm_types["omx4"].frames[3].joint
-    assert (wrist.low, wrist.high) == (-1.7, 1.97)
+def test_4dof_wrist_at_zero_is_the_3dof_arm():
+    """q4 = 0 (inside the wrist's range, strictly) puts every box of the 4-DOF arm where the
+    paper's 3-DOF arm, its wrist locked, has it; the wrist's limits are the scene's limits."""
+    four, three = (
+        load_scene("dual_arm_4dof", dtype=torch.float64),
+        load_scene("dual_arm", dtype=torch.float64),
+    )
+    q3 = three.sample_uniform(32, torch.Generator().manual_seed(2))
+    zero = torch.zeros(32, 1, dtype=torch.float64)
+    q4 = torch.cat([q3[:, :3], zero, q3[:, 3:], zero], dim=1)
+    assert four.within_limits(q4).all()
+    c4, r4, h4 = four.boxes(q4)
+    c3, r3, h3 = three.boxes(q3)
+    assert four.box_names == three.box_names
+    torch.testing.assert_close(c4, c3)
+    torch.testing.assert_close(r4, r3)
+    torch.testing.assert_close(h4, h3)
+    wrist = four.spec.arm_types["omx4"].frames[3].joint
+    for arm in ("arm1", "arm2"):
+        j = four.joint_names.index(f"{arm}/F3")
+        assert (float(four.joint_low[j]), float(four.joint_high[j])) == (wrist.low, wrist.high)
+        assert wrist.low < 0 < wrist.high
 
 
 def test_unknown_scene_name_lists_the_options():
