@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from mammrl.envs import QuerySet
 from mammrl.evaluation.core import evaluate_planners
@@ -212,8 +213,24 @@ def test_evaluate_command_writes_table_and_figures(tmp_path):
     ):
         assert files[name].is_file() and files[name].stat().st_size > 0
     assert files["fig12_costs"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    procedure = "- sac: attempts=8, shortcut=False, final_approach=True, exact_moves=True, sampling=stuck"
-    assert procedure in files["markdown"].read_text()
+    # the command line wins over conf/evaluate.yaml, whose values win over the run's; null
+    # keeps the run's own (its config.yaml: trained with the defaults)
+    own = OmegaConf.load(run / "config.yaml").eval
+    for overrides, expected in [
+        (["attempts=3"], "attempts=3, shortcut=False, final_approach=True, exact_moves=True"),
+        (
+            ["attempts=null", "final_approach=false", "exact_moves=null"],
+            f"attempts={own.attempts}, shortcut=False, final_approach=False, exact_moves={own.exact_moves}",
+        ),
+    ]:
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+            again = compose(
+                "evaluate",
+                overrides=[f"runs.sac={run}", "queries.num=2", "prm.enabled=false", "reference.enabled=false"]
+                + [f"cache_dir={tmp_path / 'cache'}", "logger.backend=none", *overrides],
+            )
+        _, out = run_evaluation(again, tmp_path / f"eval-{overrides[0]}")
+        assert f"- sac: {expected}, sampling=stuck" in out["markdown"].read_text()
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         bad = compose("evaluate", overrides=[f"queries.file={tmp_path / 'missing.npz'}", "prm.enabled=false"])
     with pytest.raises(FileNotFoundError, match="missing.npz"):
