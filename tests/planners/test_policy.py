@@ -150,6 +150,34 @@ def test_plan_command_writes_json(tmp_path, tiny_run):
     assert e.value.code == 2
 
 
+def test_plan_command_exit_status_says_whether_every_query_was_solved(tmp_path, tiny_run):
+    """0 when all are solved (goals 0.1 rad away and visible: the final approach's one step),
+    1 when one is not: a goal 8.0 rad away, beyond 20 steps (the run's max_steps) of at most
+    alpha each, whatever the policy does."""
+    from mammrl.envs import QuerySet
+    from mammrl.plan import main
+
+    scene = load_scene("dual_arm")
+    near_s = torch.tensor([[-0.5] + HOME[1:] + HOME, [-1.0] + HOME[1:] + [0.3] + HOME[1:]])
+    near_g = near_s + torch.tensor([0.1, 0, 0, 0, 0, 0])
+    corner = torch.tensor([math.radians(140) - 0.02, math.radians(-45) - 0.02, math.radians(45) + 0.02] * 2)
+    opposite = torch.tensor(
+        [math.radians(-140) + 0.02, math.radians(-180) + 0.02, math.radians(150) - 0.02] * 2
+    )
+    assert float(torch.linalg.vector_norm(opposite - corner)) > 20 * 0.3813 + 0.0763
+    for name, start, goal, status in [
+        ("near", near_s, near_g, 0),
+        ("far", torch.cat([near_s, corner[None]]), torch.cat([near_g, opposite[None]]), 1),
+    ]:
+        assert scene.is_valid(torch.cat([start, goal])).all()
+        QuerySet(start, goal).save(tmp_path / f"{name}.npz")
+        out = tmp_path / f"{name}.json"
+        assert main([str(tiny_run), "--queries", str(tmp_path / f"{name}.npz"), "--out", str(out)]) == status
+        rows = json.loads(out.read_text())["queries"]
+        assert [r["success"] for r in rows] == [True, True] + [False] * (len(rows) - 2)
+        assert rows[0]["cost"] == pytest.approx(0.1, abs=1e-6)
+
+
 def _q(q):
     return " ".join(map(str, q))
 
