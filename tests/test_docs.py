@@ -26,6 +26,7 @@ TINY_TRAIN = [o for o in TINY if not o.startswith("train.max_frames")] + [
     "train.max_frames=256",
     "eval.attempts=1",
 ]
+LAUNCHERS = {"joblib": "JoblibLauncher", "local": "LocalLauncher", "slurm": "SlurmLauncher"}
 TINY_EVAL = ["queries.num=3", "prm.n_samples=300", "reference.n_samples=300", "attempts=1"]
 
 
@@ -54,16 +55,16 @@ def blocks(page: str) -> list[tuple[str, str]]:
 def tiny(cmd: list[str], cwd: Path) -> list[str]:
     """The documented command with tiny settings appended (later Hydra overrides win)."""
     module = cmd[2]
-    cmd = [c.replace("device=cuda", "device=cpu").replace("+launcher=slurm", "+launcher=local") for c in cmd]
-    cmd = [c for c in cmd if not c.startswith("hydra.launcher.partition")]
+    if module == "mammrl.train" and "--multirun" in cmd and any(c.startswith("+launcher=") for c in cmd):
+        # a rerun of the sweep through another launcher: every job would only be skipped as
+        # finished, so compose it (launcher included) without launching; that a launched
+        # rerun skips finished jobs is tests/training/test_sweeps.py's to show
+        return [sys.executable, *[c for c in cmd[1:] if c != "--multirun"], "--cfg", "hydra"]
+    cmd = [c.replace("device=cuda", "device=cpu") for c in cmd]
     if module == "mammrl.train":
         extra = list(TINY_TRAIN)
         if "--multirun" in cmd:
-            extra += [
-                "algo=sac",
-                "seed=0",
-                "hydra.launcher.cpus_per_task=1" if "+launcher=local" in cmd else "",
-            ]
+            extra += ["algo=sac", "seed=0"]
         return [sys.executable, *cmd[1:], *[e for e in extra if e]]
     if module == "mammrl.evaluate":
         return [sys.executable, *cmd[1:], *TINY_EVAL, f"cache_dir={cwd / 'cache'}"]
@@ -87,9 +88,19 @@ def test_tutorial_runs(page, workdir):
             for line in code.strip().splitlines():
                 cmd = shlex.split(line)
                 assert cmd[:2] == ["python", "-m"], f"{page}: unexpected command {line!r}"
+                run = tiny(cmd, workdir)
                 proc = subprocess.run(
-                    tiny(cmd, workdir), cwd=workdir, capture_output=True, text=True, env=_env(), timeout=600
+                    run, cwd=workdir, capture_output=True, text=True, env=_env(), timeout=600
                 )
+                if "--cfg" in run:  # composed only: the launcher the line names is the one set up
+                    launcher = {
+                        "joblib": "JoblibLauncher",
+                        "local": "LocalLauncher",
+                        "slurm": "SlurmLauncher",
+                    }
+                    name = next(c for c in cmd if c.startswith("+launcher=")).split("=")[1]
+                    assert proc.returncode == 0 and launcher[name] in proc.stdout, proc.stderr[-3000:]
+                    continue
                 if cmd[2] == "mammrl.plan" and proc.returncode == 1:
                     # a tiny run rarely solves the query: exit 1 with the JSON written, as documented
                     out = json.loads((workdir / cmd[cmd.index("--out") + 1]).read_text())
@@ -102,6 +113,7 @@ def test_tutorial_runs(page, workdir):
                         continue
                 assert proc.returncode == 0, f"{page}: {line}\n{proc.stderr[-3000:]}"
         else:
+            code = re.sub(r"n_samples=\d+", "n_samples=300", code)  # a tiny roadmap
             proc = subprocess.run(
                 [sys.executable, "-c", code],
                 cwd=workdir,
