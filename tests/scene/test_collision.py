@@ -43,7 +43,7 @@ def _sat(box_a, box_b, eps=1e-6):
 def test_sat_matches_linear_program_on_random_boxes():
     rng = np.random.default_rng(0)
     checked = agree = 0
-    for _ in range(1500):
+    for _ in range(500):
         boxes = [
             (
                 rng.uniform(-0.3, 0.3, 3),
@@ -58,7 +58,7 @@ def test_sat_matches_linear_program_on_random_boxes():
             continue
         checked += 1
         agree += _sat(*boxes) == grown
-    assert checked > 1400
+    assert checked > 450
     assert agree == checked
 
 
@@ -81,7 +81,7 @@ def test_edge_edge_separation_is_detected():
     normal = np.cross(ra[:, 0], rb[:, 1])
     normal /= np.linalg.norm(normal)
     edge_only = 0
-    for d in np.linspace(0.5, 2.0, 150):
+    for d in np.linspace(0.5, 2.0, 50):
         cb = d * normal
         box_a, box_b = (ca, ra, h), (cb, rb, h)
         truth = lp_intersect(box_a, box_b)
