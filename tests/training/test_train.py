@@ -144,6 +144,50 @@ def test_resume_continues_with_the_same_counters(tmp_path):
     assert not (tmp_path / "ignored").exists()
 
 
+def test_resume_restores_weights_optimisers_replay_counters_and_random_states(tmp_path, monkeypatch):
+    """What a resumed run starts from is, bitwise, what the first run saved: every weight and
+    optimiser state, the replay's contents, the counters and all five random generators.
+    (Episodes in progress at the stop and the envs' states are not saved: a resumed run
+    starts fresh episodes, so it does not continue a straight run step for step.)"""
+    import random
+
+    import mammrl.training.loop as loop
+
+    replays = []
+    make_replay = loop.make_replay
+    monkeypatch.setattr(loop, "make_replay", lambda *a: replays.append(make_replay(*a)) or replays[-1])
+    train(config("train.max_frames=256"), tmp_path)
+    saved = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    stored = replays[0].buffer[: len(replays[0])]
+    seen = {}
+
+    def check(cfg, env, algo, c, device):
+        seen["ok"] = True
+        state = algo.state_dict()
+        for k, v in saved["algorithm"]["loss_module"].items():
+            assert torch.equal(state["loss_module"][k], v), k
+        for name, opt in saved["algorithm"]["optimizers"].items():
+            for key, value in opt["state"].items():
+                for field, t in value.items():
+                    assert torch.equal(state["optimizers"][name]["state"][key][field], t), (name, field)
+        assert loop.asdict(c) == saved["counters"]
+        replay = replays[-1]
+        assert len(replay) == len(stored) > 0
+        assert (replay.buffer[: len(replay)] == stored).all()
+        assert torch.equal(torch.get_rng_state(), saved["rng"]["torch"])
+        legacy = np.random.get_state()  # noqa: NPY002 - the state the loop saves and restores
+        assert all(np.array_equal(a, b) for a, b in zip(legacy, saved["rng"]["numpy"], strict=True))
+        assert random.getstate() == saved["rng"]["python"]
+        assert torch.equal(env._generator.get_state(), saved["rng"]["env"])
+        assert torch.equal(replay.generator.get_state(), saved["rng"]["her"])
+        return make_collector(cfg, env, algo, c, device)
+
+    make_collector = loop.make_collector
+    monkeypatch.setattr(loop, "make_collector", check)
+    train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}", "train.max_frames=320"])
+    assert seen["ok"]
+
+
 def test_crash_mid_checkpoint_keeps_the_previous_one(tmp_path, monkeypatch):
     path = tmp_path / "last.pt"
     save_atomic({"format": "x", "n": 1}, path)
