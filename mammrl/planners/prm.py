@@ -69,7 +69,7 @@ def _check_edges(scene: Scene, a: np.ndarray, b: np.ndarray, step: float, chunk:
     out = np.empty(len(a), dtype=bool)
     for i in range(0, len(a), chunk):
         out[i : i + chunk] = (
-            scene.segment_valid(torch.as_tensor(a[i : i + chunk]), torch.as_tensor(b[i : i + chunk]), step)
+            scene.segment_valid(torch.from_numpy(a[i : i + chunk]), torch.from_numpy(b[i : i + chunk]), step)
             .cpu()
             .numpy()
         )
