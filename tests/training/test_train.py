@@ -50,6 +50,22 @@ def read_metrics(run_dir: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory) -> Path:
+    """One tiny run trained to 128 frames, shared: tests that change it take a copy."""
+    run = tmp_path_factory.mktemp("finished") / "run"
+    train(config("train.max_frames=128"), run)
+    return run
+
+
+@pytest.fixture
+def run_copy(finished_run, tmp_path) -> Path:
+    """A private copy of the shared finished run."""
+    import shutil
+
+    return Path(shutil.copytree(finished_run, tmp_path / "run"))
+
+
 def _mixed_queries(path: Path) -> Path:
     """16 held-out queries: 8 whose goal is a visible 0.1 rad away (the final approach solves
     them in one step, whatever the policy) and 8 drawn like the evaluation's."""
@@ -366,26 +382,25 @@ def test_reached_limits_names_each_limit_reached():
     assert (default.max_frames, default.max_episodes, default.max_wall_time_s) == (None, None, 1800)
 
 
-def test_finished_run_resumed_without_a_new_limit_is_an_error(tmp_path):
-    train(config("train.max_frames=128"), tmp_path)
+def test_finished_run_resumed_without_a_new_limit_is_an_error(run_copy):
+    run = run_copy
     with pytest.raises(ConfigError, match=r"is finished \(max_frames reached at 128 frames.*set a new limit"):
-        train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}"])
+        train(config(f"resume={run}"), run, overrides=[f"resume={run}"])
     with pytest.raises(ConfigError, match=r"already reached max_frames=64"):
-        train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}", "train.max_frames=64"])
+        train(config(f"resume={run}"), run, overrides=[f"resume={run}", "train.max_frames=64"])
 
 
-def test_failed_resume_keeps_the_run_config(tmp_path):
-    train(config("train.max_frames=128"), tmp_path)
-    before = (tmp_path / "config.yaml").read_bytes()
-    overrides = [f"resume={tmp_path}", "network.actor=[64]", "train.max_frames=256"]
+def test_failed_resume_keeps_the_run_config(run_copy):
+    run = run_copy
+    before = (run / "config.yaml").read_bytes()
+    overrides = [f"resume={run}", "network.actor=[64]", "train.max_frames=256"]
     with pytest.raises(CheckpointError, match="does not match the sac networks"):
-        train(config(f"resume={tmp_path}"), tmp_path, overrides=overrides)
-    assert (tmp_path / "config.yaml").read_bytes() == before
+        train(config(f"resume={run}"), run, overrides=overrides)
+    assert (run / "config.yaml").read_bytes() == before
 
 
-def test_failed_resume_from_the_command_line_is_one_line_and_leaves_nothing(tmp_path):
-    run = tmp_path / "run"
-    train(config("train.max_frames=128"), run)
+def test_failed_resume_from_the_command_line_is_one_line_and_leaves_nothing(tmp_path, run_copy):
+    run = run_copy
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     proc = _train_cli(tmp_path, f"resume={run}", "network.actor=[64]", "train.max_frames=256")
     assert proc.returncode == 2
@@ -461,11 +476,11 @@ def test_progress_follows_the_nearest_limit():
         ("preset=paper", r"'preset=paper' would replace the whole 'preset' section"),
     ],
 )
-def test_resume_refuses_to_replace_a_section(tmp_path, override, message):
-    train(config("train.max_frames=128"), tmp_path)
-    overrides = [f"resume={tmp_path}", override, "train.max_frames=256"]
+def test_resume_refuses_to_replace_a_section(run_copy, override, message):
+    run = run_copy
+    overrides = [f"resume={run}", override, "train.max_frames=256"]
     with pytest.raises(ConfigError, match=message):
-        train(config(f"resume={tmp_path}"), tmp_path, overrides=overrides)
+        train(config(f"resume={run}"), run, overrides=overrides)
 
 
 def test_resume_of_a_missing_run_leaves_no_directory(tmp_path):
@@ -478,11 +493,11 @@ def test_resume_of_a_missing_run_leaves_no_directory(tmp_path):
     assert not (tmp_path / "typo").exists()
 
 
-def test_resume_fills_a_section_the_run_predates(tmp_path):
+def test_resume_fills_a_section_the_run_predates(run_copy):
     """A run saved before a config section existed (here: demos) resumes with today's default."""
-    train(config("train.max_frames=128"), tmp_path)
-    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    run = run_copy
+    state = load_checkpoint(run / "checkpoints" / "last.pt")
     del state["config"]["demos"]
-    save_atomic(state, tmp_path / "checkpoints" / "last.pt")
-    train(config(f"resume={tmp_path}"), tmp_path, overrides=[f"resume={tmp_path}", "train.max_frames=192"])
-    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["counters"]["frames"] == 192
+    save_atomic(state, run / "checkpoints" / "last.pt")
+    train(config(f"resume={run}"), run, overrides=[f"resume={run}", "train.max_frames=192"])
+    assert load_checkpoint(run / "checkpoints" / "last.pt")["counters"]["frames"] == 192
