@@ -1,7 +1,5 @@
 """The baselines built from config sections: parameters reach the planner, typos are errors."""
 
-import math
-
 import pytest
 from omegaconf import OmegaConf
 
@@ -28,9 +26,12 @@ def test_make_prm_takes_a_config_section(scene, tmp_path):
 def test_make_reference_derives_k_from_the_samples(scene, tmp_path):
     ref = make_reference(scene, {"enabled": False, "n_samples": 400, "seed": 2}, tmp_path)
     assert isinstance(ref, ReferencePlanner)
-    k = math.ceil(math.e * (1 + 1 / 6) * math.log(400))  # PRM*'s rule for dof = 6: 20
-    assert ref.prm.params == PRMParams(n_samples=400, k=k, seed=2)
+    # PRM*'s rule k = ceil(e (1 + 1/d) ln n), by hand: e * 7/6 * ln 400 = 19.0009 -> 20
+    assert ref.prm.params == PRMParams(n_samples=400, k=20, seed=2)
     assert ref.prm.cache_dir == tmp_path
+    # 12-D: e * 13/12 * ln 400 = 17.64 -> 18; 35,000 samples in 18-D: e * 19/18 * 10.463 = 30.02 -> 31
+    assert make_reference(load_scene("quad_arm"), {"n_samples": 400}, None).prm.params.k == 18
+    assert make_reference(load_scene("hex_arm"), {"n_samples": 35_000}, None).prm.params.k == 31
 
 
 @pytest.mark.parametrize(
