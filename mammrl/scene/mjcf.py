@@ -31,6 +31,21 @@ def geom_name(arm: str, box: str) -> str:
     return f"{arm}_{box}"
 
 
+_OVERVIEW_AXES = (0.757, 0.653, 0.0, -0.3, 0.348, 0.888)
+_OVERVIEW_OFFSET = np.array([0.75, -0.725, 0.55])  # from the bases' centre, on the paper's scene
+_REACH = 0.38  # about an OpenMANIPULATOR-X arm's reach (m)
+
+
+def _overview_position(spec: SceneSpec) -> tuple[float, ...]:
+    """The overview camera: the paper scene's view, moved to the centre of the arm bases and
+    pulled back in proportion to the radius the arms reach from it (so 3 to 6 arms fit)."""
+    bases = np.array([a.pos for a in spec.arms], dtype=float)
+    centre = np.array([*bases[:, :2].mean(0), 0.0])
+    radius = float(np.linalg.norm(bases[:, :2] - centre[:2], axis=1).max()) + _REACH
+    paper = 0.175 + _REACH  # the paper's two bases are 0.35 m apart
+    return tuple(centre + _OVERVIEW_OFFSET * max(1.0, radius / paper))
+
+
 def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
     """The scene as an ``mjcf.RootElement``; joint order in qpos equals the scene's dof order."""
     root = mjcf.RootElement(model=spec.name)
@@ -49,9 +64,7 @@ def build_mjcf(spec: SceneSpec) -> mjcf.RootElement:
     )
     root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8))
     root.worldbody.add("light", pos=(0.3, 0.2, 1.5), dir=(0, 0, -1), directional=True)
-    root.worldbody.add(
-        "camera", name="overview", pos=(0.75, -0.55, 0.55), xyaxes=(0.757, 0.653, 0.0, -0.3, 0.348, 0.888)
-    )
+    root.worldbody.add("camera", name="overview", pos=_overview_position(spec), xyaxes=_OVERVIEW_AXES)
 
     geoms: dict[str, object] = {}
     for o in spec.obstacles:
