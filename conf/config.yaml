@@ -45,7 +45,7 @@ demos:                    # PRM's paths written into the replay before training 
   episodes: 0             # random queries PRM plans; 0: no demonstrations
   n_samples: 35000        # PRM's roadmap (cached under outputs/prm_cache)
   k: 10
-  shortcut: true          # shorten each path greedily first (the reference's shortcutting)
+  shortcut: false         # true: shorten each path greedily first (docs/scaling.md: it hurt quad_arm)
 
 train:                    # the run stops at the first limit it reaches (null: no such limit)
   utd_ratio: 0.1          # gradient updates per collected env step

@@ -1,8 +1,9 @@
 """Demonstrations from a classical planner, written into the replay before training starts.
 
 PRM plans random training queries (their own random stream of the seed). With ``shortcut``
-(the default) each path is first shortened greedily, as the reference planner does, so that
-the replay holds near-shortest paths rather than PRM's detours. Each path is then cut into
+each path is first shortened greedily, as the reference planner does, so that the replay
+holds near-shortest paths rather than PRM's detours (off by default: such paths graze the
+obstacles, and on quad_arm they halved the early held-out success). Each path is cut into
 the MDP's moves: points along it at arc-length spacing alpha, plus every vertex of the path
 (so a move never cuts a corner: each lies on one segment that was validated, and no
 demonstrated move is one the MDP would refuse), the action of a move being its displacement
@@ -88,7 +89,7 @@ def add_demonstrations(
     seed: int,
     prm: dict,
     cache_dir: str | None,
-    shortcut: bool = True,
+    shortcut: bool = False,
 ) -> int:
     """Plan ``episodes`` random queries with PRM (``prm``: its parameters) and write the paths
     it finds (shortcut first, with ``shortcut``) into ``replay``; returns how many episodes

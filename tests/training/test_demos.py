@@ -59,7 +59,7 @@ def test_demonstrations_go_through_her(tmp_path):
 
 
 def test_shortcut_demonstrations_are_shorter_and_still_legal(tmp_path):
-    """With shortcut (the default) every demonstrated episode is at most as long as the one
+    """With shortcut every demonstrated episode is at most as long as the one
     from PRM's own path, some are shorter, and every move still passes the segment check."""
     scene, cfg = load_scene("dual_arm"), EnvConfig.from_file()
     prm = {"n_samples": 600, "k": 10}
