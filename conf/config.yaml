@@ -63,6 +63,7 @@ eval:
   attempts: 4             # the mean's rollout + 3 that sample while stuck; 1 = the paper's procedure
   final_approach: true    # the last step lands on the goal once it is within alpha and visible
   exact_moves: true       # moves that clip an obstacle between check points are refused
+  action_noise: null      # std of a sampled move's noise on the mean; null: SAC samples its own policy
 
 checkpoint:
   every_frames: 200000

@@ -47,8 +47,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     if cfg.get("sweep"):
         runs.update(sweep_runs(Path(cfg.sweep)))
     for name, run in runs.items():
-        given = {key: cfg.get(key) for key in ("attempts", "final_approach", "exact_moves")}
-        kwargs = {key: int(v) if key == "attempts" else bool(v) for key, v in given.items() if v is not None}
+        given = {key: cfg.get(key) for key in ("attempts", "final_approach", "exact_moves", "action_noise")}
+        cast = {"attempts": int, "action_noise": float}
+        kwargs = {key: cast.get(key, bool)(v) for key, v in given.items() if v is not None}
         planner = PolicyPlanner.from_run(run, **kwargs)
         if planner.scene.spec != scene.spec:
             raise ValueError(

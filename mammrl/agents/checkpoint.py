@@ -139,6 +139,7 @@ def planner_options(cfg: Any) -> dict[str, Any]:
         "attempts": int(ev.get("attempts", 1) or 1),
         "final_approach": bool(ev.get("final_approach", False)),
         "exact_moves": bool(ev.get("exact_moves", False)),
+        "action_noise": None if ev.get("action_noise") is None else float(ev["action_noise"]),
     }
 
 

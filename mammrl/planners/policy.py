@@ -15,8 +15,11 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
   passed without a new closest approach to the goal. The deterministic policy of a state
   it cannot leave repeats forever (a refused move leaves the state, and so the action,
   unchanged); sampling there escapes it while the rest of the path keeps the mean's
-  quality. ``sampling="always"`` samples every action. A deterministic actor (TD3's)
-  samples its action plus Gaussian noise of std ``action_noise``, clipped to the box.
+  quality. ``sampling="always"`` samples every action. A sampled action is the mean action
+  plus Gaussian noise of std ``action_noise``, clipped to the box; with ``action_noise=None``
+  (the default) a stochastic actor (SAC's) samples its own distribution instead and a
+  deterministic one (TD3's) takes noise of std 0.2. A learned temperature can shrink SAC's
+  own distribution until its samples cannot leave an obstacle: a fixed noise escapes.
 - ``final_approach``: once the goal is within one action's reach (||q_goal - q|| <= alpha)
   and the straight segment to it is valid, the action is (q_goal - q) / alpha, which lands
   on the goal: the policy was trained to reach a ball of radius eta * alpha, and near the
@@ -54,6 +57,7 @@ from mammrl.validation import as_batch
 __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
 SAMPLING = ("stuck", "always")
+DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 
 #: The paper's procedure: one deterministic rollout of the policy, nothing else.
 PAPER_PROCEDURE: dict[str, Any] = {
@@ -86,7 +90,7 @@ class PolicyPlanner:
         exact_moves: bool = False,
         sampling: str = "stuck",
         patience: int = 3,
-        action_noise: float = 0.2,
+        action_noise: float | None = None,
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
@@ -94,9 +98,10 @@ class PolicyPlanner:
             raise ValueError(f"sampling must be one of {SAMPLING}, got {sampling!r}")
         if not (isinstance(patience, int) and patience >= 1):
             raise ValueError(f"patience must be an integer >= 1 (steps), got {patience!r}")
-        if not (isinstance(action_noise, (int, float)) and action_noise > 0):
-            raise ValueError(f"action_noise must be a positive number, got {action_noise!r}")
-        self.sampling, self.patience, self.action_noise = sampling, patience, float(action_noise)
+        if not (action_noise is None or (isinstance(action_noise, (int, float)) and action_noise > 0)):
+            raise ValueError(f"action_noise must be null or a positive number, got {action_noise!r}")
+        self.sampling, self.patience = sampling, patience
+        self.action_noise = None if action_noise is None else float(action_noise)
         self.actor, self.scene, self.env_config = actor, scene, env_config
         self.validate_step, self.seed, self.attempts = float(validate_step), seed, attempts
         self.shortcut, self.final_approach = bool(shortcut), bool(final_approach)
@@ -174,10 +179,11 @@ class PolicyPlanner:
 
     def _sample(self, obs: TensorDictBase, mean: torch.Tensor) -> torch.Tensor:
         """Actions drawn from the policy at ``obs`` (``mean``: its mean actions)."""
-        if isinstance(self.actor, ProbabilisticActor):
+        if self.action_noise is None and isinstance(self.actor, ProbabilisticActor):
             with set_exploration_type(ExplorationType.RANDOM):
                 return self.actor(obs)["action"]
-        return (mean + self.action_noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
+        noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
+        return (mean + noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
 
     def _rollout(self, s: torch.Tensor, g: torch.Tensor, sample: bool) -> list[np.ndarray | None]:
         """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached.

@@ -71,6 +71,7 @@ SECTIONS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
         "attempts": _int(1),
         "final_approach": _BOOL,
         "exact_moves": _BOOL,
+        "action_noise": _optional(_number()),
     },
     "checkpoint": {"every_frames": _int(1), "save_replay": _BOOL},
     "demos": {"episodes": _int(0), "n_samples": _int(2), "k": _int(1), "shortcut": _BOOL},

@@ -381,6 +381,28 @@ def test_patience_steps_without_progress_start_the_sampling(scene, monkeypatch, 
     assert first[0] == patience + 1
 
 
+def test_action_noise_replaces_the_policys_own_samples(scene):
+    """A stochastic actor samples its own distribution unless action_noise is set: then, like a
+    deterministic actor, the mean plus Gaussian noise of that std, clipped to the box."""
+    from tensordict import TensorDict
+
+    cfg = EnvConfig.from_file(noise_std=0.0)
+    n = 4000
+    obs = TensorDict({"observation": torch.zeros(n, 6), "desired_goal": torch.full((n, 6), 0.1)}, [n])
+    mean = torch.full((n, 6), 0.1 / 0.3813).tanh()
+    own = PolicyPlanner(noisy_straight_actor(1e-3), scene, cfg)._sample(obs.clone(), mean)
+    assert (own - mean).abs().max() < 0.01  # its own, nearly deterministic, distribution
+    for actor in (noisy_straight_actor(1e-3), planner(scene).actor):
+        torch.manual_seed(0)
+        sampled = PolicyPlanner(actor, scene, cfg, action_noise=0.1)._sample(obs.clone(), mean)
+        assert (sampled - mean).std().item() == pytest.approx(0.1, rel=0.05)  # 7 std from the box
+        wide = PolicyPlanner(actor, scene, cfg, action_noise=5.0)._sample(obs.clone(), mean)
+        assert wide.abs().max() <= 1 and (wide.abs() == 1).float().mean() > 0.5  # clipped
+    torch.manual_seed(0)
+    default = PolicyPlanner(planner(scene).actor, scene, cfg)._sample(obs.clone(), mean)
+    assert (default - mean).std().item() == pytest.approx(0.2, rel=0.1)  # TD3's exploration noise
+
+
 def test_sampled_plans_are_reproducible_and_leave_the_global_rng_alone(scene):
     actor = noisy_straight_actor(0.5)
     qs = make_query_set(scene, 16, seed=5, min_distance=0.0763)
@@ -410,7 +432,7 @@ def test_planner_options_are_checked_and_restored(scene):
         PolicyPlanner(actor, scene, cfg, sampling="often")
     with pytest.raises(ValueError, match=r"patience must be an integer >= 1 \(steps\), got 0"):
         PolicyPlanner(actor, scene, cfg, patience=0)
-    with pytest.raises(ValueError, match="action_noise must be a positive number, got -0.1"):
+    with pytest.raises(ValueError, match="action_noise must be null or a positive number, got -0.1"):
         PolicyPlanner(actor, scene, cfg, action_noise=-0.1)
 
 
