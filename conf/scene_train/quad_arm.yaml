@@ -1,5 +1,6 @@
 # @package _global_
-# quad_arm: beyond the paper's 6-D cell, 2,000 PRM paths start the replay, so that HER
-# has successful episodes to relabel from the first update (docs/scaling.md measures why).
+# quad_arm, beyond the paper's 6-D cell (docs/scaling.md measures each setting):
 demos:
-  episodes: 2000
+  episodes: 2000      # PRM paths start the replay: HER has successes to relabel from the first update
+eval:
+  action_noise: 0.5   # the learned temperature shrinks SAC's own samples: a fixed noise escapes obstacles
