@@ -1,10 +1,14 @@
 """A near-optimal reference for the optimality gap: the straight segment where it is valid,
 otherwise the shortest path on a dense k-nearest PRM* roadmap (k = ceil(e (1 + 1/d) log n),
 the asymptotically optimal connection rule of Karaman & Frazzoli 2011), then shortcut:
-from each waypoint jump to the farthest later one that the straight segment reaches."""
+from each waypoint jump to the farthest later one that the straight segment reaches, then
+shortened further by partial shortcuts between points inside segments (Geraerts & Overmars
+2007): a roadmap's vertices rarely lie on the shortest path, and in 9 to 18 dimensions the
+greedy shortcut alone leaves paths that a learned planner's shortcut paths beat."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from typing import Any
@@ -16,7 +20,7 @@ from mammrl.planners.prm import PRMParams, PRMPlanner
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
 
-__all__ = ["ReferencePlanner", "shortcut"]
+__all__ = ["ReferencePlanner", "partial_shortcuts", "shortcut"]
 
 
 def shortcut(scene: Scene, path: np.ndarray, step: float) -> np.ndarray:
@@ -31,6 +35,43 @@ def shortcut(scene: Scene, path: np.ndarray, step: float) -> np.ndarray:
         out.append(path[j])
         i = j
     return np.stack(out)
+
+
+def partial_shortcuts(
+    scene: Scene, path: np.ndarray, step: float, rounds: int = 24, proposals: int = 32, seed: int = 0
+) -> np.ndarray:
+    """Shorten ``path`` by straight segments between points anywhere along it: each round
+    draws ``proposals`` pairs of arc-length positions, checks their segments in one batch and
+    splices in the valid one that saves the most length. The ends never move; a path is only
+    replaced by a shorter valid one."""
+    rng = np.random.default_rng(seed)
+    for _ in range(rounds):
+        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        if len(path) < 3 or arc[-1] <= 0:
+            break
+        s = np.sort(rng.uniform(0.0, arc[-1], (proposals, 2)), axis=1)
+        idx = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(seg) - 1)  # segment of each point
+        frac = (s - arc[idx]) / np.where(seg[idx] > 0, seg[idx], 1.0)
+        pts = path[idx] + frac[..., None] * (path[idx + 1] - path[idx])  # (P, 2, dof)
+        saved = (s[:, 1] - s[:, 0]) - np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1)
+        keep = (idx[:, 1] > idx[:, 0]) & (saved > 1e-9)  # on different segments: a corner is cut
+        if not keep.any():
+            continue
+        cand = np.nonzero(keep)[0]
+        ok = scene.segment_valid(torch.from_numpy(pts[cand, 0]), torch.from_numpy(pts[cand, 1]), step)
+        ok = ok.cpu().numpy()
+        if not ok.any():
+            continue
+        best = cand[ok][np.argmax(saved[cand[ok]])]
+        (i, j), (a, b) = idx[best], pts[best]
+        path = np.concatenate([path[: i + 1], a[None], b[None], path[j + 1 :]])
+    return path
+
+
+def _seed(path: np.ndarray) -> int:
+    """A query's own seed (from its start and goal), so a batch plans as each query alone."""
+    return int.from_bytes(hashlib.sha256(path[0].tobytes() + path[-1].tobytes()).digest()[:8], "little")
 
 
 class ReferencePlanner:
@@ -48,7 +89,12 @@ class ReferencePlanner:
 
     def plan(self, start: Any, goal: Any) -> PlanResult:
         base = self.prm.plan(start, goal)
-        t0 = time.perf_counter()
-        paths = [None if p is None else shortcut(self.scene, p, self.edge_step) for p in base.paths]
+        t0, step = time.perf_counter(), self.edge_step
+        paths = [
+            None
+            if p is None
+            else partial_shortcuts(self.scene, shortcut(self.scene, p, step), step, seed=_seed(p))
+            for p in base.paths
+        ]
         elapsed = base.time_s + time.perf_counter() - t0
         return PlanResult(base.success, paths, path_costs(paths), elapsed, base.reason)

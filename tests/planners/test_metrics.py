@@ -53,6 +53,27 @@ def test_metric_input_errors():
         resample_arc_length(np.zeros((2, 2)), 2)
 
 
+def test_partial_shortcuts_cut_corners_the_vertex_shortcut_keeps():
+    """Around the bar, PRM's path shortcut between vertices still has corners; shortcuts
+    between points inside its segments make it shorter, valid, with the same ends, and the
+    reference plans a query the same alone and in a batch."""
+    from mammrl.planners import PRMPlanner
+    from mammrl.planners.reference import partial_shortcuts
+
+    scene = load_scene("dual_arm")
+    start, goal = [-0.5] + HOME[1:] + HOME, [1.6] + HOME[1:] + HOME  # the straight line hits the bar
+    path = PRMPlanner(scene, cache_dir=None, n_samples=1500, k=10).plan([start], [goal]).paths[0]
+    greedy = shortcut(scene, path, 0.01)
+    short = partial_shortcuts(scene, greedy, 0.01)
+    assert path_cost(short) < path_cost(greedy) - 1e-3
+    np.testing.assert_array_equal(short[[0, -1]], greedy[[0, -1]])
+    assert validate_paths(scene, [short], 0.01)[0]
+    ref = ReferencePlanner(scene, n_samples=1500, cache_dir=None)
+    both = ref.plan([start, HOME + HOME], [goal, [0.3] + HOME[1:] + HOME])
+    alone = ref.plan([start], [goal])
+    np.testing.assert_array_equal(both.paths[0], alone.paths[0])
+
+
 def test_shortcut_removes_needless_waypoints_but_not_the_detour():
     scene = load_scene("dual_arm")
     a = np.array([-1.0] + HOME[1:] + HOME)
