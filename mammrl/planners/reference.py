@@ -59,8 +59,13 @@ def partial_shortcuts(
         if not keep.any():
             continue
         cand = np.nonzero(keep)[0]
-        ok = scene.segment_valid(torch.from_numpy(pts[cand, 0]), torch.from_numpy(pts[cand, 1]), step)
-        ok = ok.cpu().numpy()
+        # the spliced path's three new segments, each checked as validation will check it
+        # (a piece of a valid segment is sampled at other points than the whole was)
+        a0, a1 = path[idx[cand, 0]], pts[cand, 0]
+        b0, b1 = pts[cand, 1], path[idx[cand, 1] + 1]
+        q0 = torch.from_numpy(np.concatenate([a0, a1, b0]))
+        q1 = torch.from_numpy(np.concatenate([a1, b0, b1]))
+        ok = scene.segment_valid(q0, q1, step).cpu().numpy().reshape(3, -1).all(0)
         if not ok.any():
             continue
         best = cand[ok][np.argmax(saved[cand[ok]])]

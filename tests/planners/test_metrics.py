@@ -57,6 +57,7 @@ def test_partial_shortcuts_cut_corners_the_vertex_shortcut_keeps():
     """Around the bar, PRM's path shortcut between vertices still has corners; shortcuts
     between points inside its segments make it shorter, valid, with the same ends, and the
     reference plans a query the same alone and in a batch."""
+    from mammrl.envs import make_query_set
     from mammrl.planners import PRMPlanner
     from mammrl.planners.reference import partial_shortcuts
 
@@ -69,6 +70,9 @@ def test_partial_shortcuts_cut_corners_the_vertex_shortcut_keeps():
     np.testing.assert_array_equal(short[[0, -1]], greedy[[0, -1]])
     assert validate_paths(scene, [short], 0.01)[0]
     ref = ReferencePlanner(scene, n_samples=1500, cache_dir=None)
+    qs = make_query_set(scene, 40, seed=3, min_distance=0.0763)
+    many = ref.plan(qs.start, qs.goal)
+    assert many.success.all() and validate_paths(scene, many.paths, 0.01).all()  # as evaluate checks
     both = ref.plan([start, HOME + HOME], [goal, [0.3] + HOME[1:] + HOME])
     alone = ref.plan([start], [goal])
     np.testing.assert_array_equal(both.paths[0], alone.paths[0])
