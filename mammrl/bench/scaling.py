@@ -60,19 +60,23 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
     """The figures of one scene from its evaluation directory (and the run it names)."""
     eval_dir = Path(eval_dir)
     cfg = yaml.safe_load((eval_dir / "config.yaml").read_text())
-    if not (cfg.get("runs") or {}).get(learned):
-        raise ValueError(f"{eval_dir} evaluated no run named {learned!r} (runs.{learned}=RUN)")
-    run = Path(cfg["runs"][learned])
+    name = learned.split("+")[0]  # "sac+shortcut": the sac run's paths, shortcut
+    if not (cfg.get("runs") or {}).get(name):
+        raise ValueError(f"{eval_dir} evaluated no run named {name!r} (runs.{name}=RUN)")
+    run = Path(cfg["runs"][name])
     if not (run / "metrics.csv").is_file():
         raise FileNotFoundError(f"{eval_dir} evaluated {run}, which is not a run directory with metrics.csv")
     scene = load_scene(parse_scene_spec(cfg["scene"], source=str(eval_dir / "config.yaml")))
     with open(eval_dir / "table3.csv") as f:
         table = {r["planner"]: r for r in csv.DictReader(f)}
-    ours, ref = _records(eval_dir, learned), _records(eval_dir, "reference")
+    ours = _records(eval_dir, learned)
+    # an evaluation without the reference (reference.enabled=false, for a scene where it is
+    # too slow) has no cost ratio
+    ref = _records(eval_dir, "reference") if "reference" in table else [{"success": False}] * len(ours)
     both = [i for i, (a, b) in enumerate(zip(ours, ref, strict=True)) if a["success"] and b["success"]]
     ratio = float(np.mean([ours[i]["cost"] / ref[i]["cost"] for i in both])) if both else math.nan
-    start = torch.tensor([q["start"] for q in ref], dtype=scene.dtype)
-    goal = torch.tensor([q["goal"] for q in ref], dtype=scene.dtype)
+    start = torch.tensor([q["start"] for q in ours], dtype=scene.dtype)
+    goal = torch.tensor([q["goal"] for q in ours], dtype=scene.dtype)
     blocked = float((~scene.segment_valid(start, goal, float(cfg["validate_step"]))).float().mean())
     prm = {}
     if "prm" in table:
@@ -99,8 +103,8 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
         "prm_build_s": prm.get("build_s", math.nan),
         "prm_ms": float(table["prm"]["time_ms_median"]) if "prm" in table else math.nan,
         "prm_success": float(table["prm"]["success"]) if "prm" in table else math.nan,
-        "ref_ms": float(table["reference"]["time_ms_median"]),
-        "queries": len(ref),
+        "ref_ms": float(table["reference"]["time_ms_median"]) if "reference" in table else math.nan,
+        "queries": len(ours),
     }
 
 
@@ -114,8 +118,8 @@ def _seconds(x: float) -> str:
     return "not reached" if math.isnan(x) else f"{x:.0f} s"
 
 
-def run(eval_dirs: list[Path]) -> list[dict]:
-    rows = [row(d) for d in eval_dirs]
+def run(eval_dirs: list[Path], learned: str = "sac") -> list[dict]:
+    rows = [row(d, learned) for d in eval_dirs]
     header = [
         "scene", "dof", "arms", "lines blocked", "time to 95%", "time to 99%", "success",
         "success (paper's)", "cost / reference", "plan ms/query", "PRM samples, k",
@@ -141,7 +145,7 @@ def run(eval_dirs: list[Path]) -> list[dict]:
         ]
         for r in rows
     ]
-    print_table("Scaling with the number of arms", torch.device("cpu"), header, cells)
+    print_table(f"Scaling with the number of arms ({learned})", torch.device("cpu"), header, cells)
     for r in rows:
         target = TARGETS.get(r["scene"])
         if target is None:
@@ -160,8 +164,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "evals", nargs="+", type=Path, help="evaluation directories of mammrl.evaluate, one per scene"
     )
+    p.add_argument("--learned", default="sac", help="the learned planner's row: sac, or sac+shortcut")
     a = p.parse_args(argv)
     for d in a.evals:
         if not (d / "table3.csv").is_file():
             raise FileNotFoundError(f"{d} is not an evaluation directory (no table3.csv)")
-    run(a.evals)
+    run(a.evals, a.learned)
