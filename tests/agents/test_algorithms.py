@@ -102,9 +102,16 @@ def test_beta_zero_value_target_is_min_q():
         "sac_no_entropy", env.scene, env.config.alpha, env.action_spec_unbatched, SMALL
     ).loss_module
     batch = _batch(env)
-    torch.manual_seed(7)
-    loss_value, _ = lm.value_loss(batch.clone())
-    torch.manual_seed(7)
+    loss_value, v, q, _ = _value_loss_by_hand(lm, batch)
+    torch.testing.assert_close(loss_value, ((v - q) ** 2).mean(), rtol=1e-4, atol=1e-6)  # l2: no 1/2
+
+
+def _value_loss_by_hand(lm, batch, seed=7):
+    """The loss module's value loss and, from the same seed, V(s), min_i Q_i(s, a) and
+    log pi(a|s) for the action a it samples from the (target) actor."""
+    torch.manual_seed(seed)
+    loss, _ = lm.value_loss(batch.clone())
+    torch.manual_seed(seed)
     td = batch.select("observation", "desired_goal").clone()
     with lm.value_network_params.to_module(lm.value_network):
         v = lm.value_network(td.clone())["state_value"].squeeze(-1)
@@ -112,9 +119,11 @@ def test_beta_zero_value_target_is_min_q():
         set_exploration_type(ExplorationType.RANDOM),
         lm.target_actor_network_params.to_module(lm.actor_network),
     ):
-        action = lm.actor_network.get_dist(td.clone()).rsample()
+        dist = lm.actor_network.get_dist(td.clone())
+        action = dist.rsample()
+        log_pi = dist.log_prob(action)
     q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
-    torch.testing.assert_close(loss_value, ((v - q) ** 2).mean(), rtol=1e-4, atol=1e-6)  # l2: no 1/2
+    return loss, v, q, log_pi
 
 
 def test_sac_targets_with_a_fixed_temperature_by_hand():
@@ -138,17 +147,7 @@ def test_sac_targets_with_a_fixed_temperature_by_hand():
     ):
         assert torch.equal(a, b)  # the V target's Q networks are the current ones
 
-    torch.manual_seed(7)
-    loss_v, _ = lm.value_loss(batch.clone())
-    torch.manual_seed(7)
-    td = batch.select("observation", "desired_goal").clone()
-    with lm.value_network_params.to_module(lm.value_network):
-        v = lm.value_network(td.clone())["state_value"].squeeze(-1)
-    with set_exploration_type(ExplorationType.RANDOM), lm.actor_network_params.to_module(lm.actor_network):
-        dist = lm.actor_network.get_dist(td.clone())
-        action = dist.rsample()
-        log_pi = dist.log_prob(action)
-    q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
+    loss_v, v, q, log_pi = _value_loss_by_hand(lm, batch)
     torch.testing.assert_close(loss_v, ((v - (q - 0.2 * log_pi)) ** 2).mean(), rtol=1e-4, atol=1e-6)
 
     loss_q, _ = lm.qvalue_v1_loss(batch.clone())
@@ -178,24 +177,14 @@ def test_td3_critics_change_every_update_and_targets_on_delay_steps():
     def flat(params):
         return torch.cat([p.detach().reshape(-1).clone() for p in params.values(True, True)])
 
+    def snapshot():  # the critics, their targets and the target actor, flattened
+        params = (lm.qvalue_network_params, lm.target_qvalue_network_params, lm.target_actor_network_params)
+        return [flat(p) for p in params]
+
     for step in range(1, 7):
-        q0, tq0, ta0 = (
-            flat(p)
-            for p in (
-                lm.qvalue_network_params,
-                lm.target_qvalue_network_params,
-                lm.target_actor_network_params,
-            )
-        )
+        q0, tq0, ta0 = snapshot()
         algo.update(batch.clone())
-        q1, tq1, ta1 = (
-            flat(p)
-            for p in (
-                lm.qvalue_network_params,
-                lm.target_qvalue_network_params,
-                lm.target_actor_network_params,
-            )
-        )
+        q1, tq1, ta1 = snapshot()
         assert not torch.equal(q0, q1), f"update {step}: the critics did not change"
         if step % 3:
             assert torch.equal(tq0, tq1) and torch.equal(ta0, ta1), f"update {step}: a target moved"
