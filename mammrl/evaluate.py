@@ -26,6 +26,7 @@ __all__ = ["run_evaluation"]
 
 
 def run_evaluation(cfg: DictConfig, out_dir: Path):
+    from mammrl.agents.checkpoint import given_planner_options
     from mammrl.envs import EnvConfig, QuerySet, make_query_set
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
@@ -47,17 +48,16 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     if cfg.get("sweep"):
         runs.update(sweep_runs(Path(cfg.sweep)))
     for name, run in runs.items():
-        given = {key: cfg.get(key) for key in ("attempts", "final_approach", "exact_moves", "action_noise")}
-        cast = {"attempts": int, "action_noise": float}
-        kwargs = {key: cast.get(key, bool)(v) for key, v in given.items() if v is not None}
-        planner = PolicyPlanner.from_run(run, **kwargs)
+        planner = PolicyPlanner.from_run(run, **given_planner_options(cfg))
         if planner.scene.spec != scene.spec:
             raise ValueError(
                 f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r}"
             )
         planners[name] = planner
         if cfg.get("shortcut"):
-            planners[f"{name}+shortcut"] = PolicyPlanner.from_run(run, shortcut=True, **kwargs)
+            options = {**planner.options, "shortcut": True}  # the same actor, its paths shortcut
+            same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
+            planners[f"{name}+shortcut"] = PolicyPlanner(*same, **options)
     if cfg.prm.enabled:
         planners["prm"] = make_prm(scene, cfg.prm, cfg.cache_dir)
     if cfg.reference.enabled:

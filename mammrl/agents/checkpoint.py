@@ -29,6 +29,7 @@ __all__ = [
     "build_algorithm",
     "checkpoint_path",
     "load_algorithm_state",
+    "given_planner_options",
     "load_checkpoint",
     "planner_options",
     "restore_actor",
@@ -131,16 +132,22 @@ def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
         ) from None
 
 
+#: The config keys that set the learned planner's procedure, with their types, and the
+#: paper's procedure for the keys a run predates.
+PLANNER_KEYS = {"attempts": int, "final_approach": bool, "exact_moves": bool, "action_noise": float}
+_PAPER_OPTIONS = {"attempts": 1, "final_approach": False, "exact_moves": False, "action_noise": None}
+
+
+def given_planner_options(section: Any) -> dict[str, Any]:
+    """The planner options a config section (a run's ``eval``, or conf/evaluate.yaml) sets:
+    its non-null values of :data:`PLANNER_KEYS`, as keyword arguments of the planner."""
+    return {key: cast(section[key]) for key, cast in PLANNER_KEYS.items() if section.get(key) is not None}
+
+
 def planner_options(cfg: Any) -> dict[str, Any]:
     """The learned planner's procedure from a run config's ``eval`` section (a dict or a
     DictConfig); keys a run predates take the paper's procedure."""
-    ev = cfg.get("eval", None) or {}
-    return {
-        "attempts": int(ev.get("attempts", 1) or 1),
-        "final_approach": bool(ev.get("final_approach", False)),
-        "exact_moves": bool(ev.get("exact_moves", False)),
-        "action_noise": None if ev.get("action_noise") is None else float(ev["action_noise"]),
-    }
+    return _PAPER_OPTIONS | given_planner_options(cfg.get("eval", None) or {})
 
 
 def restore_actor(path: str | Path, device: str | torch.device = "cpu"):

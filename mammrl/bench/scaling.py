@@ -70,11 +70,11 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
     with open(eval_dir / "table3.csv") as f:
         table = {r["planner"]: r for r in csv.DictReader(f)}
     ours = _records(eval_dir, learned)
-    # an evaluation without the reference (reference.enabled=false, for a scene where it is
-    # too slow) has no cost ratio
-    ref = _records(eval_dir, "reference") if "reference" in table else [{"success": False}] * len(ours)
-    both = [i for i, (a, b) in enumerate(zip(ours, ref, strict=True)) if a["success"] and b["success"]]
-    ratio = float(np.mean([ours[i]["cost"] / ref[i]["cost"] for i in both])) if both else math.nan
+    ratio = math.nan  # an evaluation without the reference (reference.enabled=false) has none
+    if "reference" in table:
+        ref = _records(eval_dir, "reference")
+        both = [i for i, (a, b) in enumerate(zip(ours, ref, strict=True)) if a["success"] and b["success"]]
+        ratio = float(np.mean([ours[i]["cost"] / ref[i]["cost"] for i in both])) if both else math.nan
     start = torch.tensor([q["start"] for q in ours], dtype=scene.dtype)
     goal = torch.tensor([q["goal"] for q in ours], dtype=scene.dtype)
     blocked = float((~scene.segment_valid(start, goal, float(cfg["validate_step"]))).float().mean())

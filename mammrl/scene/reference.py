@@ -45,8 +45,7 @@ class MujocoChecker:
         out = np.empty(len(qs), dtype=bool)
         m, d = self.model, self.data
         for i, qi in enumerate(qs):
-            d.qpos[self.qpos_adr] = qi
-            mujoco.mj_kinematics(m, d)
+            self._set(qi)
             mujoco.mj_collision(m, d)
             out[i] = d.ncon > 0
         return out

@@ -217,7 +217,10 @@ def test_evaluate_command_writes_table_and_figures(tmp_path):
     # keeps the run's own (its config.yaml: trained with the defaults)
     own = OmegaConf.load(run / "config.yaml").eval
     for overrides, expected in [
-        (["attempts=3"], "attempts=3, shortcut=False, final_approach=True, exact_moves=True"),
+        (
+            ["attempts=3", "shortcut=true"],
+            "attempts=3, shortcut=False, final_approach=True, exact_moves=True",
+        ),
         (
             ["attempts=null", "final_approach=false", "exact_moves=null"],
             f"attempts={own.attempts}, shortcut=False, final_approach=False, exact_moves={own.exact_moves}",
@@ -229,8 +232,13 @@ def test_evaluate_command_writes_table_and_figures(tmp_path):
                 overrides=[f"runs.sac={run}", "queries.num=2", "prm.enabled=false", "reference.enabled=false"]
                 + [f"cache_dir={tmp_path / 'cache'}", "logger.backend=none", *overrides],
             )
-        _, out = run_evaluation(again, tmp_path / f"eval-{overrides[0]}")
+        listed, out = run_evaluation(again, tmp_path / f"eval-{overrides[0]}")
         assert f"- sac: {expected}, sampling=stuck" in out["markdown"].read_text()
+        if "shortcut=true" in overrides:  # the same planner beside it, its chosen paths shortcut
+            short = expected.replace("shortcut=False", "shortcut=True")
+            assert f"- sac+shortcut: {short}, sampling=stuck" in out["markdown"].read_text()
+            raw, cut = listed.records["sac"], listed.records["sac+shortcut"]
+            assert (raw.success == cut.success).all() and (cut.cost <= raw.cost + 1e-9).all()
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         bad = compose("evaluate", overrides=[f"queries.file={tmp_path / 'missing.npz'}", "prm.enabled=false"])
     with pytest.raises(FileNotFoundError, match="missing.npz"):
