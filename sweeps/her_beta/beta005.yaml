@@ -1,0 +1,6 @@
+# @package _global_
+# One cell of sweeps/sweep/her_beta.yaml: HER future, fixed temperature beta = 0.05.
+her:
+  strategy: future
+algo:
+  beta: 0.05
