@@ -1,37 +1,72 @@
-"""``python -m mammrl.report SWEEP_DIR``: aggregate a sweep's jobs per group.
+"""``python -m mammrl.report SWEEP_DIR [--baseline GROUP]``: aggregate a sweep's jobs per group.
 
 Jobs and groups come from :mod:`mammrl.evaluation.sweep`: every job directory below
-SWEEP_DIR counts, grouped by the swept overrides other than the seed. Per group: the mean
-and the interquartile mean over its finished seeds, each with a 95% stratified-bootstrap
-confidence interval (``rliable``, 10,000 resamples), of the final held-out success, path
-cost and cost relative to PRM, and the probability that a SAC seed improves on a seed of
-each other algorithm, with its interval; the cost relative to PRM comes
-from the sweep's evaluation against PRM on one query set (``python -m mammrl.evaluate
-sweep=SWEEP_DIR hydra.run.dir=SWEEP_DIR/evaluate``, whose ``table3.csv`` names each job
-``<group>-seed<seed>``). Writes ``report.md``, ``report.csv`` and ``fig8_learning_curves.png``
-(success against frames, mean and band over seeds) into SWEEP_DIR; failed jobs are listed
-with their error, unfinished ones by path.
+SWEEP_DIR counts, grouped by the swept overrides other than the seed. Two sources:
+
+- training: each finished job's last held-out evaluation (``metrics.csv``: success, path
+  cost, frames and updates reached) and its learning curves;
+- evaluations: every directory directly below SWEEP_DIR written by ``python -m
+  mammrl.evaluate sweep=SWEEP_DIR hydra.run.dir=SWEEP_DIR/<name>`` (its ``planner_*.json``,
+  the jobs named ``<group>-seed<seed>``). Per job, on the queries it solved that PRM and the
+  reference solved too: path cost, cost as % of PRM's and of the reference's, roughness; over
+  all queries: success and the median planning time. Its procedure (the paper's single
+  deterministic rollout, or the evaluation's) is read from its config.
+
+Per group: the mean and the interquartile mean (IQM) over its finished seeds, each with a 95%
+stratified-bootstrap confidence interval (``rliable``, 10,000 resamples), and the probability
+that a seed of one group improves on a seed of another, with its interval: every SAC group
+over every other algorithm's, or every group over ``--baseline``. Writes ``report.md``,
+``report.csv`` (one row per section, group and metric) and the learning curves with bands over
+seeds, ``fig8_learning_curves.png`` (held-out success) and ``fig8_training_success.png``
+(the training episodes' success ratio), into SWEEP_DIR. Failed jobs are listed with their
+error, unfinished ones by path.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from mammrl.cli import command
-from mammrl.evaluation.sweep import find_jobs
+from mammrl.evaluation.sweep import Job, find_jobs
 from mammrl.training.logger import read_metric
 
-__all__ = ["aggregate", "bootstrap_ci", "interval_estimates", "main", "probability_of_improvement"]
+__all__ = [
+    "aggregate",
+    "bootstrap_ci",
+    "evaluation_metrics",
+    "improvements",
+    "interval_estimates",
+    "main",
+    "probability_of_improvement",
+]
 
 REPS = 10_000  # bootstrap resamples
-#: (metric, higher is better): what "improvement" means for the probability of improvement
-METRICS = {"success": True, "cost": False, "prm": False}
+#: metric -> (label, format, higher is better): the training section's columns
+TRAINING = {
+    "success": ("held-out success", ".3f", True),
+    "cost": ("path cost (rad)", ".3f", False),
+    "frames": ("env frames", ".0f", True),
+    "updates": ("updates", ".0f", True),
+}
+#: the evaluation sections' columns
+EVALUATION = {
+    "success": ("success", ".3f", True),
+    "cost": ("path cost (rad)", ".3f", False),
+    "prm": ("cost % of PRM", ".1f", False),
+    "reference": ("cost % of reference", ".1f", False),
+    "roughness": ("roughness", ".4g", False),
+    "time_ms": ("planning ms/query", ".2f", False),
+}
+#: the metrics whose probability of improvement is reported, per section
+IMPROVEMENT = {"training": ("success", "cost"), "evaluation": ("success", "prm", "reference", "roughness")}
 
 
 def _finite(values: list[float]) -> np.ndarray:
@@ -97,59 +132,207 @@ def probability_of_improvement(
     return float(np.asarray(point["xy"]).reshape(-1)[0]), float(low), float(high)
 
 
+# --- sources ---------------------------------------------------------------------------
+
+
 def _series(job: Path, metric: str) -> list[tuple[int, float]]:
     if not (job / "metrics.csv").is_file():
         return []
     return [(int(r["frames"]), r["value"]) for r in read_metric(job, metric)]
 
 
-def _prm_percents(sweep_dir: Path) -> dict[str, float]:
-    """planner name -> cost % of PRM, from the sweep's evaluation (empty if none)."""
-    table = Path(sweep_dir) / "evaluate" / "table3.csv"
-    if not table.is_file():
-        return {}
-    with open(table) as f:
-        return {
-            r["planner"]: float(r["cost_percent_of_prm"])
-            for r in csv.DictReader(f)
-            if r.get("cost_percent_of_prm")
+def _training_values(job: Job) -> dict[str, float]:
+    """The job's last held-out evaluation during training, and how far it got."""
+    success = read_metric(job.path, "eval/success_rate") if (job.path / "metrics.csv").is_file() else []
+    cost = _series(job.path, "eval/path_cost")
+    last = success[-1] if success else None
+    return {
+        "success": last["value"] if last else math.nan,
+        "cost": cost[-1][1] if cost else math.nan,
+        "frames": last["frames"] if last else math.nan,
+        "updates": last["updates"] if last else math.nan,
+    }
+
+
+def _read_planner(path: Path) -> dict[str, np.ndarray]:
+    rows = json.loads(path.read_text())["queries"]
+
+    def column(key: str) -> np.ndarray:
+        return np.array([math.nan if r[key] is None else float(r[key]) for r in rows])
+
+    return {
+        "success": np.array([bool(r["success"]) for r in rows]),
+        "cost": column("cost"),
+        "roughness": column("roughness"),
+        "time_s": column("time_s"),
+    }
+
+
+def evaluation_metrics(
+    planner: dict[str, np.ndarray], prm: dict[str, np.ndarray], reference: dict[str, np.ndarray] | None
+) -> dict[str, float]:
+    """One planner's figures in one evaluation: success and median planning time over all
+    queries; cost, roughness and cost as % of PRM's and of the reference's (ratio of the
+    means) over the queries this planner, PRM and the reference all solved."""
+    rows = planner["success"] & prm["success"]
+    if reference is not None:
+        rows &= reference["success"]
+
+    def mean(x: np.ndarray) -> float:
+        return float(np.mean(x[rows])) if rows.any() else math.nan
+
+    cost = mean(planner["cost"])
+    return {
+        "success": float(np.mean(planner["success"])),
+        "cost": cost,
+        "prm": 100.0 * cost / mean(prm["cost"]),
+        "reference": 100.0 * cost / mean(reference["cost"]) if reference is not None else math.nan,
+        "roughness": mean(planner["roughness"]),
+        "time_ms": float(np.median(planner["time_s"]) * 1e3),
+        "queries": float(rows.sum()),
+    }
+
+
+def _procedure(config: dict) -> str:
+    """The learned planners' procedure an evaluation used, in words."""
+    attempts = config.get("attempts")
+    fa, em = config.get("final_approach"), config.get("exact_moves")
+    if attempts == 1 and fa is False and em is False:
+        return "the paper's procedure (one deterministic rollout)"
+    return f"the evaluation's procedure (attempts={attempts}, final_approach={fa}, exact_moves={em})"
+
+
+def _evaluations(sweep_dir: Path) -> dict[str, dict]:
+    """name -> {"procedure", "queries", "planners": name -> columns} for each evaluation
+    directory directly below the sweep (one with planner_prm.json)."""
+    out = {}
+    for d in sorted(p for p in Path(sweep_dir).iterdir() if (p / "planner_prm.json").is_file()):
+        cfg_file = next((f for f in (d / "config.yaml", d / ".hydra" / "config.yaml") if f.is_file()), None)
+        config = yaml.safe_load(cfg_file.read_text()) if cfg_file else {}
+        planners = {
+            f.stem.removeprefix("planner_"): _read_planner(f) for f in sorted(d.glob("planner_*.json"))
         }
+        out[d.name] = {
+            "procedure": _procedure(config or {}),
+            "queries": len(planners["prm"]["success"]),
+            "planners": planners,
+        }
+    return out
+
+
+# --- aggregation -----------------------------------------------------------------------
+
+
+def _stats(values: dict[str, list[float]]) -> dict[str, dict[str, tuple[float, float, float]]]:
+    return {k: interval_estimates(v) for k, v in values.items()}
 
 
 def aggregate(sweep_dir: Path) -> dict[str, dict]:
-    """group name -> its ``jobs`` (every job, :class:`~mammrl.evaluation.sweep.Job`), the
-    final ``success``, ``cost`` and ``prm`` of each finished one, its ``curves`` and ``stats``
-    (mean, low, high of each)."""
+    """group name -> ``algo``, ``jobs`` (every :class:`~mammrl.evaluation.sweep.Job`),
+    ``training`` (metric -> the finished seeds' values), ``curves`` (metric -> one series per
+    seed), ``evaluations`` (evaluation name -> metric -> the seeds' values) and ``stats``
+    (section -> metric -> {"mean", "iqm"} -> (point, low, high)), where a section is
+    "training" or an evaluation's name."""
+    return report(sweep_dir)["groups"]
+
+
+def report(sweep_dir: Path) -> dict:
+    """``{"groups": ..., "evaluations": name -> {"procedure", "queries", "fixed": planner ->
+    metrics}}``: the groups as :func:`aggregate` says, and each evaluation's planners that are
+    not sweep jobs (PRM, the reference) with their metrics."""
+    jobs = find_jobs(sweep_dir)  # first: it names a missing sweep directory
+    evaluations = _evaluations(sweep_dir)
     groups: dict[str, dict] = {}
-    prm = _prm_percents(sweep_dir)
-    for job in find_jobs(sweep_dir):
+    for job in jobs:
         g = groups.setdefault(
-            job.group, {"algo": job.algo, "jobs": [], "success": [], "cost": [], "prm": [], "curves": []}
+            job.group,
+            {
+                "algo": job.algo,
+                "jobs": [],
+                "training": {k: [] for k in TRAINING},
+                "curves": {},
+                "evaluations": {},
+            },
         )
         g["jobs"].append(job)
         if job.status != "finished":
             continue
-        success, cost = _series(job.path, "eval/success_rate"), _series(job.path, "eval/path_cost")
-        g["success"].append(success[-1][1] if success else math.nan)
-        g["cost"].append(cost[-1][1] if cost else math.nan)
-        g["prm"].append(prm.get(job.name, math.nan))
-        g["curves"].append(success)
+        for k, v in _training_values(job).items():
+            g["training"][k].append(v)
+        for metric in ("eval/success_rate", "train/success_ratio"):
+            g["curves"].setdefault(metric, []).append(_series(job.path, metric))
+        for name, ev in evaluations.items():
+            planners = ev["planners"]
+            values = g["evaluations"].setdefault(name, {k: [] for k in EVALUATION})
+            row = (
+                evaluation_metrics(planners[job.name], planners["prm"], planners.get("reference"))
+                if job.name in planners
+                else dict.fromkeys(EVALUATION, math.nan)
+            )
+            for k in EVALUATION:
+                values[k].append(row[k])
     for g in groups.values():
-        estimates = {k: interval_estimates(g[k]) for k in METRICS}
-        g["stats"] = {k: e["mean"] for k, e in estimates.items()}
-        g["iqm"] = {k: e["iqm"] for k, e in estimates.items()}
-    return groups
+        g["stats"] = {"training": _stats(g["training"])}
+        g["stats"].update({name: _stats(values) for name, values in g["evaluations"].items()})
+    fixed = {}
+    names = {j.name for j in jobs}
+    for name, ev in evaluations.items():
+        planners = ev["planners"]
+        fixed[name] = {
+            "procedure": ev["procedure"],
+            "queries": ev["queries"],
+            "fixed": {
+                p: evaluation_metrics(cols, planners["prm"], planners.get("reference"))
+                for p, cols in planners.items()
+                if p not in names
+            },
+        }
+    return {"groups": groups, "evaluations": fixed}
 
 
-def improvements(groups: dict[str, dict]) -> dict[tuple[str, str], dict[str, tuple[float, float, float]]]:
-    """(SAC group, baseline group) -> metric -> probability of improvement with its interval,
-    for every SAC group against every group of another algorithm."""
-    return {
-        (a, b): {m: probability_of_improvement(ga[m], gb[m], higher) for m, higher in METRICS.items()}
-        for a, ga in groups.items()
-        for b, gb in groups.items()
-        if ga["algo"] == "sac" and gb["algo"] != "sac"
-    }
+def _pairs(groups: dict[str, dict], baseline: str | None) -> list[tuple[str, str]]:
+    if baseline is not None:
+        if baseline not in groups:
+            raise ValueError(
+                f"--baseline {baseline!r} is not a group of this sweep; its groups: {sorted(groups)}"
+            )
+        return [(a, baseline) for a in groups if a != baseline]
+    return [
+        (a, b) for a in groups for b in groups if groups[a]["algo"] == "sac" and groups[b]["algo"] != "sac"
+    ]
+
+
+def improvements(
+    groups: dict[str, dict], baseline: str | None = None
+) -> dict[str, dict[tuple[str, str], dict[str, tuple[float, float, float]]]]:
+    """section -> (group, over group) -> metric -> probability of improvement [95% CI]: every
+    SAC group over every group of another algorithm, or every group over ``baseline``."""
+    pairs = _pairs(groups, baseline)
+    sections = {"training": (TRAINING, "training")}
+    for g in groups.values():
+        sections.update({name: (EVALUATION, "evaluation") for name in g["evaluations"]})
+
+    def values(group: str, section: str, metric: str) -> list[float]:
+        g = groups[group]  # a group without a finished seed has no evaluation values
+        return (
+            g["training"][metric]
+            if section == "training"
+            else g["evaluations"].get(section, {}).get(metric, [])
+        )
+
+    out: dict = {}
+    for section, (columns, kind) in sections.items():
+        out[section] = {
+            (a, b): {
+                m: probability_of_improvement(values(a, section, m), values(b, section, m), columns[m][2])
+                for m in IMPROVEMENT[kind]
+            }
+            for a, b in pairs
+        }
+    return out
+
+
+# --- output ----------------------------------------------------------------------------
 
 
 def _fmt(stat: tuple[float, float, float], spec: str) -> str:
@@ -157,45 +340,93 @@ def _fmt(stat: tuple[float, float, float], spec: str) -> str:
     return "-" if math.isnan(mean) else f"{mean:{spec}} [{lo:{spec}}, {hi:{spec}}]"
 
 
-def write(sweep_dir: Path, groups: dict[str, dict]) -> dict[str, Path]:
-    sweep_dir = Path(sweep_dir)
-    lines = [
-        f"Sweep {sweep_dir}: mean and interquartile mean (IQM) [95% stratified-bootstrap CI, "
-        "rliable] over the finished seeds of each group",
-        "",
-        "| group | seeds finished | success | success, IQM | path cost (rad) | cost, IQM "
-        "| cost % of PRM | % of PRM, IQM |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    header = ["group", "algo", "jobs", "finished", "failed"]
-    header += [f"{k}_{s}" for k in ("success", "cost", "prm_percent") for s in ("mean", "lo", "hi")]
-    header += [f"{k}_iqm_{s}" for k in ("success", "cost", "prm_percent") for s in ("point", "lo", "hi")]
-    rows = [header]
+def _value(x: float, spec: str) -> str:
+    return "-" if math.isnan(x) else f"{x:{spec}}"
+
+
+def _section_table(groups: dict[str, dict], section: str, columns: dict) -> list[str]:
+    head = "| group | seeds | " + " | ".join(f"{label} | IQM" for label, _, _ in columns.values()) + " |"
+    lines = [head, "|" + "---|" * (2 + 2 * len(columns))]
     for name, g in groups.items():
-        s, jobs = g["stats"], g["jobs"]
-        done = sum(j.status == "finished" for j in jobs)
-        failed = sum(j.status == "failed" for j in jobs)
-        q = g["iqm"]
-        lines.append(
-            f"| {name} | {done}/{len(jobs)} | {_fmt(s['success'], '.3f')} | {_fmt(q['success'], '.3f')} "
-            f"| {_fmt(s['cost'], '.3f')} | {_fmt(q['cost'], '.3f')} | {_fmt(s['prm'], '.1f')} "
-            f"| {_fmt(q['prm'], '.1f')} |"
-        )
-        stats = [f"{v:.6g}" for k in METRICS for v in s[k]] + [f"{v:.6g}" for k in METRICS for v in q[k]]
-        rows.append([name, g["algo"], str(len(jobs)), str(done), str(failed), *stats])
-    better = improvements(groups)
-    if better:
-        lines += [
-            "",
-            "Probability of improvement [95% CI] (a SAC seed beats a baseline seed: higher success, "
-            "lower cost):",
-            "",
-            "| SAC group | over | success | path cost | cost % of PRM |",
-            "|---|---|---|---|---|",
+        if section not in g["stats"]:
+            continue
+        done = sum(j.status == "finished" for j in g["jobs"])
+        s = g["stats"][section]
+        cells = [
+            f"{_fmt(s[k]['mean'], spec)} | {_fmt(s[k]['iqm'], spec)}" for k, (_, spec, _) in columns.items()
         ]
-        for (a, b), p in better.items():
-            cells = " | ".join(_fmt(p[m], ".2f") for m in METRICS)
-            lines.append(f"| {a} | {b} | {cells} |")
+        lines.append(f"| {name} | {done}/{len(g['jobs'])} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def write(sweep_dir: Path, result: dict, baseline: str | None = None) -> dict[str, Path]:
+    """report.md, report.csv and the two learning-curve figures, into ``sweep_dir``."""
+    sweep_dir = Path(sweep_dir)
+    groups = result["groups"]
+    better = improvements(groups, baseline)
+    lines = [
+        f"# Sweep {sweep_dir}",
+        "",
+        "Mean and interquartile mean (IQM) over the finished seeds of each group, each with its "
+        "95% stratified-bootstrap interval [low, high] (rliable, "
+        f"{REPS:,} resamples).",
+        "",
+        "## Training: the last held-out evaluation of each run",
+        "",
+        *_section_table(groups, "training", TRAINING),
+    ]
+    csv_rows = [
+        ["section", "group", "algo", "metric", "seeds", "mean", "low", "high", "iqm", "iqm_low", "iqm_high"]
+    ]
+    for section, ev in [("training", None), *result["evaluations"].items()]:
+        columns = TRAINING if section == "training" else EVALUATION
+        if ev is not None:
+            lines += [
+                "",
+                f"## Evaluation `{section}`: {ev['queries']} queries, {ev['procedure']}",
+                "",
+                "Cost, roughness and the percentages: over the queries the run, PRM and the reference "
+                "all solved (ratio of the mean costs); success and planning time: over all queries.",
+                "",
+                *_section_table(groups, section, columns),
+            ]
+            for p, m in ev["fixed"].items():
+                cells = " | ".join(f"{_value(m[k], spec)} | -" for k, (_, spec, _) in columns.items())
+                lines.append(f"| {p} | - | {cells} |")
+        for name, g in groups.items():
+            if section not in g["stats"]:
+                continue
+            n = sum(j.status == "finished" for j in g["jobs"])
+            for k, est in g["stats"][section].items():
+                csv_rows.append(
+                    [section, name, g["algo"], k, str(n), *(f"{v:.6g}" for v in (*est["mean"], *est["iqm"]))]
+                )
+        if section in better:
+            metrics = IMPROVEMENT["training" if section == "training" else "evaluation"]
+            lines += [
+                "",
+                f"Probability of improvement [95% CI] ({section}): a seed of the group beats a seed of "
+                "the other (higher success, lower cost, % and roughness).",
+                "",
+                "| group | over | " + " | ".join(columns[m][0] for m in metrics) + " |",
+                "|" + "---|" * (2 + len(metrics)),
+            ]
+            for (a, b), p in better[section].items():
+                lines.append(f"| {a} | {b} | " + " | ".join(_fmt(p[m], ".2f") for m in metrics) + " |")
+                for m in metrics:
+                    csv_rows.append(
+                        [
+                            section,
+                            f"{a} over {b}",
+                            "",
+                            f"improvement/{m}",
+                            "",
+                            *(f"{v:.6g}" for v in p[m]),
+                            "",
+                            "",
+                            "",
+                        ]
+                    )
     jobs = [j for g in groups.values() for j in g["jobs"]]
     failed = [f"- {j.path}: {j.error}" for j in jobs if j.status == "failed"]
     if failed:
@@ -206,36 +437,51 @@ def write(sweep_dir: Path, groups: dict[str, dict]) -> dict[str, Path]:
     files = {"markdown": sweep_dir / "report.md", "csv": sweep_dir / "report.csv"}
     files["markdown"].write_text("\n".join(lines) + "\n")
     with open(files["csv"], "w", newline="") as f:
-        csv.writer(f).writerows(rows)
-    files["figure"] = _figure(sweep_dir / "fig8_learning_curves.png", groups)
+        csv.writer(f).writerows(csv_rows)
+    files["figure"] = _figure(
+        sweep_dir / "fig8_learning_curves.png", groups, "eval/success_rate", "held-out success"
+    )
+    files["training_figure"] = _figure(
+        sweep_dir / "fig8_training_success.png",
+        groups,
+        "train/success_ratio",
+        "training episodes' success ratio",
+    )
     return files
 
 
-def _figure(out: Path, groups: dict[str, dict]) -> Path:
-    """Held-out success against frames: per group the mean over seeds and its bootstrap band."""
+def _figure(out: Path, groups: dict[str, dict], metric: str, ylabel: str) -> Path:
+    """``metric`` against frames: per group the mean over seeds and its bootstrap band."""
     from mammrl.evaluation.figures import band_figure
 
     series = {}
     for name, g in groups.items():
-        curves = [c for c in g["curves"] if c]
+        curves = [c for c in g["curves"].get(metric, []) if c]
         if not curves:
             continue
         grid = np.unique(np.concatenate([[f for f, _ in c] for c in curves]))
+        grid = grid[grid <= min(c[-1][0] for c in curves)]  # where every seed has a value
         ys = np.stack([np.interp(grid, [f for f, _ in c], [v for _, v in c]) for c in curves])
         ci = np.array([bootstrap_ci(list(col), n=REPS // 5) for col in ys.T])  # a band of the mean
         series[f"{name} ({len(curves)} seeds)"] = (grid, ci[:, 0], ci[:, 1], ci[:, 2], g["algo"])
-    return band_figure(series, out, "env frames", "held-out success", "learning curves over seeds (Figure 8)")
+    return band_figure(series, out, "env frames", ylabel, f"{ylabel} over seeds (Figure 8)")
 
 
 @command
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mammrl.report", description=__doc__.split("\n\n")[0])
     p.add_argument("sweep_dir", type=Path)
+    p.add_argument(
+        "--baseline",
+        default=None,
+        help="a group: the probability that each other group improves on it "
+        "(default: every SAC group over every other algorithm's)",
+    )
     a = p.parse_args(argv)
-    groups = aggregate(a.sweep_dir)
-    if not groups:
+    result = report(a.sweep_dir)
+    if not result["groups"]:
         raise ValueError(f"no job directories (with config.yaml or .hydra/config.yaml) below {a.sweep_dir}")
-    files = write(a.sweep_dir, groups)
+    files = write(a.sweep_dir, result, a.baseline)
     print(files["markdown"].read_text())
     return 0
 

@@ -67,38 +67,89 @@ def _job(root, algo, seed, success, cost, done=True):
         (job / "done.json").write_text(json.dumps({"eval": {}}))
 
 
+def _planner(out, name, success, cost, roughness=None, time_s=0.01):
+    roughness = roughness or [1.0] * len(success)
+    rows = [
+        {
+            "index": i,
+            "success": ok,
+            "cost": c if ok else None,
+            "roughness": r if ok else None,
+            "time_s": time_s,
+            "reason": "",
+        }
+        for i, (ok, c, r) in enumerate(zip(success, cost, roughness, strict=True))
+    ]
+    (out / f"planner_{name}.json").write_text(json.dumps({"planner": name, "queries": rows}))
+
+
+def _evaluation(root, name, attempts, planners):
+    """An evaluation directory as ``mammrl.evaluate sweep=ROOT hydra.run.dir=ROOT/NAME`` writes it."""
+    out = root / name
+    out.mkdir()
+    cfg = {"attempts": attempts, "final_approach": attempts > 1, "exact_moves": attempts > 1}
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg))
+    for planner, args in planners.items():
+        _planner(out, planner, *args)
+
+
 def test_report_aggregates_seeds(tmp_path, capsys):
     for seed, (s, c) in enumerate([(0.9, 3.0), (0.95, 3.2), (1.0, 3.4)]):
         _job(tmp_path, "sac", seed, s, c)
-    (tmp_path / "evaluate").mkdir()  # the sweep's evaluation against PRM (mammrl.evaluate sweep=...)
-    rows = [
-        "planner,cost_percent_of_prm",
-        "sac-seed0,90",
-        "sac-seed1,91",
-        "sac-seed2,92",
-        "td3-seed0,97",
-        "prm,100",
-    ]
-    (tmp_path / "evaluate" / "table3.csv").write_text("\n".join(rows) + "\n")
     _job(tmp_path, "td3", 0, 0.8, 3.5)
     _job(tmp_path, "td3", 1, 0.0, 9.9, done=False)
+    # four queries; PRM misses the last, so cost and the percentages are over the first three
+    # (and over the queries the job solved)
+    prm = ([1, 1, 1, 0], [2.0, 4.0, 6.0, 0.0])
+    ref = ([1, 1, 1, 1], [1.0, 2.0, 3.0, 4.0])
+    planners = {
+        "prm": (*prm, [3.0] * 4),
+        "reference": ref,
+        "sac-seed0": ([1, 1, 1, 1], [1.0, 2.0, 3.0, 9.0], [0.5] * 4),  # 6/12 of PRM's cost
+        "sac-seed1": ([1, 1, 0, 1], [1.5, 3.0, 0.0, 9.0], [0.5] * 4),  # 4.5/6 over queries 0, 1
+        "sac-seed2": ([1, 1, 1, 1], [2.0, 4.0, 6.0, 9.0], [0.5] * 4),  # PRM's
+        "td3-seed0": ([0, 1, 1, 0], [0.0, 4.0, 6.0, 0.0], [2.0] * 4),  # 10/10
+    }
+    _evaluation(tmp_path, "evaluate", 8, planners)
+    _evaluation(tmp_path, "evaluate_paper", 1, {**planners, "sac-seed0": ([1, 0, 0, 0], [1.0] * 4)})
     groups = aggregate(tmp_path)
-    assert groups["sac"]["stats"]["success"][0] == pytest.approx(0.95)
-    assert groups["sac"]["stats"]["cost"][0] == pytest.approx(3.2)
-    assert groups["sac"]["stats"]["prm"][0] == pytest.approx(91.0)
-    assert groups["td3"]["stats"]["success"] == (0.8, 0.8, 0.8)  # the unfinished seed is left out
-    assert groups["td3"]["stats"]["prm"] == (97.0, 97.0, 97.0)
+    sac, td3 = groups["sac"], groups["td3"]
+    assert sac["stats"]["training"]["success"]["mean"][0] == pytest.approx(0.95)
+    assert sac["stats"]["training"]["cost"]["mean"][0] == pytest.approx(3.2)
+    assert sac["training"]["frames"] == [2000.0] * 3
+    ev = sac["evaluations"]["evaluate"]
+    assert ev["success"] == [1.0, 0.75, 1.0]
+    assert ev["prm"] == pytest.approx([50.0, 75.0, 100.0])
+    assert ev["reference"] == pytest.approx([100.0, 150.0, 200.0])
+    assert ev["cost"] == pytest.approx([2.0, 2.25, 4.0])
+    assert sac["evaluations"]["evaluate_paper"]["prm"][0] == pytest.approx(50.0)  # query 0 only
+    assert sac["evaluations"]["evaluate_paper"]["success"][0] == 0.25
+    assert td3["evaluations"]["evaluate"]["prm"] == [100.0] and td3["evaluations"]["evaluate"]["success"] == [
+        0.5
+    ]
+    assert td3["stats"]["training"]["success"]["mean"] == (0.8, 0.8, 0.8)  # the unfinished seed is left out
+    assert sac["stats"]["evaluate"]["prm"]["mean"][0] == pytest.approx(75.0)
     assert main([str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| sac | 3/3 | 0.950 [" in out and "| td3 | 1/2 |" in out and "Unfinished jobs" in out
-    # every SAC seed beats td3's one finished seed on success and cost, and on % of PRM
-    assert "| sac | td3 | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] |" in out
-    assert groups["sac"]["iqm"]["success"][0] == pytest.approx(0.95)
+    assert "the paper's procedure (one deterministic rollout)" in out
+    assert "the evaluation's procedure (attempts=8" in out
+    # PRM's own row: 100% of itself, 2x the reference over the queries both solved
+    assert "| prm | - | 0.750 | - | 4.000 | - | 100.0 | - | 200.0 | - |" in out
+    # every SAC seed beats td3's one finished seed on training success and cost
+    assert "| sac | td3 | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] |" in out
     with open(tmp_path / "report.csv") as f:
-        rows = {r["group"]: r for r in csv.DictReader(f)}
-    assert (rows["sac"]["finished"], rows["td3"]["jobs"], rows["td3"]["finished"]) == ("3", "2", "1")
-    assert float(rows["sac"]["success_mean"]) == pytest.approx(0.95)
-    assert (tmp_path / "fig8_learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+        rows = [r for r in csv.DictReader(f)]
+    row = next(r for r in rows if (r["section"], r["group"], r["metric"]) == ("evaluate", "sac", "prm"))
+    assert (row["seeds"], float(row["mean"])) == ("3", pytest.approx(75.0))
+    poi = next(r for r in rows if r["group"] == "sac over td3" and r["metric"] == "improvement/roughness")
+    assert float(poi["mean"]) == 1.0  # 0.5 against 2.0, lower is better
+    for fig in ("fig8_learning_curves.png", "fig8_training_success.png"):
+        assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
+    assert main([str(tmp_path), "--baseline", "td3"]) == 0
+    assert "| sac | td3 |" in capsys.readouterr().out
+    assert main([str(tmp_path), "--baseline", "nope"]) == 2
+    assert "--baseline 'nope' is not a group of this sweep" in capsys.readouterr().err
 
 
 def test_failed_jobs_are_counted_and_listed_with_their_error(tmp_path, capsys):
