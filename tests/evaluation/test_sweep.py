@@ -74,7 +74,7 @@ def test_mini_sensitivity_sweep_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
 
     from mammrl.evaluate import run_evaluation
-    from mammrl.report import aggregate, write
+    from mammrl.report import report, write
 
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(
@@ -94,13 +94,15 @@ def test_mini_sensitivity_sweep_end_to_end(tmp_path):
     assert set(ev.records) == {f"{g}-seed{s}" for g in expected for s in (0, 1)} | {"prm"}
     with open(sweep / "evaluate" / "table3.csv") as f:  # the names the report looks up
         assert {r["planner"] for r in csv.DictReader(f)} == set(ev.records)
-    groups = aggregate(sweep)
+    result = report(sweep)
+    groups = result["groups"]
     assert sorted(groups) == expected
     for name, g in groups.items():
         beta, k = (float(part.split("=")[1]) for part in name.split(","))
         assert sorted(j.seed for j in g["jobs"]) == [0, 1]
         assert {(j.config["algo"]["beta"], j.config["her"]["k"]) for j in g["jobs"]} == {(beta, int(k))}
-        assert len(g["success"]) == len(g["prm"]) == 2
-    report = write(sweep, groups)["markdown"].read_text()
+        assert len(g["training"]["success"]) == len(g["evaluations"]["evaluate"]["prm"]) == 2
+    assert set(result["evaluations"]["evaluate"]["fixed"]) == {"prm"}  # not a job of the sweep
+    text = write(sweep, result)["markdown"].read_text()
     for name in expected:
-        assert f"| {name} | 2/2 |" in report
+        assert f"| {name} | 2/2 |" in text
