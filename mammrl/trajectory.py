@@ -281,7 +281,7 @@ def _finish(way, sample, duration, vmax, amax, dt, method, repairs) -> Trajector
     (divided differences): time x c divides velocities by c and accelerations by c² (the
     samples move with c, so the factor is checked again on them)."""
     c = 1.0
-    for _ in range(8):
+    for attempt in range(8):
         times = _grid(duration * c, dt)
         q, qd, qdd = (np.asarray(x, dtype=np.float64) for x in sample(times / c))
         qd, qdd = qd / c, qdd / c**2
@@ -294,7 +294,8 @@ def _finish(way, sample, duration, vmax, amax, dt, method, repairs) -> Trajector
         )
         if over <= 1.0 + 1e-9:
             break
-        c *= over * (1.0 + 1e-6)
+        # the samples move with c, so the factor is met only nearly: a growing margin ends it
+        c *= over * (1.0 + 1e-6 * 4**attempt)
     else:
         raise TrajectoryError(f"the timed path stays {over:.4f}x beyond the joint limits after slowing down")
     ends = float(np.abs(qd[[0, -1]]).max())
@@ -321,10 +322,12 @@ def _grid(duration: float, dt: float) -> np.ndarray:
 
 def _unsafe_samples(scene: Scene, q: np.ndarray, step: float) -> np.ndarray:
     """Indices of the samples that are in collision or start a motion to the next sample
-    that is (checked every ``step`` rad)."""
+    that is. The motions are certified (``scene.segment_valid``) at a tenth of ``step``: the
+    chords between samples run beside the path, often within millimetres of what it grazes,
+    where a certificate at ``step`` itself would refuse some that are free."""
     qt = torch.as_tensor(q, dtype=scene.dtype, device=scene.device)
     ok = scene.is_valid(qt).cpu().numpy()
-    ok[:-1] &= scene.segment_valid(qt[:-1], qt[1:], step).cpu().numpy()
+    ok[:-1] &= scene.segment_valid(qt[:-1], qt[1:], step / 10).cpu().numpy()
     return np.nonzero(~ok)[0]
 
 

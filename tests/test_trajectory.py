@@ -34,7 +34,7 @@ def _assert_executable(scene, path, traj):
     dt = np.diff(traj.times)
     assert (dt > 0).all() and (dt <= 0.01 + 1e-12).all() and traj.times[0] == 0
     q = torch.as_tensor(traj.positions, dtype=scene.dtype)
-    assert scene.is_valid(q).all() and scene.segment_valid(q[:-1], q[1:], 0.01).all()
+    assert scene.is_valid(q).all() and scene.segment_valid(q[:-1], q[1:], 0.001, certified=False).all()
     # what the positions imply: the mean velocity over an interval and twice the second
     # divided difference (a weighted mean acceleration) stay within the limits too
     slope = np.diff(traj.positions, axis=0) / dt[:, None]
@@ -71,21 +71,26 @@ def test_prm_paths_time_within_the_limits_and_stay_collision_free(prm_paths, met
         assert all(t.method == "segments" for t in trajs)
 
 
-def test_the_repair_is_needed():
-    """A path whose plain spline cuts a corner into an obstacle: the repaired trajectory
-    passes, and the one-shot spline (checked here directly) would not have."""
+def test_the_repair_is_needed(prm_paths):
+    """Paths whose plain spline cuts a corner into an obstacle: the repaired trajectory
+    passes, and the one-shot spline (checked here directly, by dense points) would not have."""
     from mammrl.trajectory import _spline
 
-    scene = load_scene("dual_arm")
-    qs = make_query_set(scene, 100, 0, EnvConfig.from_file().goal_tolerance)
-    cfg = OmegaConf.create({"enabled": True, "n_samples": 2000, "k": 10, "seed": 0})
-    path = make_prm(scene, cfg, None).plan(qs.start[8:9], qs.goal[8:9]).paths[0]
+    scene, paths = prm_paths
     v, a = scene.velocity_limits.double().numpy(), scene.acceleration_limits.double().numpy()
-    q = torch.as_tensor(_spline(path, v, a, 0.01, 0).positions, dtype=scene.dtype)
-    assert not (scene.is_valid(q).all() and scene.segment_valid(q[:-1], q[1:], 0.01).all())
-    traj = retime(scene, path)
-    assert traj.repairs > 0
-    _assert_executable(scene, path, traj)
+
+    def clips(path):
+        q = torch.as_tensor(_spline(path, v, a, 0.01, 0).positions, dtype=scene.dtype)
+        return not (
+            scene.is_valid(q).all() and scene.segment_valid(q[:-1], q[1:], 0.001, certified=False).all()
+        )
+
+    bad = [p for p in paths if clips(p)]
+    assert bad  # the sparse roadmap's corners do make a spline cut into obstacles
+    for path in bad:
+        traj = retime(scene, path)
+        assert traj.repairs > 0
+        _assert_executable(scene, path, traj)
 
 
 def test_a_straight_move_is_time_optimal():

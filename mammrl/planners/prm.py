@@ -2,7 +2,7 @@
 
 Build (once per scene and parameters, cached on disk): ``n_samples`` valid configurations
 (batched rejection sampling), each joined to its ``k`` nearest neighbours (scipy's k-d
-tree) by the straight segments that pass ``scene.segment_valid`` at ``edge_step`` spacing
+tree) by the straight segments that pass ``scene.segment_valid`` (certified) at ``edge_step`` spacing
 (all edges in batched calls). Query: start and goal are joined to their k nearest roadmap
 nodes the same way, and the shortest path comes from scipy's Dijkstra on the roadmap plus
 the query nodes; a valid straight start-goal segment is used directly.
@@ -34,7 +34,7 @@ __all__ = ["DEFAULT_CACHE_DIR", "PRMParams", "PRMPlanner", "Roadmap"]
 
 #: Where roadmaps are cached unless a caller says otherwise (``cache_dir=None``: no cache).
 DEFAULT_CACHE_DIR = "outputs/prm_cache"
-_VERSION = 1
+_VERSION = 2  # 2: edges checked by the certified segment check
 
 
 @dataclass(frozen=True)

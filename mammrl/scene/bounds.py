@@ -1,9 +1,13 @@
-"""Conservative world AABBs of every arm box over the whole joint range (interval arithmetic).
+"""Conservative bounds on where arm boxes can be.
 
-Used once, when a scene is built, to drop box pairs that cannot touch for any configuration
-inside the limits. Each joint range is split into ``splits`` sub-intervals and forward
-kinematics is evaluated in midpoint-radius interval arithmetic on every sub-box of the
-arm's joint space, so the bound is rigorous (never misses a reachable pose) and tight.
+- :func:`arm_box_aabbs`: world AABBs of every arm box over the whole joint range (interval
+  arithmetic). Used once, when a scene is built, to drop box pairs that cannot touch for any
+  configuration inside the limits. Each joint range is split into ``splits`` sub-intervals
+  and forward kinematics is evaluated in midpoint-radius interval arithmetic on every
+  sub-box of the arm's joint space, so the bound is rigorous (never misses a reachable
+  pose) and tight.
+- :func:`lever_arms`: how far any point of a box can travel per radian of each joint, for
+  any configuration; what certified segment checks inflate boxes by (``Scene.segment_valid``).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ import numpy as np
 from mammrl.scene.kinematics import axis_alignment
 from mammrl.scene.spec import BASE_FRAME, SceneSpec
 
-__all__ = ["arm_box_aabbs"]
+__all__ = ["arm_box_aabbs", "lever_arms"]
 
 
 def _imatmul(am, ar, bm, br):
@@ -90,3 +94,35 @@ def arm_box_aabbs(spec: SceneSpec, arm_index: int, splits: int = 8) -> tuple[np.
         lo.append(mid - rad)
         hi.append(mid + rad)
     return np.stack(lo, 1), np.stack(hi, 1)
+
+
+def lever_arms(spec: SceneSpec) -> np.ndarray:
+    """(K_arm, dof): entry [k, j] bounds the distance from any point of arm box k to the axis
+    of joint j, for every configuration (0 where joint j does not move box k).
+
+    A revolute joint turning by dq moves a point at distance r from its axis by at most
+    r |dq|, so along any joint-space path from q to q' every point of box k stays within
+    ``sum_j L[k, j] |q'_j - q_j|`` of where it started (the velocities of the joints add up).
+    The axis of a frame's joint passes through the frame's origin (the joint acts after the
+    translation), and a point of a box in frame f lies within ``sum |pos|`` of the frames
+    after joint j up to f, plus the box's centre offset and half diagonal, of that origin
+    (the triangle inequality), whatever the joints in between do.
+    """
+    rows = []
+    offset = 0
+    for arm in spec.arms:
+        at = spec.arm_types[arm.type]
+        names = [f.name for f in at.frames]
+        joint_frames = [i for i, f in enumerate(at.frames) if f.joint is not None]
+        for b in at.boxes:
+            row = np.zeros(spec.dof)
+            if b.frame != BASE_FRAME:
+                f = names.index(b.frame)
+                reach = np.linalg.norm(b.center) + np.linalg.norm(np.asarray(b.size) / 2)
+                for j, i in enumerate(joint_frames):
+                    if i <= f:
+                        chain = sum(np.linalg.norm(at.frames[k].pos) for k in range(i + 1, f + 1))
+                        row[offset + j] = chain + reach
+            rows.append(row)
+        offset += at.dof
+    return np.array(rows).reshape(-1, spec.dof)

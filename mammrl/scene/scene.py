@@ -8,6 +8,11 @@ by interval arithmetic, are disjoint) are left out of that fast path, and pairs 
 static boxes (bases, obstacles) are tested once, when the scene is built. Configurations
 outside the limits are rare (the MDP rejects them first) and take an exact path that tests
 every pair, so ``in_collision`` is exact everywhere.
+
+Segment checks are certified: ``segment_valid`` checks points along each segment with every
+moving box inflated by how far any of its points can travel over the stretch of the segment
+around the point (``mammrl.scene.bounds.lever_arms``), so a free point proves that stretch
+free, not just the point itself.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from mammrl.scene.bounds import arm_box_aabbs
+from mammrl.scene.bounds import arm_box_aabbs, lever_arms
 from mammrl.scene.collision import obb_intersect
 from mammrl.scene.kinematics import Kinematics
 from mammrl.scene.spec import BASE_FRAME, SceneError, SceneSpec, load_scene_spec
@@ -29,6 +34,22 @@ from mammrl.validation import as_batch
 __all__ = ["Scene", "load_scene"]
 
 _BROAD_MARGIN = 1e-5  # metres; keeps the broad phase conservative against the SAT's eps
+#: metres: the most a certified segment check inflates a box by; an interval whose boxes would
+#: need more is halved first (the pairs such a check tests are chosen for this margin)
+MAX_SWEEP_MARGIN = 0.05
+#: configurations up to which ``is_valid`` takes the compiled checker (beyond, the batched kernel)
+_COMPILED_BATCH = 32
+
+
+@dataclass(frozen=True)
+class _Pairs:
+    """The kernel's pair lists (kernel box order, the moving box first): pairs the SAT
+    decides (sat_a, sat_b), and pairs an AABB overlap already decides (aabb_a, aabb_b)."""
+
+    sat_a: torch.Tensor
+    sat_b: torch.Tensor
+    aabb_a: torch.Tensor
+    aabb_b: torch.Tensor
 
 
 @dataclass(frozen=True)
@@ -50,8 +71,12 @@ class Scene:
         device: torch.device | str = "cpu",
         dtype: torch.dtype = torch.float32,
         chunk_size: int | None = None,
+        compiled: bool | None = None,
     ):
         self.spec, self.name = spec, spec.name
+        # segment checks, and point checks of a few configurations, run compiled on a CPU
+        self.use_compiled = torch.device(device).type == "cpu" if compiled is None else bool(compiled)
+        self._compiled = None
         self.device, self.dtype = torch.device(device), dtype
         # Small chunks keep the batch-last temporaries in cache on a CPU; a GPU wants big ones.
         self.chunk_size = int(chunk_size or (8192 if self.device.type == "cpu" else 262144))
@@ -89,22 +114,37 @@ class Scene:
         self._check_static_pairs()
         lo, hi = self._reachable_aabbs()
         # The pairs that some q inside the limits can bring into contact: the only ones tested.
-        self.live_pairs = [
-            (a, b)
-            for a, b in self.pairs
-            if not (self.box_info[a].static and self.box_info[b].static) and self._can_touch(a, b, lo, hi)
-        ]
+        self.live_pairs = self._live_pairs(lo, hi, _BROAD_MARGIN)
         # Of those, pairs whose AABB overlap already decides intersection skip the SAT.
         self.aabb_exact_pairs = [(a, b) for a, b in self.live_pairs if self._aabb_is_exact(a, b, lo, hi)]
-        sat = [p for p in self.live_pairs if p not in self.aabb_exact_pairs]
+        self._init_hot_path()
+        self._exact = self._pair_lists(self.live_pairs)
+        # Certified checks inflate each box by up to MAX_SWEEP_MARGIN, which grows its AABB by
+        # up to sqrt(3) times that: pairs that close can then touch too. AABB-decided pairs stay
+        # conservative (an overlap of the inflated AABBs is called a collision).
+        #: the pairs a certified segment check tests
+        self.certified_pairs = self._live_pairs(lo, hi, 2 * math.sqrt(3) * MAX_SWEEP_MARGIN)
+        self._certified = self._pair_lists(self.certified_pairs)
+        moving = [self.spec.box_offsets()[arm] + k for arm, k in self.kinematics.moving_boxes]
+        #: (K_arm, dof): metres per radian a point of each arm box can travel (bounds.lever_arms)
+        self.lever_arms = torch.tensor(lever_arms(spec), dtype=dtype, device=self.device)
+        self._lever_moving = self.lever_arms[moving].contiguous()  # (D, dof), kernel order
 
+    def _live_pairs(self, lo: list[np.ndarray], hi: list[np.ndarray], margin: float) -> list[tuple[int, int]]:
+        return [
+            (a, b)
+            for a, b in self.pairs
+            if not (self.box_info[a].static and self.box_info[b].static)
+            and self._can_touch(a, b, lo, hi, margin)
+        ]
+
+    def _pair_lists(self, live: list[tuple[int, int]]) -> _Pairs:
         def index(pairs, k):
             return torch.tensor([p[k] for p in pairs], dtype=torch.long, device=self.device)
 
-        self._init_hot_path()
-        self._pa, self._pb = index(self._internal_pairs(sat), 0), index(self._internal_pairs(sat), 1)
-        exact = self._internal_pairs(self.aabb_exact_pairs)
-        self._ea, self._eb = index(exact, 0), index(exact, 1)
+        aabb = self._internal_pairs([p for p in live if p in self.aabb_exact_pairs])
+        sat = self._internal_pairs([p for p in live if p not in self.aabb_exact_pairs])
+        return _Pairs(index(sat, 0), index(sat, 1), index(aabb, 0), index(aabb, 1))
 
     def _init_hot_path(self) -> None:
         """The collision kernel's own box order: the moving boxes (in the kinematics' hot-path
@@ -165,14 +205,17 @@ class Scene:
             hi.append((np.asarray(o.center) + ext)[None])
         return lo, hi
 
-    def _can_touch(self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray]) -> bool:
-        """False only if boxes a and b are disjoint for every q inside the limits. Boxes of one
-        arm are compared sub-box by sub-box (same joints), others by their reachable hulls."""
+    def _can_touch(
+        self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray], margin: float = _BROAD_MARGIN
+    ) -> bool:
+        """False only if boxes a and b are more than ``margin`` apart (per axis) for every q
+        inside the limits. Boxes of one arm are compared sub-box by sub-box (same joints),
+        others by their reachable hulls."""
         same_arm = self.box_info[a].arm == self.box_info[b].arm >= 0
         la, ha, lb, hb = lo[a], hi[a], lo[b], hi[b]
         if not same_arm:
             la, ha, lb, hb = la.min(0), ha.max(0), lb.min(0), hb.max(0)
-        overlap = ((la <= hb + _BROAD_MARGIN) & (lb <= ha + _BROAD_MARGIN)).all(-1)
+        overlap = ((la <= hb + margin) & (lb <= ha + margin)).all(-1)
         return bool(np.any(overlap))
 
     def _aabb_is_exact(self, a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray]) -> bool:
@@ -204,6 +247,15 @@ class Scene:
     def to(self, device: torch.device | str) -> Scene:
         """The same scene with its tensors on ``device``."""
         return Scene(self.spec, device, self.dtype)
+
+    @property
+    def compiled(self):
+        """The scene's checks compiled with numba, on float64 arrays (:mod:`mammrl.scene.compiled`)."""
+        if self._compiled is None:
+            from mammrl.scene.compiled import CompiledChecker
+
+            self._compiled = CompiledChecker(self)
+        return self._compiled
 
     def _q(self, q: Any, name: str = "q") -> tuple[torch.Tensor, bool]:
         return as_batch(q, self.dof, name=name, device=self.device, dtype=self.dtype)
@@ -248,7 +300,10 @@ class Scene:
     def is_valid(self, q: Any) -> torch.Tensor:
         """bool (B,): within the limits and collision-free."""
         q, batched = self._q(q)
-        out = self._valid(q)
+        if self.use_compiled and q.shape[0] <= _COMPILED_BATCH:
+            out = torch.from_numpy(self.compiled.is_valid(q.double().numpy()))
+        else:
+            out = self._valid(q)
         return out if batched else out[0]
 
     def colliding_pairs(self, q: Any) -> list[list[tuple[str, str]]]:
@@ -274,11 +329,24 @@ class Scene:
 
         return obb_intersect(*side(ia_t), *side(ib_t), self.eps).reshape(len(ia), batch)
 
-    def segment_valid(self, q0: Any, q1: Any, max_step: float) -> torch.Tensor:
+    def segment_valid(self, q0: Any, q1: Any, max_step: float, certified: bool = True) -> torch.Tensor:
         """bool (B,): every point of each straight segment q0 -> q1 is valid.
 
-        Each segment is checked at ``n + 1`` evenly spaced points, both ends included, with
-        ``n = ceil(||q1 - q0|| / max_step)`` so that the joint-space (L2) spacing is <= max_step.
+        ``certified`` (the default): True proves every configuration of the segment valid. The
+        end points must be inside the limits (then every point is: the limits are a box), and
+        the segment is covered by intervals, each proven free by one check at its midpoint
+        with every moving box inflated by how far its points can travel in half the interval
+        (``lever_arms @ |q1 - q0|`` times the interval's share; :mod:`mammrl.scene.bounds`).
+        An interval starts as the whole segment and is halved while its inflation exceeds
+        ``MAX_SWEEP_MARGIN`` or its check fails; one that fails at a joint-space length of at
+        most ``max_step`` makes the segment invalid. Far from obstacles a move is proven with
+        a few checks; near one the check is as fine as ``max_step``, and a free segment that
+        passes within about ``lever_arms @ max_step / 2`` (millimetres at 0.01 rad) of an
+        obstacle may be refused.
+
+        ``certified=False`` checks the ``n + 1`` evenly spaced points alone, both ends
+        included, ``n = ceil(||q1 - q0|| / max_step)``: a segment can then pass while it clips
+        an obstacle between two of them.
         """
         if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
             raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
@@ -286,6 +354,48 @@ class Scene:
         b, batched_b = self._q(q1, "q1")
         if a.shape != b.shape:
             raise ValueError(f"q0 and q1 must have the same shape, got {tuple(a.shape)} and {tuple(b.shape)}")
+        if self.use_compiled:
+            out = torch.from_numpy(
+                self.compiled.segment_valid(a.double().numpy(), b.double().numpy(), max_step, certified)
+            )
+        elif certified:
+            out = self._certified_segments(a, b, max_step)
+        else:
+            out = self._point_segments(a, b, max_step)
+        return out if batched and batched_b else out[0]
+
+    def _certified_segments(self, a: torch.Tensor, b: torch.Tensor, max_step: float) -> torch.Tensor:
+        """``segment_valid``'s certified rule, breadth first: one batched check per halving."""
+        length = torch.linalg.vector_norm(b - a, dim=-1)
+        sweep = (b - a).abs() @ self._lever_moving.T  # (S, D): each box's travel over the segment
+        out = (
+            (a > self.joint_low) & (a < self.joint_high) & (b > self.joint_low) & (b < self.joint_high)
+        ).all(-1)
+        seg = torch.nonzero(out).flatten()  # the open intervals [t0, t1] of each segment
+        t0 = torch.zeros(len(seg), dtype=self.dtype, device=self.device)
+        t1 = torch.ones_like(t0)
+        while seg.numel():
+            width = t1 - t0
+            margin = sweep[seg] * (width / 2).unsqueeze(-1)
+            check = margin.amax(-1) <= MAX_SWEEP_MARGIN
+            free = torch.zeros_like(check)
+            rows = torch.nonzero(check).flatten()
+            if rows.numel():
+                mid = torch.lerp(a[seg[rows]], b[seg[rows]], ((t0[rows] + t1[rows]) / 2).unsqueeze(-1))
+                free[rows] = ~self._collide(
+                    mid, exact_outside_limits=False, margin=margin[rows].T.contiguous()
+                )
+            failed = check & ~free & (width * length[seg] <= max_step)
+            out[seg[failed]] = False
+            split = ~free & ~failed
+            split &= out[seg]  # a segment already refused needs no more checks
+            seg, lo, hi = seg[split], t0[split], t1[split]
+            half = (lo + hi) / 2
+            seg, t0, t1 = torch.cat((seg, seg)), torch.cat((lo, half)), torch.cat((half, hi))
+        return out
+
+    def _point_segments(self, a: torch.Tensor, b: torch.Tensor, max_step: float) -> torch.Tensor:
+        """``segment_valid(certified=False)``: the evenly spaced points alone."""
         n = torch.ceil(torch.linalg.vector_norm(b - a, dim=-1) / max_step).clamp_(min=1).long()
         counts = n + 1
         out = torch.ones(a.shape[0], dtype=torch.bool, device=self.device)
@@ -307,7 +417,7 @@ class Scene:
                 .index_put_((seg[~ok] - lo,), torch.tensor(True, device=self.device))
                 .logical_not_()
             )
-        return out if batched and batched_b else out[0]
+        return out
 
     def sample_uniform(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """(n, dof) configurations uniform inside the joint limits."""
@@ -327,14 +437,23 @@ class Scene:
         dtype and device with every row inside the joint limits (the environment's hot path)."""
         return self._collide(q, exact_outside_limits=False)
 
-    def _valid(self, q: torch.Tensor) -> torch.Tensor:
+    def _valid(self, q: torch.Tensor, margin: torch.Tensor | None = None) -> torch.Tensor:
+        """Inside the limits and free; ``margin`` (D, B): inflate the moving boxes by it."""
         inside = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
-        return inside & ~self._collide(q, exact_outside_limits=False)  # outside rows are invalid anyway
+        # rows outside the limits are invalid anyway: the kernel's culling may ignore them
+        return inside & ~self._collide(q, exact_outside_limits=False, margin=margin)
 
-    def _collide(self, q: torch.Tensor, exact_outside_limits: bool = True) -> torch.Tensor:
+    def _collide(
+        self, q: torch.Tensor, exact_outside_limits: bool = True, margin: torch.Tensor | None = None
+    ) -> torch.Tensor:
         qt = q.T.contiguous()
         n = self.chunk_size
-        out = torch.cat([self._collide_chunk(qt[:, i : i + n]) for i in range(0, qt.shape[1], n)])
+        out = torch.cat(
+            [
+                self._collide_chunk(qt[:, i : i + n], None if margin is None else margin[:, i : i + n])
+                for i in range(0, qt.shape[1], n)
+            ]
+        )
         if not exact_outside_limits:
             return out
         # The culled pairs are unreachable only inside the limits (closed): test all pairs outside.
@@ -349,34 +468,44 @@ class Scene:
                 ).any(0)
         return out
 
-    def _broad(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _broad(
+        self, qt: torch.Tensor, pairs: _Pairs, margin: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Boxes (batch-last, kernel order) and the broad phase. Returns centres (K, 3, B),
         the moving frames' rotations (F, 3, 3, B), bool (P_sat, B): where the world AABBs of
         a SAT pair overlap (a necessary condition), and bool (B,): configurations decided
-        as colliding by an AABB-exact pair."""
+        as colliding by an AABB-decided pair. ``margin`` (D, B) inflates the moving boxes."""
         centre, ext, frame_rot = self.kinematics.moving_box_geometry(qt)
+        if margin is not None:  # the AABB of a box inflated by m grows by m * |R| 1
+            row_sums = frame_rot.abs().sum(2)[self._box_frame[: self._num_moving]]  # (D, 3, B)
+            ext = ext + margin.unsqueeze(1) * row_sums
         batch = qt.shape[1]
         c = torch.cat((centre, self._static_centre.expand(-1, -1, batch)))
         e = torch.cat((ext, self._static_ext.expand(-1, -1, batch)))
         lo, hi = c - e, c + e
-        decided = _overlap(lo, hi, self._ea, self._eb).any(0)
-        near = _overlap(lo - _BROAD_MARGIN, hi, self._pa, self._pb)
+        decided = _overlap(lo, hi, pairs.aabb_a, pairs.aabb_b).any(0)
+        near = _overlap(lo - _BROAD_MARGIN, hi, pairs.sat_a, pairs.sat_b)
         return c, frame_rot, near, decided
 
-    def _collide_chunk(self, qt: torch.Tensor) -> torch.Tensor:
-        c, frame_rot, near, out = self._broad(qt)
+    def _collide_chunk(self, qt: torch.Tensor, margin: torch.Tensor | None = None) -> torch.Tensor:
+        pairs = self._exact if margin is None else self._certified
+        c, frame_rot, near, out = self._broad(qt, pairs, margin)
         near &= ~out  # configurations already known to collide need no SAT
         pair, cfg = torch.nonzero(near, as_tuple=True)
         if pair.numel():
-            ia, ib = self._pa[pair], self._pb[pair]  # ia is always a moving box
+            ia, ib = pairs.sat_a[pair], pairs.sat_b[pair]  # ia is always a moving box
             ct, rt = c.transpose(0, 1), frame_rot.permute(1, 2, 0, 3)  # (3, K, B), (3, 3, F, B)
             rb = rt[:, :, self._box_frame[ib], cfg]
             static_b = ib >= self._num_moving
             if bool(static_b.any()):
                 rb = torch.where(static_b, self._static_rot[:, :, (ib - self._num_moving).clamp(min=0)], rb)
+            ha, hb = self._half_internal[:, ia], self._half_internal[:, ib]
+            if margin is not None:
+                ha = ha + margin[ia, cfg]
+                hb = hb + torch.where(static_b, 0.0, margin[ib.clamp(max=self._num_moving - 1), cfg])
             hit = obb_intersect(
-                ct[:, ia, cfg], rt[:, :, self._box_frame[ia], cfg], self._half_internal[:, ia],
-                ct[:, ib, cfg], rb, self._half_internal[:, ib], self.eps,
+                ct[:, ia, cfg], rt[:, :, self._box_frame[ia], cfg], ha,
+                ct[:, ib, cfg], rb, hb, self.eps,
             )  # fmt: skip
             out.index_put_((cfg[hit],), torch.tensor(True, device=self.device))
         return out
@@ -395,11 +524,14 @@ def load_scene(
     device: torch.device | str = "cpu",
     dtype: torch.dtype = torch.float32,
     chunk_size: int | None = None,
+    compiled: bool | None = None,
 ) -> Scene:
     """A :class:`Scene` from a name under ``conf/scene``, a path to a YAML file, or a spec.
 
     ``chunk_size`` bounds how many configurations one batched pass holds in memory
     (default 8192 on CPU, where it keeps temporaries in cache, 262144 on CUDA).
+    ``compiled`` (default: on a CPU) runs segment checks, and point checks of a few
+    configurations, in the compiled checker (:mod:`mammrl.scene.compiled`), in float64.
     """
     spec = name_or_path if isinstance(name_or_path, SceneSpec) else load_scene_spec(name_or_path)
-    return Scene(spec, device=device, dtype=dtype, chunk_size=chunk_size)
+    return Scene(spec, device=device, dtype=dtype, chunk_size=chunk_size, compiled=compiled)

@@ -141,8 +141,10 @@ def test_segment_through_the_bar(dual_arm):
     q1 = torch.tensor([1.6] + HOME[1:] + HOME)
     assert dual_arm.is_valid(torch.stack([q0, q1])).all()
     assert not dual_arm.segment_valid(q0, q1, max_step=0.05)
-    # a spacing coarser than the bar's angular width skips it
-    assert dual_arm.segment_valid(q0, q1, max_step=10.0)
+    # points alone at a spacing coarser than the bar's angular width skip it ...
+    assert dual_arm.segment_valid(q0, q1, max_step=10.0, certified=False)
+    # ... a certified check, at any spacing, does not
+    assert not dual_arm.segment_valid(q0, q1, max_step=10.0)
     q_far = torch.tensor([-1.0] + HOME[1:] + HOME)
     assert dual_arm.segment_valid(q0, q_far, max_step=0.05)
 
@@ -151,7 +153,7 @@ def test_segment_valid_matches_dense_sampling(dual_arm):
     g = torch.Generator().manual_seed(3)
     q0, q1 = dual_arm.sample_uniform(300, g), dual_arm.sample_uniform(300, g)
     step = 0.02
-    got = dual_arm.segment_valid(q0, q1, step)
+    got = dual_arm.segment_valid(q0, q1, step, certified=False)
     misses = 0
     for i in range(len(q0)):  # an independent check, ten times finer than the step
         n = 10 * math.ceil(float(torch.linalg.vector_norm(q1[i] - q0[i])) / step)
@@ -284,3 +286,100 @@ def test_mixed_arm_types_in_one_scene():
     pos, _ = frames[0]
     mpos, _ = ref.body_pose(q[:20], "left_F3")
     np.testing.assert_allclose(pos[:, 3].numpy(), mpos, atol=1e-5)
+
+
+def _box_vertices(scene, q):
+    """(B, K_arm, 8, 3): world corners of every arm box."""
+    c, r, h = scene.boxes(q)
+    signs = torch.tensor([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=c.dtype)
+    local = signs[None] * h[:, None]  # (K, 8, 3)
+    k = scene.num_arm_boxes
+    return c[:, :k, None] + torch.einsum("bkij,kvj->bkvi", r[:, :k], local[:k])
+
+
+@pytest.mark.parametrize("name", ["dual_arm", "dual_arm_4dof"])
+def test_lever_arms_bound_how_far_box_corners_travel(name):
+    """Along a straight joint-space segment, no corner of a box moves further from where it
+    started than lever_arms @ |dq|, and every joint that moves a box has a lever arm."""
+    scene = load_scene(name)
+    g = torch.Generator().manual_seed(5)
+    q0 = scene.sample_uniform(400, g)
+    q1 = (q0 + 0.4 * (torch.rand(q0.shape, generator=g) - 0.5)).clamp(scene.joint_low, scene.joint_high)
+    bound = (q1 - q0).abs() @ scene.lever_arms.T  # (B, K_arm)
+    start = _box_vertices(scene, q0)
+    worst = torch.zeros_like(bound)
+    for t in torch.linspace(0, 1, 21)[1:]:
+        moved = torch.linalg.vector_norm(_box_vertices(scene, torch.lerp(q0, q1, t)) - start, dim=-1)
+        worst = torch.maximum(worst, moved.amax(-1))
+    assert (worst <= bound + 1e-5).all()
+    assert (worst > 0.2 * bound).any()  # not a vacuous bound
+    # a joint moves exactly the boxes on its own arm after it: perturb one joint at a time
+    for j in range(scene.dof):
+        dq = torch.zeros(1, scene.dof)
+        dq[0, j] = 0.1
+        q = scene.sample_uniform(1, g).clamp(scene.joint_low + 0.2, scene.joint_high - 0.2)
+        moved = (_box_vertices(scene, q + dq) - _box_vertices(scene, q)).abs().amax((-1, -2))[0] > 1e-6
+        assert torch.equal(moved, scene.lever_arms[:, j] > 0), f"joint {j}"
+
+
+def _grazing_segments(scene, offsets, depths):
+    """Arm 1 sweeps joint 1 across the bar with its elbow (joint 3) set so that the gripper
+    just reaches the bar: at the elbow angle where the sweep first collides (bisection on a
+    1e-4 rad dense check) plus each of ``depths`` (rad; > 0 reaches into the bar, < 0 stops
+    short), starting at each of ``offsets`` (rad) before the sweep's nominal start. A shallow
+    reach clips the bar's face over a stretch of joint 1 far thinner than 0.01 rad."""
+
+    def sweep(elbow, offset=0.0):
+        q0 = torch.tensor([BAR_ANGLE - 0.3 - offset, -math.pi / 2, elbow] + HOME)
+        q1 = torch.tensor([BAR_ANGLE + 0.3, -math.pi / 2, elbow] + HOME)
+        return q0, q1
+
+    def hits(elbow):
+        return not bool(_dense_valid(scene, *(x[None] for x in sweep(elbow)))[0])
+
+    lo, hi = 0.9, 1.0  # the gripper stops short of the bar, then reaches into it
+    assert not hits(lo) and hits(hi)
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if hits(mid) else (mid, hi)
+    pairs = [sweep(hi + d, o) for d in depths for o in offsets]  # a larger elbow angle reaches further
+    return torch.stack([p[0] for p in pairs]), torch.stack([p[1] for p in pairs])
+
+
+def _dense_valid(scene, q0, q1, step=1e-4):
+    return torch.stack(
+        [
+            scene.is_valid(
+                torch.lerp(
+                    a, b, torch.linspace(0, 1, int(torch.linalg.vector_norm(b - a) / step) + 2)[:, None]
+                )
+            ).all()
+            for a, b in zip(q0, q1, strict=True)
+        ]
+    )
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_certified_segments_are_never_valid_where_a_dense_check_finds_a_collision(compiled):
+    dual_arm = load_scene("dual_arm", compiled=compiled)
+    offsets = [0.001 * k for k in range(10)]
+    depths = [1e-6, 1e-5, 3e-5, 1e-4, -1e-4, -1e-3, -1e-2, -5e-2]
+    q0, q1 = _grazing_segments(dual_arm, offsets, depths)
+    assert dual_arm.is_valid(torch.cat([q0, q1])).all()
+    dense = _dense_valid(dual_arm, q0, q1)
+    points = dual_arm.segment_valid(q0, q1, 0.01, certified=False)
+    certified = dual_arm.segment_valid(q0, q1, 0.01)
+    assert int((~dense[10:40]).sum()) == 30 and dense[40:].all()  # reaching 1e-5 rad in clips the bar
+    assert int((points & ~dense).sum()) >= 20  # and points 0.01 rad apart miss most of those clips
+    assert not (certified & ~dense).any()  # the certified check misses none
+    assert not certified[:10].any()  # nor the clips thinner than the dense check's own spacing
+    # free segments are refused only when they pass within the margin (millimetres) of the bar
+    assert not certified[-20:-10].any() and certified[-10:].all()  # 1e-2 rad short: refused; 5e-2: kept
+    # random segments away from a graze keep what the points keep, nearly all
+    g = torch.Generator().manual_seed(7)
+    a = dual_arm.sample_uniform(300, g)
+    b = (a + 0.1 * torch.randn(a.shape, generator=g)).clamp(
+        dual_arm.joint_low + 1e-3, dual_arm.joint_high - 1e-3
+    )
+    coarse, cert = dual_arm.segment_valid(a, b, 0.01, certified=False), dual_arm.segment_valid(a, b, 0.01)
+    assert not (cert & ~coarse).any() and int((coarse & ~cert).sum()) <= 0.1 * int(coarse.sum())

@@ -1,0 +1,408 @@
+"""The scene's checks compiled with numba, for one configuration or a few at a time.
+
+The torch checker (:class:`~mammrl.scene.Scene`) is built for batches: at batch 1 its cost is
+Python and dispatch overhead, hundreds of microseconds per call. A planner that checks one
+move, one edge or one OMPL state at a time wants microseconds. :class:`CompiledChecker`
+computes the same thing in one compiled loop per configuration: forward kinematics, then per
+checked pair an AABB test and the 15-axis separating-axis test (the same eps as the torch
+checker), stopping at the first intersecting pair. Segments follow ``Scene.segment_valid``'s
+rules (the same intervals, margins and pairs when certified, the same points when not), depth
+first, and stop at the first failure.
+
+It computes in float64, where a torch scene computes in its own dtype (float32 by default):
+the two can differ on configurations within rounding of touching.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from mammrl.scene.kinematics import axis_alignment
+from mammrl.scene.scene import MAX_SWEEP_MARGIN, Scene
+from mammrl.scene.spec import BASE_FRAME
+
+__all__ = ["CompiledChecker"]
+
+
+@numba.njit(cache=True, fastmath=False)
+def _boxes(
+    q, f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot, pos, rot, bc, br
+):
+    """World frames (pos, rot) and world boxes (bc, br) for configuration q."""
+    for f in range(f_parent.shape[0]):
+        p = f_parent[f]
+        for i in range(3):
+            if p < 0:
+                pos[f, i] = f_t[f, i]
+            else:
+                pos[f, i] = (
+                    pos[p, i] + rot[p, i, 0] * f_t[f, 0] + rot[p, i, 1] * f_t[f, 1] + rot[p, i, 2] * f_t[f, 2]
+                )
+        for i in range(3):
+            for j in range(3):
+                if p < 0:
+                    rot[f, i, j] = f_pre[f, i, j]
+                else:
+                    rot[f, i, j] = (
+                        rot[p, i, 0] * f_pre[f, 0, j]
+                        + rot[p, i, 1] * f_pre[f, 1, j]
+                        + rot[p, i, 2] * f_pre[f, 2, j]
+                    )
+        k = f_joint[f]
+        if k >= 0:
+            c, s = math.cos(q[k]), math.sin(q[k])
+            for i in range(3):  # R <- R Rz(q) Pᵀ
+                x, y = rot[f, i, 0], rot[f, i, 1]
+                rot[f, i, 0], rot[f, i, 1] = c * x + s * y, c * y - s * x
+            for i in range(3):
+                r0, r1, r2 = rot[f, i, 0], rot[f, i, 1], rot[f, i, 2]
+                for j in range(3):
+                    rot[f, i, j] = r0 * f_post[f, 0, j] + r1 * f_post[f, 1, j] + r2 * f_post[f, 2, j]
+    for b in range(b_frame.shape[0]):
+        if b_static[b]:
+            for i in range(3):
+                bc[b, i] = s_centre[b, i]
+                for j in range(3):
+                    br[b, i, j] = s_rot[b, i, j]
+            continue
+        f = b_frame[b]
+        for i in range(3):
+            bc[b, i] = (
+                pos[f, i]
+                + rot[f, i, 0] * b_centre[b, 0]
+                + rot[f, i, 1] * b_centre[b, 1]
+                + rot[f, i, 2] * b_centre[b, 2]
+            )
+            for j in range(3):
+                br[b, i, j] = rot[f, i, j]
+
+
+@numba.njit(cache=True, fastmath=False)
+def _obb(ca, ra, ha, cb, rb, hb, eps):
+    """The 15-axis separating-axis test (mammrl.scene.collision.obb_intersect, one pair)."""
+    r = np.empty((3, 3))
+    ar = np.empty((3, 3))
+    t = np.empty(3)
+    d0, d1, d2 = cb[0] - ca[0], cb[1] - ca[1], cb[2] - ca[2]
+    for i in range(3):
+        t[i] = ra[0, i] * d0 + ra[1, i] * d1 + ra[2, i] * d2
+        for j in range(3):
+            r[i, j] = ra[0, i] * rb[0, j] + ra[1, i] * rb[1, j] + ra[2, i] * rb[2, j]
+            ar[i, j] = abs(r[i, j]) + eps
+    for i in range(3):
+        if abs(t[i]) > ha[i] + hb[0] * ar[i, 0] + hb[1] * ar[i, 1] + hb[2] * ar[i, 2]:
+            return False
+    for j in range(3):
+        tb = r[0, j] * t[0] + r[1, j] * t[1] + r[2, j] * t[2]
+        if abs(tb) > ha[0] * ar[0, j] + ha[1] * ar[1, j] + ha[2] * ar[2, j] + hb[j]:
+            return False
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            rad = ha[i1] * ar[i2, j] + ha[i2] * ar[i1, j] + hb[j1] * ar[i, j2] + hb[j2] * ar[i, j1]
+            if abs(t[i2] * r[i1, j] - t[i1] * r[i2, j]) > rad:
+                return False
+    return True
+
+
+@numba.njit(cache=True, fastmath=False)
+def _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
+    """Whether any pair (pa, pb) of boxes (bc, br; half sizes + margin) intersects."""
+    for p in range(pa.shape[0]):
+        a, b = pa[p], pb[p]
+        for i in range(3):
+            ha[i] = half[a, i] + margin[a]
+            hb[i] = half[b, i] + margin[b]
+        apart = False
+        for i in range(3):  # world AABBs
+            ea = abs(br[a, i, 0]) * ha[0] + abs(br[a, i, 1]) * ha[1] + abs(br[a, i, 2]) * ha[2]
+            eb = abs(br[b, i, 0]) * hb[0] + abs(br[b, i, 1]) * hb[1] + abs(br[b, i, 2]) * hb[2]
+            if abs(bc[a, i] - bc[b, i]) > ea + eb + 1e-5:
+                apart = True
+                break
+        if not apart and _obb(bc[a], br[a], ha, bc[b], br[b], hb, eps):
+            return True
+    return False
+
+
+@numba.njit(cache=True, fastmath=False)
+def _inside(q, low, high):
+    for j in range(q.shape[0]):
+        if not (q[j] > low[j] and q[j] < high[j]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _valid_many(qs, low, high, geo, half, pa, pb, eps, out):
+    f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
+    nf, nb = f_parent.shape[0], b_frame.shape[0]
+    pos, rot = np.empty((nf, 3)), np.empty((nf, 3, 3))
+    bc, br = np.empty((nb, 3)), np.empty((nb, 3, 3))
+    margin = np.zeros(nb)
+    ha, hb = np.empty(3), np.empty(3)
+    for n in range(qs.shape[0]):
+        q = qs[n]
+        if not _inside(q, low, high):
+            out[n] = False
+            continue
+        _boxes(
+            q,
+            f_parent,
+            f_t,
+            f_pre,
+            f_post,
+            f_joint,
+            b_frame,
+            b_centre,
+            b_static,
+            s_centre,
+            s_rot,
+            pos,
+            rot,
+            bc,
+            br,
+        )
+        out[n] = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
+
+
+@numba.njit(cache=True)
+def _point_at(a, b, t, q):
+    for j in range(q.shape[0]):
+        q[j] = a[j] + t * (b[j] - a[j])
+
+
+@numba.njit(cache=True)
+def _segments(q0, q1, max_step, certified, cap, lever, low, high, geo, half, pa, pb, eps, out):
+    """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
+    or the evenly spaced points coarse to fine; each stops at its first failure."""
+    f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
+    nf, nb, dof = f_parent.shape[0], b_frame.shape[0], q0.shape[1]
+    pos, rot = np.empty((nf, 3)), np.empty((nf, 3, 3))
+    bc, br = np.empty((nb, 3)), np.empty((nb, 3, 3))
+    margin, sweep = np.zeros(nb), np.zeros(nb)
+    ha, hb = np.empty(3), np.empty(3)
+    q = np.empty(dof)
+    stack = np.empty((128, 2))
+    for s in range(q0.shape[0]):
+        a, b = q0[s], q1[s]
+        if not (_inside(a, low, high) and _inside(b, low, high)):  # then every point is (convexity)
+            out[s] = False
+            continue
+        norm = 0.0
+        for j in range(dof):
+            norm += (b[j] - a[j]) ** 2
+        length = math.sqrt(norm)
+        ok = True
+        if certified:
+            for k in range(nb):
+                sweep[k] = 0.0
+                for j in range(dof):
+                    sweep[k] += lever[k, j] * abs(b[j] - a[j])
+            top = 0
+            stack[0, 0], stack[0, 1] = 0.0, 1.0
+            while top >= 0:
+                t0, t1 = stack[top, 0], stack[top, 1]
+                top -= 1
+                width = t1 - t0
+                most = 0.0
+                for k in range(nb):
+                    margin[k] = sweep[k] * (width / 2)
+                    most = max(most, margin[k])
+                if most <= cap:
+                    _point_at(a, b, (t0 + t1) / 2, q)
+                    _boxes(
+                        q,
+                        f_parent,
+                        f_t,
+                        f_pre,
+                        f_post,
+                        f_joint,
+                        b_frame,
+                        b_centre,
+                        b_static,
+                        s_centre,
+                        s_rot,
+                        pos,
+                        rot,
+                        bc,
+                        br,
+                    )
+                    if not _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
+                        continue
+                    if width * length <= max_step:
+                        ok = False
+                        break
+                half_t = (t0 + t1) / 2
+                stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
+                stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
+                top += 2
+        else:
+            for k in range(nb):
+                margin[k] = 0.0
+            n = max(1, int(math.ceil(length / max_step)))
+            stride = 1
+            while stride * 2 <= n:
+                stride *= 2
+            first = True
+            while ok and stride >= 1:  # coarse to fine: every point once
+                for i in range(0, n + 1, stride):
+                    if not first and i % (2 * stride) == 0:
+                        continue  # checked at a coarser level
+                    _point_at(a, b, i / n, q)
+                    _boxes(
+                        q,
+                        f_parent,
+                        f_t,
+                        f_pre,
+                        f_post,
+                        f_joint,
+                        b_frame,
+                        b_centre,
+                        b_static,
+                        s_centre,
+                        s_rot,
+                        pos,
+                        rot,
+                        bc,
+                        br,
+                    )
+                    if _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
+                        ok = False
+                        break
+                if first and ok and n % stride != 0:  # the end point, off the coarsest grid
+                    _point_at(a, b, 1.0, q)
+                    _boxes(
+                        q,
+                        f_parent,
+                        f_t,
+                        f_pre,
+                        f_post,
+                        f_joint,
+                        b_frame,
+                        b_centre,
+                        b_static,
+                        s_centre,
+                        s_rot,
+                        pos,
+                        rot,
+                        bc,
+                        br,
+                    )
+                    ok = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
+                first = False
+                stride //= 2
+        out[s] = ok
+
+
+class CompiledChecker:
+    """``CompiledChecker(scene).is_valid(q)`` and ``.segment_valid(q0, q1, max_step)`` on
+    float64 arrays, (N, dof) or (dof,): the scene's rules (strictly inside the limits, no
+    checked pair intersecting; certified segments by default), compiled."""
+
+    def __init__(self, scene: Scene):
+        spec = scene.spec
+        parent, t, pre, post, joint = [], [], [], [], []
+        frame_of: dict[tuple[int, str], int] = {}
+        dof = 0
+        for ai, arm in enumerate(spec.arms):
+            at = spec.arm_types[arm.type]
+            frame_of[(ai, BASE_FRAME)] = len(parent)
+            parent.append(-1)
+            t.append(arm.pos)
+            pre.append(arm.rot)
+            post.append(np.eye(3))
+            joint.append(-1)
+            ji = 0
+            for f in at.frames:
+                parent.append(len(parent) - 1)
+                t.append(f.pos)
+                if f.joint is not None:
+                    p = axis_alignment(np.asarray(f.joint.axis))
+                    pre.append(np.asarray(f.rot) @ p)
+                    post.append(p.T)
+                    joint.append(dof + ji)
+                    ji += 1
+                else:
+                    pre.append(f.rot)
+                    post.append(np.eye(3))
+                    joint.append(-1)
+                frame_of[(ai, f.name)] = len(parent) - 1
+            dof += at.dof
+        b_frame, b_centre = [], []
+        for ai, arm in enumerate(spec.arms):
+            for b in spec.arm_types[arm.type].boxes:
+                b_frame.append(frame_of[(ai, b.frame)])
+                b_centre.append(b.center)
+        b_frame += [-1] * len(spec.obstacles)
+        b_centre += [(0.0, 0.0, 0.0)] * len(spec.obstacles)
+        static = np.array([info.static for info in scene.box_info])
+        centres, rots, half = scene.boxes(np.zeros(scene.dof))  # static boxes' world poses
+        f64 = np.float64
+        self._geo = (
+            np.array(parent, dtype=np.int64),
+            np.array(t, dtype=f64).reshape(-1, 3),
+            np.array(pre, dtype=f64).reshape(-1, 3, 3),
+            np.array(post, dtype=f64).reshape(-1, 3, 3),
+            np.array(joint, dtype=np.int64),
+            np.array(b_frame, dtype=np.int64),
+            np.array(b_centre, dtype=f64).reshape(-1, 3),
+            static,
+            centres.cpu().double().numpy().reshape(-1, 3),
+            rots.cpu().double().numpy().reshape(-1, 3, 3),
+        )
+        self._half = half.cpu().double().numpy()
+        self._low = scene.joint_low.cpu().double().numpy()
+        self._high = scene.joint_high.cpu().double().numpy()
+        self._eps = float(scene.eps)
+        self.dof = scene.dof
+
+        def pairs(live):
+            # obstacle pairs first: on a workcell they are the likeliest to hit
+            order = sorted(live, key=lambda p: not (scene.box_info[p[1]].arm == -1))
+            return np.array([p[0] for p in order], dtype=np.int64), np.array(
+                [p[1] for p in order], dtype=np.int64
+            )
+
+        self._pairs = pairs(scene.live_pairs)
+        self._certified_pairs = pairs(scene.certified_pairs)
+        lever = np.zeros((len(scene.box_info), scene.dof))
+        lever[: scene.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
+        self._lever = lever
+
+    def _q(self, q, name: str) -> tuple[np.ndarray, bool]:
+        arr = np.ascontiguousarray(q, dtype=np.float64)
+        batched = arr.ndim == 2
+        arr = arr.reshape(-1, self.dof) if arr.ndim in (1, 2) and arr.shape[-1] == self.dof else None
+        if arr is None:
+            raise ValueError(f"{name} must have shape (N, {self.dof}) or ({self.dof},), got {np.shape(q)}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} contains NaN or inf")
+        return arr, batched
+
+    def is_valid(self, q) -> np.ndarray:
+        """bool (N,) (or a bool for one (dof,) configuration): inside the limits and free."""
+        arr, batched = self._q(q, "q")
+        out = np.empty(len(arr), dtype=bool)
+        _valid_many(arr, self._low, self._high, self._geo, self._half, *self._pairs, self._eps, out)
+        return out if batched else bool(out[0])
+
+    def segment_valid(self, q0, q1, max_step: float, certified: bool = True) -> np.ndarray:
+        """``Scene.segment_valid``: bool (N,) (or a bool), compiled."""
+        if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
+            raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
+        a, batched = self._q(q0, "q0")
+        b, _ = self._q(q1, "q1")
+        if a.shape != b.shape:
+            raise ValueError(f"q0 and q1 must have the same shape, got {a.shape} and {b.shape}")
+        pairs = self._certified_pairs if certified else self._pairs
+        out = np.empty(len(a), dtype=bool)
+        _segments(
+            a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, self._lever,
+            self._low, self._high, self._geo, self._half, *pairs, self._eps, out,
+        )  # fmt: skip
+        return out if batched else bool(out[0])
