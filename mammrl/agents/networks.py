@@ -86,14 +86,17 @@ class GoalInput(nn.Module):
     def in_features(dof: int, features: list[str]) -> int:
         return dof * len(features)
 
-    def forward(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+    def inputs(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        """The body's input: the features of (q, goal), then ``rest``, concatenated."""
         parts = {
             "q": lambda: (q - self.centre) / self.radius,
             "goal": lambda: (goal - self.centre) / self.radius,
             "delta": lambda: (goal - q) / self.alpha,
         }
-        x = torch.cat([parts[f]() for f in self.features] + list(rest), dim=-1)
-        return self.body(x)
+        return torch.cat([parts[f]() for f in self.features] + list(rest), dim=-1)
+
+    def forward(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
+        return self.body(self.inputs(q, goal, *rest))
 
 
 def _mlp(in_features: int, out_features: int, cells: list[int], activation: str) -> MLP:

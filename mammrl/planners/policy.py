@@ -30,6 +30,14 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
 
 Sampled rollouts draw from torch's generator seeded by ``seed`` inside ``fork_rng``: a plan
 is reproducible, and the global random state is left as it was.
+
+Rollouts run on plain tensors (``rollout="fast"``, the default): the actor's network without
+TensorDicts, the MDP's step rules of :class:`~mammrl.envs.MAMEnv` with the same noise
+stream, moves checked by the scene's compiled checker, and finished rows left alone.
+``rollout="env"`` steps the TorchRL environment itself (the training interface); both give
+the same paths (``tests/planners/test_policy.py``). Of a query's candidate paths only the
+shortest ones are validated, in order of length, until one passes: the same answer as
+validating them all.
 """
 
 from __future__ import annotations
@@ -42,13 +50,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import ProbabilisticActor
+from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, check_queries, goal_reached
+from mammrl.envs.sampling import Stream, stream_generator
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
 from mammrl.scene import Scene
@@ -57,6 +66,7 @@ from mammrl.validation import as_batch
 __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
 SAMPLING = ("stuck", "always")
+ROLLOUTS = ("fast", "env")
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 
 #: The paper's procedure: one deterministic rollout of the policy, nothing else.
@@ -91,11 +101,16 @@ class PolicyPlanner:
         sampling: str = "stuck",
         patience: int = 3,
         action_noise: float | None = None,
+        rollout: str = "fast",
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
         if sampling not in SAMPLING:
             raise ValueError(f"sampling must be one of {SAMPLING}, got {sampling!r}")
+        if rollout not in ROLLOUTS:
+            raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
+        self.rollout = rollout
+        self._policy = _PlainPolicy(actor) if rollout == "fast" else None
         if not (isinstance(patience, int) and patience >= 1):
             raise ValueError(f"patience must be an integer >= 1 (steps), got {patience!r}")
         if not (action_noise is None or (isinstance(action_noise, (int, float)) and action_noise > 0)):
@@ -235,6 +250,114 @@ class PolicyPlanner:
         end = steps + 1 - snapped
         return [arr[i, : end[i]] if done[i] else None for i in range(n)]
 
+    def _rollout_fast(
+        self, s: torch.Tensor, g: torch.Tensor, sample: bool, bound: tuple | None = None
+    ) -> list[np.ndarray | None]:
+        """:meth:`_rollout` on plain tensors: the same steps, noise and paths, no TensorDicts.
+
+        The step is the MDP's (:class:`~mammrl.envs.MAMEnv`): the action projected on the unit
+        ball, q + alpha * a + noise from the environment's own stream, the move refused (the
+        robot stays) unless its points (or, with ``exact_moves``, the whole segment) are valid.
+        Only the rows still running are checked. ``bound`` = (cost (n,), start64, goal64): a
+        row stops, as not reached, once its path from exactly start64 so far plus the straight
+        distance to goal64 exceeds its cost (it could only end longer)."""
+        cfg, scene = self.env_config, self.scene
+        n, dof = s.shape
+        dev, dt = s.device, scene.dtype
+        generator = stream_generator(self.seed, Stream.TRAIN, dev)  # MAMEnv.set_seed(seed)
+        fractions = (torch.arange(1, cfg.substeps + 1, dtype=dt, device=dev) / cfg.substeps).view(1, -1, 1)
+        exact = None
+        if self.exact_moves:
+            exact = self.validate_step if cfg.exact_check_step is None else cfg.exact_check_step
+            exact = min(exact, self.validate_step)
+        q, goal = s.to(dt), g.to(dt)
+        running = np.ones(n, dtype=bool)
+        steps = np.zeros(n, dtype=int)
+        snapped = np.zeros(n, dtype=bool)
+        # the bookkeeping in numpy (the same float32 numbers as the environment's torch ops)
+        best = torch.linalg.vector_norm(q - goal, dim=-1).cpu().numpy()
+        stall = np.zeros(n, dtype=np.int64)
+        stuck = np.full(n, self.sampling == "always")
+        traj = [q.cpu().double().numpy()]
+        if bound is not None:
+            cost, start64, goal64 = bound
+            length, last = np.zeros(n), start64.copy()
+        pruned = np.zeros(n, dtype=bool)
+        devices = [dev] if dev.type == "cuda" else []
+        with torch.random.fork_rng(devices=devices), set_exploration_type(ExplorationType.DETERMINISTIC):
+            torch.manual_seed(self.seed)
+            for _ in range(cfg.max_steps):
+                action, sampler = self._policy.mean(q, goal)
+                if sample and stuck.any():
+                    where = torch.from_numpy(stuck).to(dev).unsqueeze(-1)
+                    action = torch.where(where, self._policy_sample(sampler, action), action)
+                near = np.zeros(n, dtype=bool)
+                if self.final_approach:
+                    near, action = self._approach_plain(q, goal, action, running)
+                a = action.to(dt)
+                a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
+                q_hat = q + cfg.alpha * a
+                if cfg.noise_std > 0:
+                    q_hat = q_hat + cfg.noise_std * torch.randn(
+                        q.shape, generator=generator, device=dev, dtype=dt
+                    )
+                rows = np.nonzero(running)[0]
+                ok = np.zeros(n, dtype=bool)
+                if exact is not None:  # the whole segment, certified: its points are valid too
+                    ok[rows] = _segments_valid(scene, q[rows], q_hat[rows], exact)
+                else:  # the move's substeps points (limits and collision)
+                    points = q[rows].unsqueeze(1) + fractions * (q_hat[rows] - q[rows]).unsqueeze(1)
+                    ok[rows] = _all_valid(scene, points.reshape(-1, dof)).reshape(len(rows), -1).all(-1)
+                q = torch.where(torch.from_numpy(ok).to(dev).unsqueeze(-1), q_hat, q)
+                dist_goal = torch.linalg.vector_norm(q - goal, dim=-1).cpu().numpy()
+                closer = dist_goal < best - 1e-3
+                best, stall = np.minimum(best, dist_goal), np.where(closer, 0, stall + 1)
+                hit = goal_reached(q, goal, cfg.goal_tolerance).cpu().numpy() & running
+                steps[running] += 1
+                running &= ~hit
+                if self.sampling == "stuck":
+                    stuck = ~ok | (stall >= self.patience)
+                stuck &= running
+                snapped |= hit & near
+                qn = q.cpu().double().numpy()
+                traj.append(np.where((~running & ~hit)[:, None], traj[-1], qn))
+                if bound is not None:
+                    moved = running & ok  # (hit rows are done: _exact_ends ends them)
+                    length[moved] += np.linalg.norm(qn[moved] - last[moved], axis=-1)
+                    last[moved] = qn[moved]
+                    hopeless = running & (length + np.linalg.norm(goal64 - last, axis=-1) > cost + 1e-9)
+                    pruned |= hopeless
+                    running &= ~hopeless
+                if not running.any():
+                    break
+        arr = np.stack(traj, 1)
+        end = steps + 1 - snapped
+        done = ~running & ~pruned
+        return [arr[i, : end[i]] if done[i] else None for i in range(n)]
+
+    def _policy_sample(self, sampler, mean: torch.Tensor) -> torch.Tensor:
+        """:meth:`_sample` on plain tensors (``sampler``: draws the policy's own sample, if any)."""
+        if self.action_noise is None and sampler is not None:
+            return sampler()
+        noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
+        return (mean + noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
+
+    def _approach_plain(
+        self, q: torch.Tensor, goal: torch.Tensor, action: torch.Tensor, running: np.ndarray
+    ) -> tuple[np.ndarray, torch.Tensor]:
+        """:meth:`_approach` on plain tensors, for the running rows."""
+        alpha = self.env_config.alpha
+        near = (torch.linalg.vector_norm(goal - q, dim=-1) <= alpha).cpu().numpy()
+        rows = np.nonzero(near & running)[0]
+        near[:] = False
+        if len(rows):
+            free = _segments_valid(self.scene, q[rows], goal[rows], self.validate_step)
+            rows = rows[free]
+            near[rows] = True
+            action = action.clone()
+            action[rows] = ((goal[rows] - q[rows]) / alpha).to(action.dtype)
+        return near, action
+
     @torch.no_grad()
     def plan(self, start: Any, goal: Any) -> PlanResult:
         """Plan B queries at once: start and goal (B, dof) or (dof,), tensors or arrays.
@@ -247,39 +370,87 @@ class PolicyPlanner:
         # the path's end points are exactly the caller's start and goal, in float64
         s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
         g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
-        candidates = self._candidates(s, g, s64, g64)
-        paths, reason = self._select(candidates, self._validate(candidates))
+        candidates, known = self._candidates(s, g, s64, g64)
+        paths, reason = self._select(candidates, self._validate_shortest(candidates, known))
         success = np.array([p is not None for p in paths])
         return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)
 
     def _candidates(
         self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray
-    ) -> list[list[np.ndarray]]:
+    ) -> tuple[list[list[np.ndarray]], dict[int, bool]]:
         """Per query, the paths to validate: the straight segment where the goal test already
         holds at the start, else every rollout that reached the goal (the mean's first, then
-        ``attempts - 1`` sampled ones), each from exactly s64[i] to exactly g64[i]."""
+        ``attempts - 1`` sampled ones), each from exactly s64[i] to exactly g64[i]; and the
+        queries whose first candidate is already validated (query -> valid).
+
+        The fast rollout validates the mean's paths first: a sampled rollout of a query whose
+        mean path is valid stops once it cannot end shorter (its length so far plus the
+        straight distance to the goal exceeds the mean path's cost), since the shortest valid
+        candidate wins anyway."""
         trivial = goal_reached(s, g, self.env_config.goal_tolerance).cpu().numpy()
         candidates: list[list[np.ndarray]] = [[] for _ in range(s.shape[0])]
+        known: dict[int, bool] = {}
         for i in np.nonzero(trivial)[0]:
             candidates[i].append(np.stack([s64[i], g64[i]]))
         todo = np.nonzero(~trivial)[0]
         if len(todo) == 0:
-            return candidates
+            return candidates, known
         idx = torch.as_tensor(todo, device=s.device)
-        rollouts = self._rollout(s[idx], g[idx], sample=False)
+        fast = self.rollout == "fast"
+        rollout = self._rollout_fast if fast else self._rollout
+        rollouts = rollout(s[idx], g[idx], sample=False)
         if self.attempts > 1:
             rep = idx.repeat(self.attempts - 1)
-            rollouts += self._rollout(s[rep], g[rep], sample=True)
+            if fast:
+                mean = [
+                    None if p is None else _exact_ends(p, s64[i], g64[i])
+                    for p, i in zip(rollouts, todo, strict=True)
+                ]
+                ok = validate_paths(self.scene, mean, self.validate_step)
+                known = {int(i): bool(v) for i, v, p in zip(todo, ok, mean, strict=True) if p is not None}
+                bound = np.array([path_cost(p) if v else np.inf for p, v in zip(mean, ok, strict=True)])
+                rollouts += self._rollout_fast(
+                    s[rep],
+                    g[rep],
+                    sample=True,
+                    bound=(np.tile(bound, self.attempts - 1), s64[rep.cpu().numpy()], g64[rep.cpu().numpy()]),
+                )
+            else:
+                rollouts += rollout(s[rep], g[rep], sample=True)
         for j, pts in enumerate(rollouts):
             if pts is not None:
                 i = int(todo[j % len(todo)])
                 candidates[i].append(_exact_ends(pts, s64[i], g64[i]))
-        return candidates
+        return candidates, known
 
-    def _validate(self, candidates: list[list[np.ndarray]]) -> list[list[bool]]:
-        """Which candidates pass validation at ``validate_step`` (one batched check for all)."""
-        flat = iter(validate_paths(self.scene, [p for c in candidates for p in c], self.validate_step))
-        return [[bool(next(flat)) for _ in c] for c in candidates]
+    def _validate_shortest(
+        self, candidates: list[list[np.ndarray]], known: dict[int, bool] | None = None
+    ) -> list[list[bool]]:
+        """Which candidates pass validation at ``validate_step``, as far as choosing needs: each
+        query's candidates in order of length (one batched check per round over all queries)
+        until one passes; the longer ones stay False, and ``_select`` picks the same path as
+        if all had been validated. ``known``: queries whose first candidate's validity is known."""
+        known = known or {}
+        valid = [[False] * len(c) for c in candidates]
+        order = [sorted(range(len(c)), key=lambda j, c=c: path_cost(c[j])) for c in candidates]
+        todo = [i for i, o in enumerate(order) if o]
+        rank = 0
+        while todo:
+            ask = [i for i in todo if not (order[i][rank] == 0 and i in known)]
+            ok = dict(
+                zip(
+                    ask,
+                    validate_paths(
+                        self.scene, [candidates[i][order[i][rank]] for i in ask], self.validate_step
+                    ),
+                    strict=True,
+                )
+            )
+            for i in todo:
+                valid[i][order[i][rank]] = bool(ok[i]) if i in ok else known[i]
+            rank += 1
+            todo = [i for i in todo if not valid[i][order[i][rank - 1]] and rank < len(order[i])]
+        return valid
 
     def _select(
         self, candidates: list[list[np.ndarray]], valid: list[list[bool]]
@@ -308,6 +479,115 @@ class PolicyPlanner:
             return path
         short = shortcut_path(self.scene, path, self.validate_step)
         return short if validate_paths(self.scene, [short], self.validate_step)[0] else path
+
+
+class _PlainPolicy:
+    """A trained actor's mean action, and a sampler of its own distribution, on plain tensors.
+
+    SAC's actor (a network giving loc and scale, then a tanh-squashed Gaussian on [-1, 1]) and
+    TD3's (a network, then tanh) are called as their networks, without TensorDicts, and an MLP
+    network layer by layer, without module calls: the same numbers as the actor's
+    deterministic output (``tests/planners/test_policy.py``). Any other actor is called
+    through a TensorDict."""
+
+    def __init__(self, actor: TensorDictModuleBase):
+        self.actor, self.kind = actor, "module"
+        first = actor.module[0] if isinstance(actor, ProbabilisticActor) else None
+        if first is not None and list(first.in_keys) == ["observation", "desired_goal"]:
+            head = actor.module[1]
+            kwargs = dict(getattr(head, "distribution_kwargs", {}) or {})
+            low, high = kwargs.get("low", -1.0), kwargs.get("high", 1.0)
+            ok = bool(torch.all(torch.as_tensor(low) == -1)) and bool(torch.all(torch.as_tensor(high) == 1))
+            if head.distribution_class is TanhNormal and ok and list(first.out_keys) == ["loc", "scale"]:
+                self.kind, self.net, self._kwargs = "sac", first.module, kwargs
+        elif isinstance(actor, TensorDictSequential) and len(actor.module) == 2:
+            body, squash = actor.module
+            if isinstance(squash, TanhModule) and list(body.in_keys) == ["observation", "desired_goal"]:
+                self.kind, self.net, self._squash = "td3", body.module, squash
+        self._layers, self._head = _mlp_layers(self.net) if self.kind != "module" else (None, None)
+        self._lim = None
+
+    def _forward(self, q: torch.Tensor, goal: torch.Tensor):
+        """The network's output, layer by layer where it is a goal-conditioned MLP."""
+        if self._layers is None:
+            return self.net(q, goal), None
+        x = self.net.inputs(q, goal)
+        for weight, bias in self._layers[:-1]:
+            x = torch.relu(torch.nn.functional.linear(x, weight, bias))
+        weight, bias = self._layers[-1]
+        return None, torch.nn.functional.linear(x, weight, bias)
+
+    def mean(self, q: torch.Tensor, goal: torch.Tensor):
+        """(the mean action (n, dof), a callable drawing the policy's own sample, or None)."""
+        if self.kind == "sac":
+            params, raw = self._forward(q, goal)
+            if params is None:  # the head (loc, scale) is applied only when a sample is drawn
+                loc = raw.chunk(2, -1)[0]
+                params = (loc, None)
+            loc = params[0]
+            if self._lim is None:
+                self._lim = 1.0 - torch.finfo(loc.dtype).resolution
+            mean = loc.tanh().clamp(-self._lim, self._lim)  # torchrl's safetanh_noeps, without autograd
+
+            def sample() -> torch.Tensor:
+                loc, scale = params if params[1] is not None else self._head(raw)
+                return TanhNormal(loc, scale, **self._kwargs).rsample()
+
+            return mean, sample
+        if self.kind == "td3":
+            params, raw = self._forward(q, goal)
+            param = raw if params is None else params
+            return self._squash(TensorDict({"param": param}, batch_size=q.shape[:1]))["action"], None
+        td = TensorDict({"observation": q, "achieved_goal": q, "desired_goal": goal}, batch_size=q.shape[:1])
+        mean = self.actor(td.clone())["action"]
+        if not isinstance(self.actor, ProbabilisticActor):
+            return mean, None
+
+        def sample() -> torch.Tensor:
+            with set_exploration_type(ExplorationType.RANDOM):
+                return self.actor(td)["action"]
+
+        return mean, sample
+
+
+def _mlp_layers(net: torch.nn.Module):
+    """((weight, bias) per Linear, the head after the MLP or None) for a GoalInput whose body is
+    an MLP of Linear and ReLU layers (optionally followed by a head); else (None, None)."""
+    from torchrl.modules import MLP
+
+    from mammrl.agents.networks import GoalInput
+
+    if not isinstance(net, GoalInput):
+        return None, None
+    body, head = net.body, None
+    if isinstance(body, torch.nn.Sequential) and not isinstance(body, MLP) and len(body) == 2:
+        body, head = body
+    if not isinstance(body, MLP):
+        return None, None
+    layers = list(body)
+    linear, relu = layers[0::2], layers[1::2]
+    if not (
+        all(isinstance(m, torch.nn.Linear) for m in linear)
+        and all(isinstance(m, torch.nn.ReLU) for m in relu)
+        and len(relu) == len(linear) - 1
+    ):
+        return None, None
+    return [(m.weight, m.bias) for m in linear], head
+
+
+def _segments_valid(scene: Scene, a: torch.Tensor, b: torch.Tensor, step: float) -> np.ndarray:
+    """``scene.segment_valid`` (certified) of finite (n, dof) tensors, as a bool array,
+    straight to the compiled checker on a CPU."""
+    if scene.use_compiled:
+        return scene.compiled.segment_valid(a.double().numpy(), b.double().numpy(), step)
+    return scene.segment_valid(a, b, step).cpu().numpy()
+
+
+def _all_valid(scene: Scene, q: torch.Tensor) -> np.ndarray:
+    """bool (B,) array: each configuration inside the limits and free (compiled on a CPU)."""
+    if scene.use_compiled:
+        return scene.compiled.is_valid(q.double().cpu().numpy())
+    return scene.is_valid(q).cpu().numpy()
 
 
 def _exact_ends(points: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:

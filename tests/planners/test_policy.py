@@ -533,3 +533,70 @@ def test_training_evaluation_adds_the_paper_procedure_only_when_it_differs(scene
     metrics = evaluate(p, qs)
     assert {"eval/success_rate_deterministic", "eval/path_cost_deterministic"} <= set(metrics)
     assert p.final_approach  # restored after the paper-procedure pass
+
+
+class StraightParam(nn.Module):
+    """TD3-like: a pre-tanh output whose tanh heads straight for the goal."""
+
+    def forward(self, q, goal):
+        return torch.atanh(((goal - q) / 0.3813).clamp(-0.999, 0.999))
+
+
+def straight_td3_actor():
+    from tensordict.nn import TensorDictSequential
+    from torchrl.data import Bounded
+    from torchrl.modules import TanhModule
+
+    body = TensorDictModule(StraightParam(), in_keys=["observation", "desired_goal"], out_keys=["param"])
+    spec = Bounded(low=-1.0, high=1.0, shape=(6,))
+    return TensorDictSequential(body, TanhModule(in_keys=["param"], out_keys=["action"], spec=spec))
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_plain_policy_gives_the_actors_deterministic_action(scene, kind):
+    """The fast rollout's actor call: the same numbers as the TorchRL actor, saturated ones too."""
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from mammrl.agents.networks import NetworkConfig, make_deterministic_actor, make_stochastic_actor
+    from mammrl.envs import MAMEnv
+    from mammrl.planners.policy import _PlainPolicy
+
+    make = make_stochastic_actor if kind == "sac" else make_deterministic_actor
+    actor = make(scene, 0.3813, NetworkConfig(), MAMEnv(scene, 1).action_spec)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.mul_(20.0)  # drive many outputs into tanh's flat ends
+    plain = _PlainPolicy(actor)
+    assert plain.kind == kind
+    g = torch.Generator().manual_seed(3)
+    q, goal = scene.sample_uniform(64, g), scene.sample_uniform(64, g)
+    td = TensorDict({"observation": q, "achieved_goal": q, "desired_goal": goal}, batch_size=[64])
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        expected = actor(td)["action"]
+        got = plain.mean(q, goal)[0]
+    assert torch.equal(got, expected) and (expected.abs() > 0.999).any()
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.002])
+@pytest.mark.parametrize("actor", ["sac", "td3"])
+@pytest.mark.parametrize("procedure", ["paper", "evaluation"])
+def test_fast_rollout_plans_the_env_rollouts_paths(scene, noise_std, actor, procedure):
+    """The plain-tensor rollout and the TorchRL environment's give the same paths: the same
+    moves refused, the same noise, the same samples while stuck."""
+    cfg = EnvConfig.from_file(noise_std=noise_std)
+    module = noisy_straight_actor(0.5) if actor == "sac" else straight_td3_actor()
+    options = (
+        {"attempts": 1}
+        if procedure == "paper"
+        else {"attempts": 4, "final_approach": True, "exact_moves": True, "action_noise": 0.3}
+    )
+    qs = make_query_set(scene, 40, seed=5, min_distance=cfg.goal_tolerance)
+    fast = PolicyPlanner(module, scene, cfg, rollout="fast", **options).plan(qs.start, qs.goal)
+    env = PolicyPlanner(module, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal)
+    assert fast.success.tolist() == env.success.tolist()
+    assert 0 < fast.success.mean() < 1  # the bar blocks some straight lines
+    for a, b in zip(fast.paths, env.paths, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.shape == b.shape and np.allclose(a, b, atol=1e-6)
