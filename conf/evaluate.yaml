@@ -28,6 +28,11 @@ reference:                # near-optimal: straight segment, else dense PRM* + sh
   enabled: true
   n_samples: 35000
   seed: 0
+ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row named ompl_<planner>
+  planners: []            # some of rrt_connect, prm_star, bit_star
+  time_limit: null        # seconds per query; null: each planner's default (rrt_connect 1, the others 0.1)
+  simplify: true          # OMPL's path simplification
+  seed: 0
 cache_dir: outputs/prm_cache
 queries:
   num: 100                # as in the paper; drawn from the evaluation stream of the seed

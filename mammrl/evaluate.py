@@ -64,6 +64,13 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         planners["prm"] = make_prm(scene, cfg.prm, cfg.cache_dir)
     if cfg.reference.enabled:
         planners["reference"] = make_reference(scene, cfg.reference, cfg.cache_dir)
+    for name in cfg.ompl.planners or []:
+        from mammrl.planners.ompl import make_ompl
+
+        section = {k: v for k, v in cfg.ompl.items() if k != "planners"}
+        planners[f"ompl_{name}"] = make_ompl(
+            scene, {**section, "planner": name, "validate_step": float(cfg.validate_step)}, "ompl"
+        )
     if not planners:
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"

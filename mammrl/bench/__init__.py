@@ -10,6 +10,7 @@ from mammrl.cli import dispatch
 BENCHMARKS = {
     "collision": "mammrl.bench.collision",
     "env": "mammrl.bench.env",
+    "latency": "mammrl.bench.latency",
     "learning": "mammrl.bench.learning",
     "planner": "mammrl.bench.planner",
     "prm": "mammrl.bench.prm",

@@ -214,3 +214,25 @@ def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys):
     assert out["prm", "segments"]["paths"] == len(paths)
     durations = [retime(scene, p, method="segments").duration for p in paths]
     assert out["prm", "segments"]["execution_s"] == pytest.approx(np.mean(durations))
+
+
+def test_latency_benchmark_times_every_planner(tmp_path, capsys):
+    from mammrl.bench import latency
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path / "run"
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    figures = latency.run(
+        str(run), queries=4, single=3, baseline_single=2, n_samples=600,
+        cache_dir=str(tmp_path / "cache"), ompl_time_limit=0.05,
+    )  # fmt: skip
+    out = capsys.readouterr().out
+    rows = [f"learned, {p}, {r}" for p in ("paper", "evaluation") for r in ("fast", "env")]
+    rows += ["prm", "reference", "ompl rrt_connect", "ompl prm_star", "ompl bit_star"]
+    for name in rows:
+        assert f"| {name} |" in out and figures[name]["median_ms"] > 0
+    assert figures["prm"]["success"] == 1.0 and figures["ompl rrt_connect"]["batched_ms"] is None
+    assert figures["checker_us"]["compiled (numba)"] > 0
+    assert "validate a reference path at 0.01 rad, certified" in out
+    assert "- one query, median <= 3 ms:" in out and "- checker <= 20 us at batch 1:" in out

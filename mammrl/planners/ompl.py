@@ -1,0 +1,154 @@
+"""OMPL's planners (the ``ompl`` package, Python bindings of OMPL 2) as baselines.
+
+Each query is one OMPL problem in the scene's joint space (a ``RealVectorStateSpace`` with
+the joint limits): the state validity checker is the scene's compiled single-configuration
+check, the motion validator its certified segment check at ``validate_step`` (the spacing
+every path is validated at), so OMPL plans under the same rules as every other planner.
+The planner runs until it has a solution (RRT-Connect) or until ``time_limit`` seconds
+(the asymptotically optimal ones, which keep improving); OMPL's path simplification then
+shortens the path. A query without an exact solution in the time limit is a failure with
+its reason, never an error. OMPL's random generator takes one seed per process, before its
+first use (``seed``, the first planner's): a process's plans are reproducible.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from mammrl.envs import check_queries
+from mammrl.planners.result import PlanResult, path_costs
+from mammrl.scene import Scene
+from mammrl.validation import as_batch
+
+__all__ = ["OMPL_PLANNERS", "OMPLParams", "OMPLPlanner", "make_ompl"]
+
+_SEEDED = False  # OMPL's generator is seeded once per process
+
+#: name in configs -> (OMPL class, time limit per query in seconds by default)
+OMPL_PLANNERS: dict[str, tuple[str, float]] = {
+    "rrt_connect": ("RRTConnect", 1.0),
+    "prm_star": ("PRMstar", 0.1),
+    "bit_star": ("BITstar", 0.1),
+}
+
+
+def _import_ompl():
+    try:
+        from ompl import base, geometric, util
+    except ImportError as e:  # pragma: no cover - ompl installs on the supported platforms
+        raise ImportError(
+            "the OMPL baselines need the 'ompl' package (Python bindings of OMPL 2): pip install ompl"
+        ) from e
+    return base, geometric, util
+
+
+@dataclass(frozen=True)
+class OMPLParams:
+    planner: str = "rrt_connect"
+    time_limit: float | None = None  # seconds per query; None: the planner's default above
+    simplify: bool = True
+    validate_step: float = 0.01
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.planner not in OMPL_PLANNERS:
+            raise ValueError(f"planner={self.planner!r} is unknown; expected one of {list(OMPL_PLANNERS)}")
+        t = self.time_limit
+        if t is not None and not (isinstance(t, int | float) and not isinstance(t, bool) and t > 0):
+            raise ValueError(f"time_limit={t!r} is invalid; expected null or a positive number of seconds")
+        if not (isinstance(self.validate_step, int | float) and self.validate_step > 0):
+            raise ValueError(f"validate_step={self.validate_step!r} is invalid; expected a positive number")
+
+    @property
+    def seconds(self) -> float:
+        return OMPL_PLANNERS[self.planner][1] if self.time_limit is None else float(self.time_limit)
+
+
+class OMPLPlanner:
+    """``OMPLPlanner(scene, planner="rrt_connect").plan(start, goal)``: one OMPL problem per query."""
+
+    def __init__(self, scene: Scene, **params: Any):
+        self.params = OMPLParams(**params)
+        self.scene = scene
+        self._base, self._geometric, util = _import_ompl()
+        util.setLogLevel(util.LogLevel.LOG_WARN)
+        global _SEEDED
+        if not _SEEDED:
+            util.RNG.setSeed(self.params.seed + 1)  # OMPL refuses 0
+            _SEEDED = True
+
+    def _setup(self):
+        ob, og = self._base, self._geometric
+        dof, scene, step = self.scene.dof, self.scene, self.params.validate_step
+        space = ob.RealVectorStateSpace(dof)
+        bounds = ob.RealVectorBounds(dof)
+        for j in range(dof):
+            bounds.setLow(j, float(scene.joint_low[j]))
+            bounds.setHigh(j, float(scene.joint_high[j]))
+        space.setBounds(bounds)
+        setup = og.SimpleSetup(space)
+        checker = scene.compiled
+
+        def state(s) -> np.ndarray:
+            return np.array(s[0:dof], dtype=np.float64)
+
+        setup.setStateValidityChecker(lambda s: bool(checker.is_valid(state(s))))
+
+        class Motion(ob.MotionValidator):
+            def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
+                return bool(checker.segment_valid(state(s1), state(s2), step))
+
+        si = setup.getSpaceInformation()
+        motion = Motion(si)
+        si.setMotionValidator(motion)
+        planner = getattr(og, OMPL_PLANNERS[self.params.planner][0])(si)
+        setup.setPlanner(planner)
+        return setup, space, state, motion
+
+    def plan(self, start: Any, goal: Any) -> PlanResult:
+        """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each."""
+        t0 = time.perf_counter()
+        check_queries(self.scene, start, goal, 0.0, source="plan")
+        s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
+        g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+        paths: list[np.ndarray | None] = []
+        reason: list[str] = []
+        for a, b in zip(s64, g64, strict=True):
+            setup, space, state, motion = self._setup()  # a fresh problem: no state kept between queries
+            st, gl = space.allocState(), space.allocState()
+            for j in range(self.scene.dof):
+                st[j], gl[j] = float(a[j]), float(b[j])
+            setup.setStartAndGoalStates(st, gl)
+            setup.solve(self.params.seconds)
+            if not setup.haveExactSolutionPath():
+                paths.append(None)
+                reason.append(f"{self.params.planner}: no exact solution in {self.params.seconds:g} s")
+                continue
+            if self.params.simplify:
+                setup.simplifySolution()
+            path = setup.getSolutionPath()
+            paths.append(np.array([state(path.getState(i)) for i in range(path.getStateCount())]))
+            reason.append("")
+        success = np.array([p is not None for p in paths])
+        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)
+
+
+def make_ompl(scene: Scene, section: dict[str, Any] | None = None, name: str = "ompl") -> OMPLPlanner:
+    """An OMPL baseline from ``section`` (planner, time_limit, simplify, validate_step, seed);
+    a bad or unknown key is an error naming ``<name>.<key>``."""
+    from dataclasses import fields
+
+    given = {str(k): v for k, v in (section or {}).items() if k != "enabled"}
+    known = [f.name for f in fields(OMPLParams)]
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise ValueError(f"{name}.{unknown[0]} is unknown; expected some of {known} (and enabled)")
+    try:
+        return OMPLPlanner(scene, **given)
+    except ValueError as e:
+        raise ValueError(f"{name}.{e}") from None
