@@ -251,20 +251,28 @@ class PolicyPlanner:
         return [arr[i, : end[i]] if done[i] else None for i in range(n)]
 
     def _rollout_fast(
-        self, s: torch.Tensor, g: torch.Tensor, sample: bool, bound: tuple | None = None
-    ) -> list[np.ndarray | None]:
-        """:meth:`_rollout` on plain tensors: the same steps, noise and paths, no TensorDicts.
+        self, s: torch.Tensor, g: torch.Tensor, n_mean: int, s64: np.ndarray, g64: np.ndarray
+    ) -> tuple[list[np.ndarray | None], dict[int, bool]]:
+        """:meth:`_rollout` on plain tensors, the mean's rollout and the sampled ones in one
+        batch: rows [0, n_mean) follow the mean, the others sample (row r samples for query
+        r % n_mean). The same steps, noise and paths as two :meth:`_rollout` calls, without
+        TensorDicts: each group draws the environment's noise from its own stream, as a fresh
+        environment would, and the sampled rows draw their samples as one batch.
 
         The step is the MDP's (:class:`~mammrl.envs.MAMEnv`): the action projected on the unit
-        ball, q + alpha * a + noise from the environment's own stream, the move refused (the
-        robot stays) unless its points (or, with ``exact_moves``, the whole segment) are valid.
-        Only the rows still running are checked. ``bound`` = (cost (n,), start64, goal64): a
-        row stops, as not reached, once its path from exactly start64 so far plus the straight
-        distance to goal64 exceeds its cost (it could only end longer)."""
+        ball, q + alpha * a + noise, the move refused (the robot stays) unless its points (or,
+        with ``exact_moves``, the whole segment) are valid. Only running rows are computed.
+        When a mean row reaches the goal its path (from exactly s64, to exactly g64) is
+        validated; if valid, its query's sampled rows stop, as not reached, once their path so
+        far plus the straight distance to the goal exceeds its cost (they could only end
+        longer). Returns the waypoints per row (None: not reached) and the validity of each
+        mean row's path that was validated (row -> valid)."""
         cfg, scene = self.env_config, self.scene
         n, dof = s.shape
         dev, dt = s.device, scene.dtype
-        generator = stream_generator(self.seed, Stream.TRAIN, dev)  # MAMEnv.set_seed(seed)
+        sampled = np.arange(n) >= n_mean
+        groups = [grp for grp in (~sampled, sampled) if grp.any()]
+        generators = [stream_generator(self.seed, Stream.TRAIN, dev) for _ in groups]  # MAMEnv.set_seed
         fractions = (torch.arange(1, cfg.substeps + 1, dtype=dt, device=dev) / cfg.substeps).view(1, -1, 1)
         exact = None
         if self.exact_moves:
@@ -277,20 +285,30 @@ class PolicyPlanner:
         # the bookkeeping in numpy (the same float32 numbers as the environment's torch ops)
         best = torch.linalg.vector_norm(q - goal, dim=-1).cpu().numpy()
         stall = np.zeros(n, dtype=np.int64)
-        stuck = np.full(n, self.sampling == "always")
+        stuck = np.full(n, self.sampling == "always") & sampled
         traj = [q.cpu().double().numpy()]
-        if bound is not None:
-            cost, start64, goal64 = bound
-            length, last = np.zeros(n), start64.copy()
+        cost = np.full(n, np.inf)  # per sampled row: its query's validated mean cost
+        length, last = np.zeros(n), s64.copy()
         pruned = np.zeros(n, dtype=bool)
+        known: dict[int, bool] = {}
         devices = [dev] if dev.type == "cuda" else []
         with torch.random.fork_rng(devices=devices), set_exploration_type(ExplorationType.DETERMINISTIC):
             torch.manual_seed(self.seed)
             for _ in range(cfg.max_steps):
-                action, sampler = self._policy.mean(q, goal)
-                if sample and stuck.any():
-                    where = torch.from_numpy(stuck).to(dev).unsqueeze(-1)
-                    action = torch.where(where, self._policy_sample(sampler, action), action)
+                # the network sees the running rows only (any actor that is not SAC's or TD3's: all)
+                rows = np.nonzero(running)[0] if self._policy.row_wise else np.arange(n)
+                idx = torch.from_numpy(rows).to(dev)
+                mean, sampler = self._policy.mean(q[idx], goal[idx])
+                if stuck.any():  # drawn as the sampled rollout draws: for all its rows
+                    srows = np.nonzero(sampled[rows])[0]
+                    share = torch.from_numpy(rows[srows] - n_mean).to(dev)
+                    at = torch.from_numpy(srows).to(dev)
+                    drawn = self._policy_sample(sampler, mean, n - n_mean, share, at)
+                    where = torch.from_numpy(stuck[rows[srows]]).to(dev).unsqueeze(-1)
+                    mean = mean.clone()
+                    mean[at] = torch.where(where, drawn, mean[at])
+                action = torch.zeros((n, dof), dtype=mean.dtype, device=dev)
+                action[idx] = mean
                 near = np.zeros(n, dtype=bool)
                 if self.final_approach:
                     near, action = self._approach_plain(q, goal, action, running)
@@ -298,9 +316,12 @@ class PolicyPlanner:
                 a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
                 q_hat = q + cfg.alpha * a
                 if cfg.noise_std > 0:
-                    q_hat = q_hat + cfg.noise_std * torch.randn(
-                        q.shape, generator=generator, device=dev, dtype=dt
-                    )
+                    noise = torch.zeros_like(q_hat)
+                    for group, generator in zip(groups, generators, strict=True):
+                        if (running & group).any():  # a rollout whose rows are all done stops drawing
+                            at = torch.from_numpy(np.nonzero(group)[0]).to(dev)
+                            noise[at] = torch.randn((len(at), dof), generator=generator, device=dev, dtype=dt)
+                    q_hat = q_hat + cfg.noise_std * noise
                 rows = np.nonzero(running)[0]
                 ok = np.zeros(n, dtype=bool)
                 if exact is not None:  # the whole segment, certified: its points are valid too
@@ -316,31 +337,42 @@ class PolicyPlanner:
                 steps[running] += 1
                 running &= ~hit
                 if self.sampling == "stuck":
-                    stuck = ~ok | (stall >= self.patience)
+                    stuck = (~ok | (stall >= self.patience)) & sampled
                 stuck &= running
                 snapped |= hit & near
                 qn = q.cpu().double().numpy()
                 traj.append(np.where((~running & ~hit)[:, None], traj[-1], qn))
-                if bound is not None:
-                    moved = running & ok  # (hit rows are done: _exact_ends ends them)
-                    length[moved] += np.linalg.norm(qn[moved] - last[moved], axis=-1)
-                    last[moved] = qn[moved]
-                    hopeless = running & (length + np.linalg.norm(goal64 - last, axis=-1) > cost + 1e-9)
-                    pruned |= hopeless
-                    running &= ~hopeless
+                finished = np.nonzero(hit & ~sampled)[0]
+                if len(finished) and n > n_mean:  # bound the sampled rows of those queries
+                    paths = [_exact_ends(_points(traj, r, steps, snapped), s64[r], g64[r]) for r in finished]
+                    valid = validate_paths(scene, paths, self.validate_step)
+                    for r, v, path in zip(finished, valid, paths, strict=True):
+                        known[int(r)] = bool(v)
+                        if v:
+                            cost[n_mean + r :: n_mean] = path_cost(path)
+                moved = running & ok & sampled  # (hit rows are done: _exact_ends ends them)
+                length[moved] += np.linalg.norm(qn[moved] - last[moved], axis=-1)
+                last[moved] = qn[moved]
+                hopeless = running & (length + np.linalg.norm(g64 - last, axis=-1) > cost + 1e-9)
+                pruned |= hopeless
+                running &= ~hopeless
                 if not running.any():
                     break
-        arr = np.stack(traj, 1)
-        end = steps + 1 - snapped
         done = ~running & ~pruned
-        return [arr[i, : end[i]] if done[i] else None for i in range(n)]
+        return [_points(traj, i, steps, snapped) if done[i] else None for i in range(n)], known
 
-    def _policy_sample(self, sampler, mean: torch.Tensor) -> torch.Tensor:
-        """:meth:`_sample` on plain tensors (``sampler``: draws the policy's own sample, if any)."""
+    def _policy_sample(
+        self, sampler, mean: torch.Tensor, n: int, share: torch.Tensor, at: torch.Tensor
+    ) -> torch.Tensor:
+        """:meth:`_sample` on plain tensors for the network batch's rows ``at`` (``mean``: the
+        batch's mean actions; ``sampler``: draws the policy's own sample, if any), which are
+        rows ``share`` of the n sampled rollouts. The draws are those of all n, as the
+        environment's rollout makes them, so that both give the same paths."""
         if self.action_noise is None and sampler is not None:
-            return sampler()
+            return sampler(n, share, at)
         noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
-        return (mean + noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
+        eps = torch.randn((n, mean.shape[-1]), dtype=mean.dtype, device=mean.device)[share]
+        return (mean[at] + noise * eps).clamp(-1.0, 1.0)
 
     def _approach_plain(
         self, q: torch.Tensor, goal: torch.Tensor, action: torch.Tensor, running: np.ndarray
@@ -383,10 +415,9 @@ class PolicyPlanner:
         ``attempts - 1`` sampled ones), each from exactly s64[i] to exactly g64[i]; and the
         queries whose first candidate is already validated (query -> valid).
 
-        The fast rollout validates the mean's paths first: a sampled rollout of a query whose
-        mean path is valid stops once it cannot end shorter (its length so far plus the
-        straight distance to the goal exceeds the mean path's cost), since the shortest valid
-        candidate wins anyway."""
+        The fast rollout runs all of them as one batch and validates each mean path as it
+        reaches the goal: a sampled rollout of a query whose mean path is valid stops once it
+        cannot end shorter, since the shortest valid candidate wins anyway."""
         trivial = goal_reached(s, g, self.env_config.goal_tolerance).cpu().numpy()
         candidates: list[list[np.ndarray]] = [[] for _ in range(s.shape[0])]
         known: dict[int, bool] = {}
@@ -396,27 +427,15 @@ class PolicyPlanner:
         if len(todo) == 0:
             return candidates, known
         idx = torch.as_tensor(todo, device=s.device)
-        fast = self.rollout == "fast"
-        rollout = self._rollout_fast if fast else self._rollout
-        rollouts = rollout(s[idx], g[idx], sample=False)
-        if self.attempts > 1:
-            rep = idx.repeat(self.attempts - 1)
-            if fast:
-                mean = [
-                    None if p is None else _exact_ends(p, s64[i], g64[i])
-                    for p, i in zip(rollouts, todo, strict=True)
-                ]
-                ok = validate_paths(self.scene, mean, self.validate_step)
-                known = {int(i): bool(v) for i, v, p in zip(todo, ok, mean, strict=True) if p is not None}
-                bound = np.array([path_cost(p) if v else np.inf for p, v in zip(mean, ok, strict=True)])
-                rollouts += self._rollout_fast(
-                    s[rep],
-                    g[rep],
-                    sample=True,
-                    bound=(np.tile(bound, self.attempts - 1), s64[rep.cpu().numpy()], g64[rep.cpu().numpy()]),
-                )
-            else:
-                rollouts += rollout(s[rep], g[rep], sample=True)
+        rep = idx.repeat(self.attempts)  # the mean's rollout, then attempts - 1 sampled ones
+        if self.rollout == "fast":
+            rows = rep.cpu().numpy()
+            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows])
+            known = {int(todo[r]): v for r, v in done.items()}
+        else:
+            rollouts = self._rollout(s[idx], g[idx], sample=False)
+            if self.attempts > 1:
+                rollouts += self._rollout(s[rep[len(todo) :]], g[rep[len(todo) :]], sample=True)
         for j, pts in enumerate(rollouts):
             if pts is not None:
                 i = int(todo[j % len(todo)])
@@ -498,6 +517,7 @@ class _PlainPolicy:
             kwargs = dict(getattr(head, "distribution_kwargs", {}) or {})
             low, high = kwargs.get("low", -1.0), kwargs.get("high", 1.0)
             ok = bool(torch.all(torch.as_tensor(low) == -1)) and bool(torch.all(torch.as_tensor(high) == 1))
+            ok &= set(kwargs) <= {"low", "high"}  # tanh(loc + eps * scale) exactly
             if head.distribution_class is TanhNormal and ok and list(first.out_keys) == ["loc", "scale"]:
                 self.kind, self.net, self._kwargs = "sac", first.module, kwargs
         elif isinstance(actor, TensorDictSequential) and len(actor.module) == 2:
@@ -506,6 +526,7 @@ class _PlainPolicy:
                 self.kind, self.net, self._squash = "td3", body.module, squash
         self._layers, self._head = _mlp_layers(self.net) if self.kind != "module" else (None, None)
         self._lim = None
+        self.row_wise = self.kind != "module"  # a row's actions do not depend on the other rows
 
     def _forward(self, q: torch.Tensor, goal: torch.Tensor):
         """The network's output, layer by layer where it is a goal-conditioned MLP."""
@@ -529,9 +550,12 @@ class _PlainPolicy:
                 self._lim = 1.0 - torch.finfo(loc.dtype).resolution
             mean = loc.tanh().clamp(-self._lim, self._lim)  # torchrl's safetanh_noeps, without autograd
 
-            def sample() -> torch.Tensor:
+            def sample(n: int, share: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+                """TanhNormal(loc, scale).rsample() of the batch's rows ``at``: tanh(loc +
+                eps * scale), eps their ``share`` of n x dof standard normal draws."""
                 loc, scale = params if params[1] is not None else self._head(raw)
-                return TanhNormal(loc, scale, **self._kwargs).rsample()
+                eps = torch.randn((n, loc.shape[-1]), dtype=loc.dtype, device=loc.device)[share]
+                return (loc[at] + eps * scale[at]).tanh().clamp(-self._lim, self._lim)
 
             return mean, sample
         if self.kind == "td3":
@@ -543,9 +567,11 @@ class _PlainPolicy:
         if not isinstance(self.actor, ProbabilisticActor):
             return mean, None
 
-        def sample() -> torch.Tensor:
+        def sample(n: int, share: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+            """The actor's own samples, drawn for the last n rows of the batch (every row is
+            computed: see row_wise), as the sampled rollout draws them."""
             with set_exploration_type(ExplorationType.RANDOM):
-                return self.actor(td)["action"]
+                return self.actor(td[len(td) - n :])["action"][share]
 
         return mean, sample
 
@@ -573,6 +599,12 @@ def _mlp_layers(net: torch.nn.Module):
     ):
         return None, None
     return [(m.weight, m.bias) for m in linear], head
+
+
+def _points(traj: list[np.ndarray], row: int, steps: np.ndarray, snapped: np.ndarray) -> np.ndarray:
+    """A finished row's waypoints up to the goal test; a final-approach step was commanded to
+    the exact goal, which the path appends, so the noisy point it measured is dropped."""
+    return np.stack([t[row] for t in traj[: steps[row] + 1 - snapped[row]]])
 
 
 def _segments_valid(scene: Scene, a: torch.Tensor, b: torch.Tensor, step: float) -> np.ndarray:
