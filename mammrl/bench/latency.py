@@ -147,7 +147,7 @@ def _checker_rows(scene, paths, figures: dict) -> None:
     figures["checker_us"] = {k: v * 1e6 for k, v in per.items()}
     rows = [[name, f"{t * 1e6:.1f}"] for name, t in per.items()]
     good = [p for p in paths if p is not None][:100]
-    for certified in (True, False):
+    for certified in (True, False) if good else ():
         label = "certified" if certified else "points only"
         t = median_time(lambda c=certified: _validate(scene, good, c), 3, cpu) / len(good)
         figures[f"validate_ms_{'certified' if certified else 'points'}"] = t * 1e3

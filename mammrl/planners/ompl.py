@@ -7,12 +7,14 @@ every path is validated at), so OMPL plans under the same rules as every other p
 The planner runs until it has a solution (RRT-Connect) or until ``time_limit`` seconds
 (the asymptotically optimal ones, which keep improving); OMPL's path simplification then
 shortens the path. A query without an exact solution in the time limit is a failure with
-its reason, never an error. OMPL's random generator takes one seed per process, before its
+its reason, never an error; a start or goal outside the limits or in collision is an error,
+as for every planner. OMPL's random generator takes one seed per process, before its
 first use (``seed``, the first planner's): a process's plans are reproducible.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -58,10 +60,15 @@ class OMPLParams:
     def __post_init__(self):
         if self.planner not in OMPL_PLANNERS:
             raise ValueError(f"planner={self.planner!r} is unknown; expected one of {list(OMPL_PLANNERS)}")
-        t = self.time_limit
-        if t is not None and not (isinstance(t, int | float) and not isinstance(t, bool) and t > 0):
-            raise ValueError(f"time_limit={t!r} is invalid; expected null or a positive number of seconds")
-        if not (isinstance(self.validate_step, int | float) and self.validate_step > 0):
+
+        def positive(x) -> bool:
+            return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+        if self.time_limit is not None and not positive(self.time_limit):
+            raise ValueError(
+                f"time_limit={self.time_limit!r} is invalid; expected null or a positive number of seconds"
+            )
+        if not positive(self.validate_step):
             raise ValueError(f"validate_step={self.validate_step!r} is invalid; expected a positive number")
 
     @property

@@ -28,8 +28,9 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
   rather than at its ``substeps`` points, so a move that clips an obstacle between two
   points is refused during the rollout (the robot stays) instead of failing validation.
 
-Sampled rollouts draw from torch's generator seeded by ``seed`` inside ``fork_rng``: a plan
-is reproducible, and the global random state is left as it was.
+Sampled rollouts draw from torch's generator seeded by ``seed`` inside ``fork_rng``, a
+sample for every row at every step (used only where the row samples): a plan is
+reproducible, and the global random state is left as it was.
 
 Rollouts run on plain tensors (``rollout="fast"``, the default): the actor's network without
 TensorDicts, the MDP's step rules of :class:`~mammrl.envs.MAMEnv` with the same noise
@@ -222,7 +223,9 @@ class PolicyPlanner:
         with torch.random.fork_rng(devices=devices), set_exploration_type(ExplorationType.DETERMINISTIC):
             torch.manual_seed(self.seed)
             for _ in range(self.env_config.max_steps):
-                obs = td.clone() if sample and stuck.any() else None
+                # a sampled rollout draws its samples at every step (used where stuck), so that
+                # the draws do not depend on which rows are stuck (the fast rollout stops rows)
+                obs = td.clone() if sample else None
                 td = self.actor(td)
                 if obs is not None:
                     mean = td["action"]
@@ -299,7 +302,7 @@ class PolicyPlanner:
                 rows = np.nonzero(running)[0] if self._policy.row_wise else np.arange(n)
                 idx = torch.from_numpy(rows).to(dev)
                 mean, sampler = self._policy.mean(q[idx], goal[idx])
-                if stuck.any():  # drawn as the sampled rollout draws: for all its rows
+                if n > n_mean and (running & sampled).any():  # drawn at every step, as _rollout draws
                     srows = np.nonzero(sampled[rows])[0]
                     share = torch.from_numpy(rows[srows] - n_mean).to(dev)
                     at = torch.from_numpy(srows).to(dev)

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from mammrl.scene.kinematics import axis_alignment
-from mammrl.scene.scene import MAX_SWEEP_MARGIN, Scene
+from mammrl.scene.scene import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, Scene
 from mammrl.scene.spec import BASE_FRAME
 
 __all__ = ["CompiledChecker"]
@@ -177,7 +177,7 @@ def _point_at(a, b, t, q):
 
 
 @numba.njit(cache=True)
-def _segments(q0, q1, max_step, certified, cap, lever, low, high, geo, half, pa, pb, eps, out):
+def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, out):
     """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
     or the evenly spaced points coarse to fine; each stops at its first failure."""
     f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
@@ -211,7 +211,7 @@ def _segments(q0, q1, max_step, certified, cap, lever, low, high, geo, half, pa,
                 width = t1 - t0
                 most = 0.0
                 for k in range(nb):
-                    margin[k] = sweep[k] * (width / 2)
+                    margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
                     most = max(most, margin[k])
                 if most <= cap:
                     _point_at(a, b, (t0 + t1) / 2, q)
@@ -237,6 +237,9 @@ def _segments(q0, q1, max_step, certified, cap, lever, low, high, geo, half, pa,
                     if width * length <= max_step:
                         ok = False
                         break
+                if top + 2 >= stack.shape[0]:  # deeper than any float resolution needs: refuse
+                    ok = False
+                    break
                 half_t = (t0 + t1) / 2
                 stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
                 stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
@@ -402,7 +405,7 @@ class CompiledChecker:
         pairs = self._certified_pairs if certified else self._pairs
         out = np.empty(len(a), dtype=bool)
         _segments(
-            a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, self._lever,
+            a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, ROUNDING_MARGIN, self._lever,
             self._low, self._high, self._geo, self._half, *pairs, self._eps, out,
         )  # fmt: skip
         return out if batched else bool(out[0])

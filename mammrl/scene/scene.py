@@ -37,6 +37,8 @@ _BROAD_MARGIN = 1e-5  # metres; keeps the broad phase conservative against the S
 #: metres: the most a certified segment check inflates a box by; an interval whose boxes would
 #: need more is halved first (the pairs such a check tests are chosen for this margin)
 MAX_SWEEP_MARGIN = 0.05
+#: metres added to every certified inflation: covers the rounding of float32 kinematics
+ROUNDING_MARGIN = 1e-6
 #: configurations up to which ``is_valid`` takes the compiled checker (beyond, the batched kernel)
 _COMPILED_BATCH = 32
 
@@ -75,7 +77,12 @@ class Scene:
     ):
         self.spec, self.name = spec, spec.name
         # segment checks, and point checks of a few configurations, run compiled on a CPU
-        self.use_compiled = torch.device(device).type == "cpu" if compiled is None else bool(compiled)
+        cpu = torch.device(device).type == "cpu"
+        if compiled and not cpu:
+            raise ValueError(
+                f"compiled=True needs a CPU scene (the compiled checker runs on the CPU), got {device}"
+            )
+        self.use_compiled = cpu if compiled is None else bool(compiled)
         self._compiled = None
         self.device, self.dtype = torch.device(device), dtype
         # Small chunks keep the batch-last temporaries in cache on a CPU; a GPU wants big ones.
@@ -124,7 +131,7 @@ class Scene:
         # conservative (an overlap of the inflated AABBs is called a collision).
         #: the pairs a certified segment check tests
         self.certified_pairs = self._live_pairs(lo, hi, 2 * math.sqrt(3) * MAX_SWEEP_MARGIN)
-        self._certified = self._pair_lists(self.certified_pairs)
+        self._certified = self._pair_lists(self.certified_pairs, aabb_decided=False)
         moving = [self.spec.box_offsets()[arm] + k for arm, k in self.kinematics.moving_boxes]
         #: (K_arm, dof): metres per radian a point of each arm box can travel (bounds.lever_arms)
         self.lever_arms = torch.tensor(lever_arms(spec), dtype=dtype, device=self.device)
@@ -138,12 +145,16 @@ class Scene:
             and self._can_touch(a, b, lo, hi, margin)
         ]
 
-    def _pair_lists(self, live: list[tuple[int, int]]) -> _Pairs:
+    def _pair_lists(self, live: list[tuple[int, int]], aabb_decided: bool = True) -> _Pairs:
+        """The kernel's pair lists; ``aabb_decided=False`` leaves every pair to the SAT (an
+        inflated box can reach past the footprint that made an AABB overlap decisive)."""
+
         def index(pairs, k):
             return torch.tensor([p[k] for p in pairs], dtype=torch.long, device=self.device)
 
-        aabb = self._internal_pairs([p for p in live if p in self.aabb_exact_pairs])
-        sat = self._internal_pairs([p for p in live if p not in self.aabb_exact_pairs])
+        decided = self.aabb_exact_pairs if aabb_decided else []
+        aabb = self._internal_pairs([p for p in live if p in decided])
+        sat = self._internal_pairs([p for p in live if p not in decided])
         return _Pairs(index(sat, 0), index(sat, 1), index(aabb, 0), index(aabb, 1))
 
     def _init_hot_path(self) -> None:
@@ -376,7 +387,7 @@ class Scene:
         t1 = torch.ones_like(t0)
         while seg.numel():
             width = t1 - t0
-            margin = sweep[seg] * (width / 2).unsqueeze(-1)
+            margin = sweep[seg] * (width / 2).unsqueeze(-1) + ROUNDING_MARGIN
             check = margin.amax(-1) <= MAX_SWEEP_MARGIN
             free = torch.zeros_like(check)
             rows = torch.nonzero(check).flatten()

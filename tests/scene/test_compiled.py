@@ -66,3 +66,11 @@ def test_a_cpu_scene_dispatches_to_the_compiled_checker():
     assert got.dtype == torch.bool and got.shape == (200,)
     assert (got != torch_scene.segment_valid(q0, q1, 0.05)).sum() <= 1  # float64 against float32
     assert torch.equal(scene.is_valid(q0[:5]), torch_scene.is_valid(q0[:5]))
+
+
+def test_the_compiled_checker_needs_a_cpu_scene():
+    from mammrl.scene import load_scene_spec
+    from mammrl.scene.scene import Scene
+
+    with pytest.raises(ValueError, match="compiled=True needs a CPU scene"):
+        Scene(load_scene_spec("dual_arm"), device="cuda", compiled=True)
