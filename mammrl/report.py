@@ -63,10 +63,15 @@ EVALUATION = {
     "prm": ("cost % of PRM", ".1f", False),
     "reference": ("cost % of reference", ".1f", False),
     "roughness": ("roughness", ".4g", False),
+    "common_prm": ("% of PRM, same queries", ".1f", False),
+    "common_roughness": ("roughness, same queries", ".4g", False),
     "time_ms": ("planning ms/query", ".2f", False),
 }
 #: the metrics whose probability of improvement is reported, per section
-IMPROVEMENT = {"training": ("success", "cost"), "evaluation": ("success", "prm", "reference", "roughness")}
+IMPROVEMENT = {
+    "training": ("success", "cost"),
+    "evaluation": ("success", "prm", "reference", "roughness", "common_prm", "common_roughness"),
+}
 
 
 def _finite(values: list[float]) -> np.ndarray:
@@ -169,25 +174,33 @@ def _read_planner(path: Path) -> dict[str, np.ndarray]:
 
 
 def evaluation_metrics(
-    planner: dict[str, np.ndarray], prm: dict[str, np.ndarray], reference: dict[str, np.ndarray] | None
+    planner: dict[str, np.ndarray],
+    prm: dict[str, np.ndarray],
+    reference: dict[str, np.ndarray] | None,
+    common: np.ndarray | None = None,
 ) -> dict[str, float]:
     """One planner's figures in one evaluation: success and median planning time over all
     queries; cost, roughness and cost as % of PRM's and of the reference's (ratio of the
-    means) over the queries this planner, PRM and the reference all solved."""
+    means) over the queries this planner, PRM and the reference all solved; and cost as %
+    of PRM's and roughness over ``common`` (bool, the queries every planner of the
+    evaluation solved: the same queries for every row)."""
     rows = planner["success"] & prm["success"]
     if reference is not None:
         rows &= reference["success"]
 
-    def mean(x: np.ndarray) -> float:
-        return float(np.mean(x[rows])) if rows.any() else math.nan
+    def mean(x: np.ndarray, on: np.ndarray) -> float:
+        return float(np.mean(x[on])) if on.any() else math.nan
 
-    cost = mean(planner["cost"])
+    cost = mean(planner["cost"], rows)
+    common = rows if common is None else common
     return {
         "success": float(np.mean(planner["success"])),
         "cost": cost,
-        "prm": 100.0 * cost / mean(prm["cost"]),
-        "reference": 100.0 * cost / mean(reference["cost"]) if reference is not None else math.nan,
-        "roughness": mean(planner["roughness"]),
+        "prm": 100.0 * cost / mean(prm["cost"], rows),
+        "reference": 100.0 * cost / mean(reference["cost"], rows) if reference is not None else math.nan,
+        "roughness": mean(planner["roughness"], rows),
+        "common_prm": 100.0 * mean(planner["cost"], common) / mean(prm["cost"], common),
+        "common_roughness": mean(planner["roughness"], common),
         "time_ms": float(np.median(planner["time_s"]) * 1e3),
         "queries": float(rows.sum()),
     }
@@ -216,6 +229,7 @@ def _evaluations(sweep_dir: Path) -> dict[str, dict]:
             "procedure": _procedure(config or {}),
             "queries": len(planners["prm"]["success"]),
             "planners": planners,
+            "common": np.all([p["success"] for p in planners.values()], axis=0),
         }
     return out
 
@@ -265,7 +279,9 @@ def report(sweep_dir: Path) -> dict:
             planners = ev["planners"]
             values = g["evaluations"].setdefault(name, {k: [] for k in EVALUATION})
             row = (
-                evaluation_metrics(planners[job.name], planners["prm"], planners.get("reference"))
+                evaluation_metrics(
+                    planners[job.name], planners["prm"], planners.get("reference"), ev["common"]
+                )
                 if job.name in planners
                 else dict.fromkeys(EVALUATION, math.nan)
             )
@@ -281,8 +297,9 @@ def report(sweep_dir: Path) -> dict:
         fixed[name] = {
             "procedure": ev["procedure"],
             "queries": ev["queries"],
+            "common": ev["common"],
             "fixed": {
-                p: evaluation_metrics(cols, planners["prm"], planners.get("reference"))
+                p: evaluation_metrics(cols, planners["prm"], planners.get("reference"), ev["common"])
                 for p, cols in planners.items()
                 if p not in names
             },
@@ -386,7 +403,9 @@ def write(sweep_dir: Path, result: dict, baseline: str | None = None) -> dict[st
                 f"## Evaluation `{section}`: {ev['queries']} queries, {ev['procedure']}",
                 "",
                 "Cost, roughness and the percentages: over the queries the run, PRM and the reference "
-                "all solved (ratio of the mean costs); success and planning time: over all queries.",
+                "all solved (ratio of the mean costs); 'same queries': over the "
+                f"{int(ev['common'].sum())} queries every planner of the evaluation solved; success "
+                "and planning time: over all queries.",
                 "",
                 *_section_table(groups, section, columns),
             ]

@@ -6,13 +6,14 @@ so that a wrong shape, a non-numeric type or a NaN gets the same clear message e
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-__all__ = ["as_batch", "check_device", "read_json"]
+__all__ = ["as_batch", "check_device", "check_segments", "read_json"]
 
 
 def as_batch(
@@ -55,6 +56,16 @@ def as_batch(
         rows = torch.nonzero(~finite).flatten()[:5].tolist()
         raise ValueError(f"{name} contains NaN or inf (rows {rows}, first: {t[rows[0]].tolist()})")
     return t, batched
+
+
+def check_segments(max_step: Any, start_shape: tuple, end_shape: tuple) -> None:
+    """A segment check's arguments: a positive finite ``max_step`` and ends of one shape."""
+    if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
+    if tuple(start_shape) != tuple(end_shape):
+        raise ValueError(
+            f"q0 and q1 must have the same shape, got {tuple(start_shape)} and {tuple(end_shape)}"
+        )
 
 
 def check_device(device: Any) -> torch.device:

@@ -23,15 +23,16 @@ import numpy as np
 from mammrl.scene.kinematics import axis_alignment
 from mammrl.scene.scene import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, Scene
 from mammrl.scene.spec import BASE_FRAME
+from mammrl.validation import check_segments
 
 __all__ = ["CompiledChecker"]
 
 
 @numba.njit(cache=True, fastmath=False)
-def _boxes(
-    q, f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot, pos, rot, bc, br
-):
-    """World frames (pos, rot) and world boxes (bc, br) for configuration q."""
+def _boxes(q, geo, pos, rot, bc, br):
+    """World frames (pos, rot) and world boxes (bc, br) for configuration q (``geo``: the
+    checker's frame and box tables)."""
+    f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
     for f in range(f_parent.shape[0]):
         p = f_parent[f]
         for i in range(3):
@@ -150,23 +151,7 @@ def _valid_many(qs, low, high, geo, half, pa, pb, eps, out):
         if not _inside(q, low, high):
             out[n] = False
             continue
-        _boxes(
-            q,
-            f_parent,
-            f_t,
-            f_pre,
-            f_post,
-            f_joint,
-            b_frame,
-            b_centre,
-            b_static,
-            s_centre,
-            s_rot,
-            pos,
-            rot,
-            bc,
-            br,
-        )
+        _boxes(q, geo, pos, rot, bc, br)
         out[n] = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
 
 
@@ -215,23 +200,7 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
                     most = max(most, margin[k])
                 if most <= cap:
                     _point_at(a, b, (t0 + t1) / 2, q)
-                    _boxes(
-                        q,
-                        f_parent,
-                        f_t,
-                        f_pre,
-                        f_post,
-                        f_joint,
-                        b_frame,
-                        b_centre,
-                        b_static,
-                        s_centre,
-                        s_rot,
-                        pos,
-                        rot,
-                        bc,
-                        br,
-                    )
+                    _boxes(q, geo, pos, rot, bc, br)
                     if not _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
                         continue
                     if width * length <= max_step:
@@ -257,45 +226,13 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
                     if not first and i % (2 * stride) == 0:
                         continue  # checked at a coarser level
                     _point_at(a, b, i / n, q)
-                    _boxes(
-                        q,
-                        f_parent,
-                        f_t,
-                        f_pre,
-                        f_post,
-                        f_joint,
-                        b_frame,
-                        b_centre,
-                        b_static,
-                        s_centre,
-                        s_rot,
-                        pos,
-                        rot,
-                        bc,
-                        br,
-                    )
+                    _boxes(q, geo, pos, rot, bc, br)
                     if _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
                         ok = False
                         break
                 if first and ok and n % stride != 0:  # the end point, off the coarsest grid
                     _point_at(a, b, 1.0, q)
-                    _boxes(
-                        q,
-                        f_parent,
-                        f_t,
-                        f_pre,
-                        f_post,
-                        f_joint,
-                        b_frame,
-                        b_centre,
-                        b_static,
-                        s_centre,
-                        s_rot,
-                        pos,
-                        rot,
-                        bc,
-                        br,
-                    )
+                    _boxes(q, geo, pos, rot, bc, br)
                     ok = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
                 first = False
                 stride //= 2
@@ -396,12 +333,9 @@ class CompiledChecker:
 
     def segment_valid(self, q0, q1, max_step: float, certified: bool = True) -> np.ndarray:
         """``Scene.segment_valid``: bool (N,) (or a bool), compiled."""
-        if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
-            raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
         a, batched = self._q(q0, "q0")
         b, _ = self._q(q1, "q1")
-        if a.shape != b.shape:
-            raise ValueError(f"q0 and q1 must have the same shape, got {a.shape} and {b.shape}")
+        check_segments(max_step, a.shape, b.shape)
         pairs = self._certified_pairs if certified else self._pairs
         out = np.empty(len(a), dtype=bool)
         _segments(

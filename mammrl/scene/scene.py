@@ -29,7 +29,7 @@ from mammrl.scene.bounds import arm_box_aabbs, lever_arms
 from mammrl.scene.collision import obb_intersect
 from mammrl.scene.kinematics import Kinematics
 from mammrl.scene.spec import BASE_FRAME, SceneError, SceneSpec, load_scene_spec
-from mammrl.validation import as_batch
+from mammrl.validation import as_batch, check_segments
 
 __all__ = ["Scene", "load_scene"]
 
@@ -359,12 +359,9 @@ class Scene:
         included, ``n = ceil(||q1 - q0|| / max_step)``: a segment can then pass while it clips
         an obstacle between two of them.
         """
-        if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
-            raise ValueError(f"max_step must be a positive finite number, got {max_step!r}")
         a, batched = self._q(q0, "q0")
         b, batched_b = self._q(q1, "q1")
-        if a.shape != b.shape:
-            raise ValueError(f"q0 and q1 must have the same shape, got {tuple(a.shape)} and {tuple(b.shape)}")
+        check_segments(max_step, a.shape, b.shape)
         if self.use_compiled:
             out = torch.from_numpy(
                 self.compiled.segment_valid(a.double().numpy(), b.double().numpy(), max_step, certified)

@@ -411,17 +411,15 @@ def test_exact_moves_refuse_a_move_that_jumps_the_bar(scene):
 
 def test_sampling_only_while_stuck(scene, monkeypatch):
     """Rollouts that may sample follow the mean while it makes progress (identical paths on
-    free queries) and sample once a move is refused (the blocked straight line)."""
+    free queries, though a sample is drawn at every step) and sample once a move is refused
+    (the blocked straight line). A sample of NaN shows where one is used: the environment
+    refuses a NaN action."""
     qs = make_query_set(scene, 64, seed=0, min_distance=0.0763)
     free = scene.segment_valid(qs.start, qs.goal, 0.01)
     s, g = qs.start[free][:8], qs.goal[free][:8]
     p = planner(scene)
-    calls = []
-    original = PolicyPlanner._sample
-    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, *a: calls.append(1) or original(self, *a))
     mean_paths = p._rollout(s, g, sample=False)
     sampled = p._rollout(s, g, sample=True)
-    assert not calls
     for a, b in zip(mean_paths, sampled, strict=True):
         np.testing.assert_array_equal(a, b)
     p.sampling = "always"
@@ -430,12 +428,15 @@ def test_sampling_only_while_stuck(scene, monkeypatch):
         b is None or a.shape != b.shape or not np.allclose(a, b)
         for a, b in zip(mean_paths, always, strict=True)
     ]
-    assert calls and any(differ)
-    calls.clear()
+    assert any(differ)
     p.sampling = "stuck"
+    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, obs, mean: torch.full_like(mean, float("nan")))
+    for a, b in zip(mean_paths, p._rollout(s, g, sample=True), strict=True):
+        np.testing.assert_array_equal(a, b)  # drawn, never used
     blocked = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[1.6] + HOME[1:] + HOME])
-    p._rollout(*blocked, sample=True)
-    assert calls
+    assert p._rollout(*blocked, sample=False) == [None]
+    with pytest.raises(ValueError, match="action contains NaN"):
+        p._rollout(*blocked, sample=True)  # stuck at the bar: the sample is used
 
 
 class AwayFromGoal(nn.Module):
@@ -454,18 +455,16 @@ class AwayFromGoal(nn.Module):
 @pytest.mark.parametrize("patience", [1, 3, 5])
 def test_patience_steps_without_progress_start_the_sampling(scene, monkeypatch, patience):
     """No move brings the rollout closer: after ``patience`` such steps it samples, so the
-    first sample comes with actor call patience + 1."""
+    first sample used comes with actor call patience + 1 (a NaN sample shows where: the
+    environment refuses it)."""
     away = AwayFromGoal()
     actor = TensorDictModule(away, in_keys=["observation", "desired_goal"], out_keys=["action"])
     p = PolicyPlanner(actor, scene, EnvConfig.from_file(noise_std=0.0), patience=patience)
-    first = []
-    original = PolicyPlanner._sample
-    monkeypatch.setattr(
-        PolicyPlanner, "_sample", lambda self, *a: first.append(away.calls) or original(self, *a)
-    )
+    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, obs, mean: torch.full_like(mean, float("nan")))
     s, g = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[-1.5] + HOME[1:] + HOME])
-    assert p._rollout(s, g, sample=True) == [None]
-    assert first[0] == patience + 1
+    with pytest.raises(ValueError, match="action contains NaN"):
+        p._rollout(s, g, sample=True)
+    assert away.calls == patience + 1
 
 
 def test_action_noise_replaces_the_policys_own_samples(scene):
