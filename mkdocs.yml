@@ -15,6 +15,7 @@ nav:
   - How the learned planner plans: planning.md
   - More arms: scaling.md
   - Timed trajectories for robots: trajectories.md
+  - The paper's claims over seeds: results.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md
       - Run the ablation sweep: tutorials/sweeps.md
