@@ -30,7 +30,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.envs import EnvConfig, QuerySet, make_query_set
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
-    from mammrl.planners import PolicyPlanner, make_prm, make_reference
+    from mammrl.planners import PolicyPlanner, make_ompl, make_prm, make_reference
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene, parse_scene_spec
 
@@ -65,8 +65,6 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     if cfg.reference.enabled:
         planners["reference"] = make_reference(scene, cfg.reference, cfg.cache_dir)
     for name in cfg.ompl.planners or []:
-        from mammrl.planners.ompl import make_ompl
-
         section = {k: v for k, v in cfg.ompl.items() if k != "planners"}
         planners[f"ompl_{name}"] = make_ompl(
             scene, {**section, "planner": name, "validate_step": float(cfg.validate_step)}, "ompl"

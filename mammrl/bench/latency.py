@@ -20,7 +20,6 @@ the environment's rollout (success within 0.2 points, mean cost within 0.5%); th
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 import torch
@@ -28,20 +27,11 @@ import torch
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import median_time, print_table
 from mammrl.envs import make_query_set
-from mammrl.evaluation.core import evaluate_planners
+from mammrl.evaluation.core import evaluate_planners, plan_one_at_a_time
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference, validate_paths
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 
 EVALUATION = {"attempts": 8, "final_approach": True, "exact_moves": True}
-
-
-def _one_at_a_time(planner, start: np.ndarray, goal: np.ndarray) -> list[float]:
-    times = []
-    for i in range(len(start)):
-        t0 = time.perf_counter()
-        planner.plan(start[i : i + 1], goal[i : i + 1])
-        times.append(time.perf_counter() - t0)
-    return times
 
 
 def run(
@@ -70,7 +60,8 @@ def run(
     ev = evaluate_planners(batching, scene, qs, batched=True)
     single_times = {}
     if ompl:  # one query at a time is how OMPL plans: those times are its own
-        from mammrl.planners.ompl import OMPL_PLANNERS, make_ompl
+        from mammrl.planners import make_ompl
+        from mammrl.planners.ompl import OMPL_PLANNERS
 
         planners = {
             f"ompl {n}": make_ompl(scene, {"planner": n, "time_limit": ompl_time_limit})
@@ -87,7 +78,7 @@ def run(
             times, batch_ms = single_times[name], None
         else:
             n = min(baseline_single if name.endswith(", env") or name == "reference" else single, queries)
-            times = np.array(_one_at_a_time(batching[name], start[:n], goal[:n])) * 1e3
+            times = np.array(plan_one_at_a_time(batching[name], start[:n], goal[:n])[2]) * 1e3
             batch_ms = float(np.mean(ev.records[name].time_s) * 1e3)
         figures[name] = {
             "success": row["success"],

@@ -24,7 +24,7 @@ from mammrl.planners.metrics import roughness
 from mammrl.scene import Scene
 from mammrl.trajectory import TrajectoryError, retime
 
-__all__ = ["PAPER_TABLE3", "Evaluation", "PlannerRecord", "evaluate_planners"]
+__all__ = ["PAPER_TABLE3", "Evaluation", "PlannerRecord", "evaluate_planners", "plan_one_at_a_time"]
 
 # Table 3 of the paper: average path cost (rad), cost percentage of PRM, roughness.
 PAPER_TABLE3 = {"prm": (3.4162, 100.0, 0.4153), "td3": (3.3402, 97.8, 0.0437), "sac": (3.0862, 90.3, 0.0206)}
@@ -196,6 +196,21 @@ def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int, notes:
     return "\n".join(lines) + "\n"
 
 
+def plan_one_at_a_time(
+    planner: Planner, start: np.ndarray, goal: np.ndarray
+) -> tuple[list[np.ndarray | None], list[str], list[float]]:
+    """Each query (rows of start and goal) in a call of its own: the paths, the reasons and
+    each call's wall time in seconds."""
+    paths, reason, times = [], [], []
+    for i in range(len(start)):
+        t0 = time.perf_counter()
+        res = planner.plan(start[i : i + 1], goal[i : i + 1])
+        times.append(time.perf_counter() - t0)
+        paths.append(res.paths[0])
+        reason.append(res.reason[0] if res.reason else "")
+    return paths, reason, times
+
+
 def evaluate_planners(
     planners: dict[str, Planner],
     scene: Scene,
@@ -212,18 +227,13 @@ def evaluate_planners(
     goal = queries.goal.double().cpu().numpy()
     records = {}
     for name, planner in planners.items():
-        paths, reason, times = [], [], []
         if batched:
             t0 = time.perf_counter()
             res = planner.plan(start, goal)
             paths, reason = list(res.paths), list(res.reason) if res.reason else [""] * len(queries)
             times = [(time.perf_counter() - t0) / len(queries)] * len(queries)
-        for i in range(0 if batched else len(queries)):
-            t0 = time.perf_counter()
-            res = planner.plan(start[i : i + 1], goal[i : i + 1])
-            times.append(time.perf_counter() - t0)
-            paths.append(res.paths[0])
-            reason.append(res.reason[0] if res.reason else "")
+        else:
+            paths, reason, times = plan_one_at_a_time(planner, start, goal)
         ok = validate_paths(scene, paths, validate_step)
         for i, p in enumerate(paths):
             if p is None:

@@ -27,7 +27,7 @@ from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
-__all__ = ["OMPL_PLANNERS", "OMPLParams", "OMPLPlanner", "make_ompl"]
+__all__ = ["OMPL_PLANNERS", "OMPLParams", "OMPLPlanner"]
 
 _SEEDED = False  # OMPL's generator is seeded once per process
 
@@ -143,19 +143,3 @@ class OMPLPlanner:
             reason.append("")
         success = np.array([p is not None for p in paths])
         return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)
-
-
-def make_ompl(scene: Scene, section: dict[str, Any] | None = None, name: str = "ompl") -> OMPLPlanner:
-    """An OMPL baseline from ``section`` (planner, time_limit, simplify, validate_step, seed);
-    a bad or unknown key is an error naming ``<name>.<key>``."""
-    from dataclasses import fields
-
-    given = {str(k): v for k, v in (section or {}).items() if k != "enabled"}
-    known = [f.name for f in fields(OMPLParams)]
-    unknown = sorted(set(given) - set(known))
-    if unknown:
-        raise ValueError(f"{name}.{unknown[0]} is unknown; expected some of {known} (and enabled)")
-    try:
-        return OMPLPlanner(scene, **given)
-    except ValueError as e:
-        raise ValueError(f"{name}.{e}") from None

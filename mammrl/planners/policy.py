@@ -111,7 +111,7 @@ class PolicyPlanner:
         if rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
         self.rollout = rollout
-        self._policy = _PlainPolicy(actor) if rollout == "fast" else None
+        self._policy = _PlainPolicy(actor)
         if not (isinstance(patience, int) and patience >= 1):
             raise ValueError(f"patience must be an integer >= 1 (steps), got {patience!r}")
         if not (action_noise is None or (isinstance(action_noise, (int, float)) and action_noise > 0)):
@@ -183,18 +183,9 @@ class PolicyPlanner:
 
     def _approach(self, td: TensorDictBase) -> torch.Tensor:
         """Rows whose goal is within one action and visible: their action becomes the exact
-        step to the goal. Returns the bool mask of those rows (n,)."""
-        q, g = td["observation"], td["desired_goal"]
-        alpha = self.env_config.alpha
-        near = torch.linalg.vector_norm(g - q, dim=-1) <= alpha
-        rows = torch.nonzero(near).flatten()
-        if rows.numel():
-            free = self.scene.segment_valid(q[rows], g[rows], self.validate_step)
-            near[rows] = free
-            rows = rows[free]
-            action = td["action"].clone()
-            action[rows] = ((g[rows] - q[rows]) / alpha).to(action.dtype)
-            td["action"] = action
+        step to the goal. Returns the bool mask of those rows (n,), an array."""
+        every = np.ones(td.shape[0], dtype=bool)
+        near, td["action"] = self._approach_plain(td["observation"], td["desired_goal"], td["action"], every)
         return near
 
     def _sample(self, obs: TensorDictBase, mean: torch.Tensor) -> torch.Tensor:
@@ -230,7 +221,7 @@ class PolicyPlanner:
                 if obs is not None:
                     mean = td["action"]
                     td["action"] = torch.where(stuck[:, None], self._sample(obs, mean), mean)
-                near = self._approach(td).cpu().numpy() if self.final_approach else np.zeros(n, bool)
+                near = self._approach(td) if self.final_approach else np.zeros(n, bool)
                 out = env.step(td)["next"]
                 dist = torch.linalg.vector_norm(out["observation"] - g, dim=-1)
                 closer = dist < best - 1e-3
@@ -247,11 +238,7 @@ class PolicyPlanner:
                 if done.all():
                     break
                 td = out.select("observation", "achieved_goal", "desired_goal")
-        arr = np.stack(traj, 1)  # (n, L, dof)
-        # a final-approach step was commanded to the exact goal (appended by plan): the noisy
-        # point it measured is dropped, the segment to the goal was checked before the step
-        end = steps + 1 - snapped
-        return [arr[i, : end[i]] if done[i] else None for i in range(n)]
+        return [_points(traj, i, steps, snapped) if done[i] else None for i in range(n)]
 
     def _rollout_fast(
         self, s: torch.Tensor, g: torch.Tensor, n_mean: int, s64: np.ndarray, g64: np.ndarray
@@ -380,7 +367,9 @@ class PolicyPlanner:
     def _approach_plain(
         self, q: torch.Tensor, goal: torch.Tensor, action: torch.Tensor, running: np.ndarray
     ) -> tuple[np.ndarray, torch.Tensor]:
-        """:meth:`_approach` on plain tensors, for the running rows."""
+        """The final approach on plain tensors, for the running rows: (the bool mask of the
+        rows whose goal is within one action and visible, the actions with theirs the exact
+        step to the goal)."""
         alpha = self.env_config.alpha
         near = (torch.linalg.vector_norm(goal - q, dim=-1) <= alpha).cpu().numpy()
         rows = np.nonzero(near & running)[0]
@@ -606,7 +595,8 @@ def _mlp_layers(net: torch.nn.Module):
 
 def _points(traj: list[np.ndarray], row: int, steps: np.ndarray, snapped: np.ndarray) -> np.ndarray:
     """A finished row's waypoints up to the goal test; a final-approach step was commanded to
-    the exact goal, which the path appends, so the noisy point it measured is dropped."""
+    the exact goal, which the path appends (the segment to it was checked before the step),
+    so the noisy point it measured is dropped."""
     return np.stack([t[row] for t in traj[: steps[row] + 1 - snapped[row]]])
 
 

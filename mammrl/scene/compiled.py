@@ -139,39 +139,53 @@ def _inside(q, low, high):
 
 
 @numba.njit(cache=True)
+def _workspace(geo, dof):
+    """Scratch arrays of one kernel call: frames, boxes, two half-size triples, a configuration."""
+    nf, nb = geo[0].shape[0], geo[5].shape[0]
+    return (
+        np.empty((nf, 3)),
+        np.empty((nf, 3, 3)),
+        np.empty((nb, 3)),
+        np.empty((nb, 3, 3)),
+        np.empty(3),
+        np.empty(3),
+        np.empty(dof),
+    )
+
+
+@numba.njit(cache=True)
+def _hits(q, geo, work, half, margin, pa, pb, eps):
+    """Whether configuration q, its moving boxes inflated by ``margin``, has a checked pair
+    that intersects."""
+    pos, rot, bc, br, ha, hb, _ = work
+    _boxes(q, geo, pos, rot, bc, br)
+    return _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
+
+
+@numba.njit(cache=True)
 def _valid_many(qs, low, high, geo, half, pa, pb, eps, out):
-    f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
-    nf, nb = f_parent.shape[0], b_frame.shape[0]
-    pos, rot = np.empty((nf, 3)), np.empty((nf, 3, 3))
-    bc, br = np.empty((nb, 3)), np.empty((nb, 3, 3))
-    margin = np.zeros(nb)
-    ha, hb = np.empty(3), np.empty(3)
+    work = _workspace(geo, qs.shape[1])
+    margin = np.zeros(geo[5].shape[0])
     for n in range(qs.shape[0]):
-        q = qs[n]
-        if not _inside(q, low, high):
-            out[n] = False
-            continue
-        _boxes(q, geo, pos, rot, bc, br)
-        out[n] = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
+        out[n] = _inside(qs[n], low, high) and not _hits(qs[n], geo, work, half, margin, pa, pb, eps)
 
 
 @numba.njit(cache=True)
 def _point_at(a, b, t, q):
     for j in range(q.shape[0]):
         q[j] = a[j] + t * (b[j] - a[j])
+    return q
 
 
 @numba.njit(cache=True)
 def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, out):
     """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
     or the evenly spaced points coarse to fine; each stops at its first failure."""
-    f_parent, f_t, f_pre, f_post, f_joint, b_frame, b_centre, b_static, s_centre, s_rot = geo
-    nf, nb, dof = f_parent.shape[0], b_frame.shape[0], q0.shape[1]
-    pos, rot = np.empty((nf, 3)), np.empty((nf, 3, 3))
-    bc, br = np.empty((nb, 3)), np.empty((nb, 3, 3))
-    margin, sweep = np.zeros(nb), np.zeros(nb)
-    ha, hb = np.empty(3), np.empty(3)
-    q = np.empty(dof)
+    b_static = geo[7]
+    nb, dof = b_static.shape[0], q0.shape[1]
+    work = _workspace(geo, dof)
+    q = work[6]
+    margin, sweep = np.zeros(nb), np.zeros(nb)  # margin stays 0 for the points alone
     stack = np.empty((128, 2))
     for s in range(q0.shape[0]):
         a, b = q0[s], q1[s]
@@ -199,9 +213,7 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
                     margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
                     most = max(most, margin[k])
                 if most <= cap:
-                    _point_at(a, b, (t0 + t1) / 2, q)
-                    _boxes(q, geo, pos, rot, bc, br)
-                    if not _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
+                    if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
                         continue
                     if width * length <= max_step:
                         ok = False
@@ -214,8 +226,6 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
                 stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
                 top += 2
         else:
-            for k in range(nb):
-                margin[k] = 0.0
             n = max(1, int(math.ceil(length / max_step)))
             stride = 1
             while stride * 2 <= n:
@@ -225,15 +235,11 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
                 for i in range(0, n + 1, stride):
                     if not first and i % (2 * stride) == 0:
                         continue  # checked at a coarser level
-                    _point_at(a, b, i / n, q)
-                    _boxes(q, geo, pos, rot, bc, br)
-                    if _collides(bc, br, half, margin, pa, pb, eps, ha, hb):
+                    if _hits(_point_at(a, b, i / n, q), geo, work, half, margin, pa, pb, eps):
                         ok = False
                         break
                 if first and ok and n % stride != 0:  # the end point, off the coarsest grid
-                    _point_at(a, b, 1.0, q)
-                    _boxes(q, geo, pos, rot, bc, br)
-                    ok = not _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
+                    ok = not _hits(_point_at(a, b, 1.0, q), geo, work, half, margin, pa, pb, eps)
                 first = False
                 stride //= 2
         out[s] = ok

@@ -127,8 +127,7 @@ class Scene:
         self._init_hot_path()
         self._exact = self._pair_lists(self.live_pairs)
         # Certified checks inflate each box by up to MAX_SWEEP_MARGIN, which grows its AABB by
-        # up to sqrt(3) times that: pairs that close can then touch too. AABB-decided pairs stay
-        # conservative (an overlap of the inflated AABBs is called a collision).
+        # up to sqrt(3) times that: pairs that close can then touch too, and all go to the SAT.
         #: the pairs a certified segment check tests
         self.certified_pairs = self._live_pairs(lo, hi, 2 * math.sqrt(3) * MAX_SWEEP_MARGIN)
         self._certified = self._pair_lists(self.certified_pairs, aabb_decided=False)
@@ -445,11 +444,9 @@ class Scene:
         dtype and device with every row inside the joint limits (the environment's hot path)."""
         return self._collide(q, exact_outside_limits=False)
 
-    def _valid(self, q: torch.Tensor, margin: torch.Tensor | None = None) -> torch.Tensor:
-        """Inside the limits and free; ``margin`` (D, B): inflate the moving boxes by it."""
+    def _valid(self, q: torch.Tensor) -> torch.Tensor:
         inside = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
-        # rows outside the limits are invalid anyway: the kernel's culling may ignore them
-        return inside & ~self._collide(q, exact_outside_limits=False, margin=margin)
+        return inside & ~self._collide(q, exact_outside_limits=False)  # outside rows are invalid anyway
 
     def _collide(
         self, q: torch.Tensor, exact_outside_limits: bool = True, margin: torch.Tensor | None = None

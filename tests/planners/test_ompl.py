@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from mammrl.planners import validate_paths
-from mammrl.planners.ompl import OMPLPlanner, make_ompl
+from mammrl.planners import make_ompl, validate_paths
+from mammrl.planners.ompl import OMPLPlanner
 from tests.planners.test_prm import GOAL, START  # a query whose straight segment crosses the bar
 
 
