@@ -58,6 +58,7 @@ train:                    # the run stops at the first limit it reaches (null: n
 
 eval:
   num_queries: 1000       # the held-out query set (an evaluation stream of the seed)
+  queries_per_layout: 10  # scenes with randomised obstacles: held-out layouts of this many queries each
   query_file: null        # or an .npz with start/goal arrays (B, dof)
   every_frames: 100000
   noise_std: null         # env noise during evaluation rollouts; null: the env's

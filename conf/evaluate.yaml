@@ -36,6 +36,7 @@ ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row n
 cache_dir: outputs/prm_cache
 queries:
   num: 100                # as in the paper; drawn from the evaluation stream of the seed
+  per_layout: 10          # scenes with randomised obstacles: queries per held-out layout (num / per_layout layouts)
   seed: 0
   file: null              # or an .npz with arrays start and goal, (B, dof)
   batched: false          # true: one call per planner, time per query = call time / B

@@ -4,6 +4,13 @@ Plans one query set with every trained run, PRM and the near-optimal reference, 
 every path, and writes ``table3.md``, ``table3.csv``, ``planner_<name>.json`` (every
 query's start, goal, success, cost, roughness, time and waypoints) and the PNG figures to
 the Hydra run directory (``conf/evaluate.yaml``).
+
+On a scene with randomised obstacles (``scene=dual_arm_layouts``) it is a layout sweep
+(docs/layouts.md): ``queries.num`` queries over held-out layouts, ``queries.per_layout``
+each; PRM and the reference are rebuilt per layout (their build time shared by its
+queries), a run trained on one fixed layout of the same arms plans in every query's layout
+(blind to it; it is also timed on its own scene), and ``layouts.md`` and
+``fig_layouts.png`` are written beside Table 3.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
     from mammrl.planners import PolicyPlanner, make_ompl, make_prm, make_reference
+    from mammrl.planners.layouts import LayoutScenes, PerLayoutPlanner
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene, parse_scene_spec
 
@@ -42,7 +50,16 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     if cfg.queries.file:
         queries = QuerySet.load(cfg.queries.file, scene)
     else:
-        queries = make_query_set(scene, int(cfg.queries.num), int(cfg.queries.seed), tol)
+        queries = make_query_set(
+            scene, int(cfg.queries.num), int(cfg.queries.seed), tol, per_layout=int(cfg.queries.per_layout)
+        )
+    sweep = queries.obstacles is not None
+    scenes = LayoutScenes(scene) if sweep else None
+
+    def per_layout(make):  # a planner that builds on one workcell: rebuilt per layout of a sweep
+        return PerLayoutPlanner(scene, make, scenes) if sweep else make(scene)
+
+    fixed: dict[str, PolicyPlanner] = {}  # runs of one fixed layout, planning in a sweep's layouts
     planners = {}
     runs = {name: run for name, run in (cfg.runs or {}).items() if run}
     if cfg.get("sweep"):
@@ -50,6 +67,10 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     for name, run in runs.items():
         other_scene = cfg.scene if cfg.get("transfer") else None
         planner = PolicyPlanner.from_run(run, scene=other_scene, **given_planner_options(cfg))
+        if sweep and planner.scene.layouts is None and _same_arms(planner.scene.spec, scene.spec):
+            fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
+            same = (planner.actor, scene, planner.env_config, planner.validate_step, planner.seed)
+            planner = PolicyPlanner(*same, **planner.options)
         if planner.scene.spec != scene.spec:
             raise ValueError(
                 f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r} "
@@ -61,20 +82,19 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
             same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
             planners[f"{name}+shortcut"] = PolicyPlanner(*same, **options)
     if cfg.prm.enabled:
-        planners["prm"] = make_prm(scene, cfg.prm, cfg.cache_dir)
+        planners["prm"] = per_layout(lambda s: make_prm(s, cfg.prm, cfg.cache_dir))
     if cfg.reference.enabled:
-        planners["reference"] = make_reference(scene, cfg.reference, cfg.cache_dir)
+        planners["reference"] = per_layout(lambda s: make_reference(s, cfg.reference, cfg.cache_dir))
     for name in cfg.ompl.planners or []:
         section = {k: v for k, v in cfg.ompl.items() if k != "planners"}
-        planners[f"ompl_{name}"] = make_ompl(
-            scene, {**section, "planner": name, "validate_step": float(cfg.validate_step)}, "ompl"
-        )
+        section = {**section, "planner": name, "validate_step": float(cfg.validate_step)}
+        planners[f"ompl_{name}"] = per_layout(lambda s, section=section: make_ompl(s, section, "ompl"))
     if not planners:
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
         )
     ev = evaluate_planners(
-        planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched)
+        planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched), scenes=scenes
     )
     procedures = [
         f"- {name}: " + ", ".join(f"{k}={v}" for k, v in p.options.items())
@@ -87,6 +107,8 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     files["fig11"] = path_figure(ev.records, arms, out_dir / "fig11_paths.png", common)
     for p in cost_figures(ev.records, out_dir):
         files[p.stem] = p
+    if sweep:
+        files.update(_layout_outputs(cfg, ev, fixed, out_dir, procedures))
     runs = {name: Path(run) for name, run in runs.items() if Path(run).is_dir()}
     if runs:
         first = next(iter(runs.values()))
@@ -97,6 +119,44 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     _log_to_tracker(cfg, out_dir, ev, files)
     print(files["markdown"].read_text())
     return ev, files
+
+
+def _same_arms(a, b) -> bool:
+    """Whether two scenes have the same arms (types and poses): a policy of one plans in the other."""
+    return a.arms == b.arms and a.arm_types == b.arm_types
+
+
+def _layout_outputs(
+    cfg: DictConfig, ev, fixed: dict, out_dir: Path, procedures: list[str]
+) -> dict[str, Path]:
+    """A layout sweep's table and figure; each fixed-layout run is also timed on its own scene
+    (as many queries, batched): the planning time a layout-conditioned policy compares with."""
+    from mammrl.envs import EnvConfig, make_query_set
+    from mammrl.evaluation.core import evaluate_planners
+    from mammrl.evaluation.layouts import layout_figure, layout_table
+
+    extra = {}
+    for name, planner in fixed.items():
+        own = make_query_set(
+            planner.scene, len(ev.queries), int(cfg.queries.seed), EnvConfig.from_file().goal_tolerance
+        )
+        label = f"{name} on its own scene ({planner.scene.name})"
+        res = evaluate_planners({label: planner}, planner.scene, own, float(cfg.validate_step), batched=True)
+        extra.update(res.summary)
+    notes = [
+        "Time per query: one call per planner over all queries; PRM and the reference are rebuilt "
+        "per layout, each query carrying its share of its layout's roadmap build.",
+        "",
+        *procedures,
+    ]
+    files = layout_table(ev, out_dir, extra, notes)
+    learned = [
+        n for n, p in ev.records.items() if n not in ("prm", "reference") and not n.startswith("ompl_")
+    ]
+    if learned:
+        files["fig_layouts"] = layout_figure(ev, out_dir / "fig_layouts.png", learned)
+    print(files["layouts_md"].read_text())
+    return files
 
 
 def sweep_runs(sweep_dir: Path) -> dict[str, Path]:

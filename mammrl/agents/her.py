@@ -85,8 +85,10 @@ class HindsightReplay:
 
     def _allocate(self, step: TensorDictBase) -> None:
         n, t = self.num_envs, self.max_steps
+        self._fields = _FIELDS + (("obstacles",) if "obstacles" in step.keys() else ())
         fields = {
-            k: torch.zeros(n, t, *step[k].shape[1:], dtype=step[k].dtype, device=self.device) for k in _FIELDS
+            k: torch.zeros(n, t, *step[k].shape[1:], dtype=step[k].dtype, device=self.device)
+            for k in self._fields
         }
         for k in _NEXT_FIELDS:
             v = step["next", k]
@@ -106,7 +108,7 @@ class HindsightReplay:
             if self._pending is None:
                 self._allocate(step)
             pos = self._length.clamp(max=self.max_steps - 1)
-            for k in _FIELDS:
+            for k in self._fields:
                 self._pending[k][rows, pos] = step[k]
             for k in _NEXT_FIELDS:
                 self._pending[f"next_{k}"][rows, pos] = step["next", k]
@@ -181,6 +183,7 @@ class HindsightReplay:
             reward = goal_reward(terminated, ep["next_reward"].dtype)
             gstep = goal_step
         truncated = ep["next_truncated"] & ~terminated
+        layout = {"obstacles": ep["obstacles"]} if "obstacles" in ep.keys() else {}
         out = TensorDict(
             {
                 "observation": ep["observation"],
@@ -190,7 +193,9 @@ class HindsightReplay:
                 "episode": ids.unsqueeze(-1).expand(e, t_max),
                 "step": steps,
                 "goal_step": gstep,
+                **layout,  # an episode keeps its layout: the next state's is the same
                 "next": {
+                    **layout,
                     "observation": ep["next_observation"],
                     "achieved_goal": ep["next_achieved_goal"],
                     "desired_goal": goal,

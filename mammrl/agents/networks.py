@@ -6,6 +6,10 @@ without anything downstream going stale. Inputs are scaled to about [-1, 1] with
 scene's joint limits; ``features`` chooses the input: ``[q, goal]`` is the paper's 12-D
 input, ``delta`` adds ``(goal - q) / alpha`` (the move left, in steps).
 
+On a scene with randomised obstacles every network also reads ``obstacles`` (the episode's
+layout, (K, 9) per row, :mod:`mammrl.scene.layouts`) and appends its drawn parameters, each
+scaled to [-1, 1] by its range: one policy for every layout of the distribution.
+
 ``arch`` chooses the body: ``mlp`` (the paper's, on the concatenated m·n joints) or ``arms``
 (:mod:`mammrl.agents.arm_attention`: one encoder shared by the arms, attention across them;
 ``actor``/``critic`` are then the encoder's hidden sizes).
@@ -21,9 +25,12 @@ from torch import nn
 from torchrl.data import Bounded
 from torchrl.modules import MLP, ProbabilisticActor, TanhModule, TanhNormal, ValueOperator
 
+from mammrl.scene.layouts import LayoutSpace
+
 __all__ = [
     "GoalInput",
     "NetworkConfig",
+    "input_keys",
     "make_deterministic_actor",
     "make_qvalue",
     "make_stochastic_actor",
@@ -72,28 +79,48 @@ class NetworkConfig:
 
 
 class GoalInput(nn.Module):
-    """Builds the network input from q, q_goal (and an action): scaled, concatenated."""
+    """Builds the network input from q, q_goal (then, with ``layouts``, the layout, and an
+    action): scaled, concatenated."""
 
     def __init__(
-        self, low: torch.Tensor, high: torch.Tensor, alpha: float, features: list[str], body: nn.Module
+        self,
+        low: torch.Tensor,
+        high: torch.Tensor,
+        alpha: float,
+        features: list[str],
+        body: nn.Module,
+        layouts: LayoutSpace | None = None,
     ):
         super().__init__()
         self.register_buffer("centre", (low + high) / 2)
         self.register_buffer("radius", (high - low) / 2)
         self.alpha, self.features, self.body = float(alpha), list(features), body
+        self.takes_layout = layouts is not None
+        if layouts is not None:  # the drawn parameters of the flattened (K * 9) layout
+            free = torch.from_numpy(layouts.free.reshape(-1))
+            low_l = torch.from_numpy(layouts.low.reshape(-1))[free].to(low.dtype)
+            high_l = torch.from_numpy(layouts.high.reshape(-1))[free].to(low.dtype)
+            self.register_buffer("layout_index", torch.nonzero(free).flatten())
+            self.register_buffer("layout_centre", (low_l + high_l) / 2)
+            self.register_buffer("layout_radius", (high_l - low_l) / 2)
 
     @staticmethod
-    def in_features(dof: int, features: list[str]) -> int:
-        return dof * len(features)
+    def in_features(dof: int, features: list[str], layouts: LayoutSpace | None = None) -> int:
+        return dof * len(features) + (0 if layouts is None else layouts.num_features)
 
     def inputs(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
-        """The body's input: the features of (q, goal), then ``rest``, concatenated."""
+        """The body's input: the features of (q, goal), the layout's (``rest[0]``, when the
+        network takes one), then the rest, concatenated."""
         parts = {
             "q": lambda: (q - self.centre) / self.radius,
             "goal": lambda: (goal - self.centre) / self.radius,
             "delta": lambda: (goal - q) / self.alpha,
         }
-        return torch.cat([parts[f]() for f in self.features] + list(rest), dim=-1)
+        extra = list(rest)
+        if self.takes_layout:
+            layout = extra.pop(0).flatten(-2)[..., self.layout_index]
+            extra.insert(0, (layout.to(q.dtype) - self.layout_centre) / self.layout_radius)
+        return torch.cat([parts[f]() for f in self.features] + extra, dim=-1)
 
     def forward(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
         return self.body(self.inputs(q, goal, *rest))
@@ -116,6 +143,12 @@ def _goal_net(
     if cfg.arch == "arms":
         from mammrl.agents.arm_attention import ArmAttentionNet
 
+        if scene.layouts is not None:
+            raise ValueError(
+                f"network.arch=arms does not read layouts yet; scene {scene.name!r} draws them: "
+                "use network.arch=mlp"
+            )
+
         per_arm = out // scene.dof if out % scene.dof == 0 and out >= scene.dof else 0
         body = ArmAttentionNet(
             scene,
@@ -131,7 +164,7 @@ def _goal_net(
             pooled_out=0 if per_arm else out,
         )
         return body if head is None else _Then(body, head)
-    n_in = GoalInput.in_features(scene.dof, cfg.features) + extra_in
+    n_in = GoalInput.in_features(scene.dof, cfg.features, scene.layouts) + extra_in
     body = _mlp(n_in, out, cells, cfg.activation)
     return GoalInput(
         scene.joint_low,
@@ -139,7 +172,14 @@ def _goal_net(
         alpha,
         cfg.features,
         body if head is None else nn.Sequential(body, head),
+        scene.layouts,
     )
+
+
+def input_keys(scene) -> list[str]:
+    """The keys a network reads besides the action: q, the goal, and the layout if the scene
+    draws them."""
+    return ["observation", "desired_goal"] + ([] if scene.layouts is None else ["obstacles"])
 
 
 class _Then(nn.Module):
@@ -159,7 +199,7 @@ def make_stochastic_actor(
     """SAC's actor: a tanh-squashed Gaussian; its deterministic action is tanh(mean)."""
     head = NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=1e-4)
     net = _goal_net(scene, alpha, cfg, cfg.actor, 0, 2 * scene.dof, head)
-    module = TensorDictModule(net, in_keys=["observation", "desired_goal"], out_keys=["loc", "scale"])
+    module = TensorDictModule(net, in_keys=input_keys(scene), out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],
@@ -177,7 +217,7 @@ def make_deterministic_actor(
     """TD3's actor: an MLP squashed by tanh into the action box."""
     body = TensorDictModule(
         _goal_net(scene, alpha, cfg, cfg.actor, 0, scene.dof),
-        in_keys=["observation", "desired_goal"],
+        in_keys=input_keys(scene),
         out_keys=["param"],
     )
     squash = TanhModule(in_keys=["param"], out_keys=["action"], spec=action_spec)
@@ -187,13 +227,13 @@ def make_deterministic_actor(
 def make_qvalue(scene, alpha: float, cfg: NetworkConfig) -> ValueOperator:
     return ValueOperator(
         _goal_net(scene, alpha, cfg, cfg.critic, scene.dof, 1),
-        in_keys=["observation", "desired_goal", "action"],
+        in_keys=[*input_keys(scene), "action"],
     )
 
 
 def make_value(scene, alpha: float, cfg: NetworkConfig) -> ValueOperator:
     return ValueOperator(
         _goal_net(scene, alpha, cfg, cfg.critic, 0, 1),
-        in_keys=["observation", "desired_goal"],
+        in_keys=input_keys(scene),
         out_keys=["state_value"],
     )

@@ -50,6 +50,11 @@ def make_env(
     else:
         scene = load_scene(scene, device=device or "cpu", dtype=dtype)
     if backend == "dm_control":
+        if scene.layouts is not None:
+            raise ValueError(
+                f"the dm_control backend models one fixed workcell; scene {scene.name!r} draws layouts "
+                "per episode: use backend='torch', or scene.with_obstacles(layout) for one layout"
+            )
         if num_envs != 1:
             raise ValueError(
                 f"the dm_control backend steps one episode at a time, got num_envs={num_envs}; "

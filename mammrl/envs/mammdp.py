@@ -18,6 +18,10 @@ relabelled transition gets exactly the reward the environment would have given.
 Each step also reports ``success`` (the goal test) and ``path_length`` (the geometric
 length of the path executed so far in this episode), so that a finished episode's entry
 carries its success and its path length.
+
+On a scene with randomised obstacles (:mod:`mammrl.scene.layouts`) every episode also draws
+a layout at reset, its obstacles are checked in step 3, and the observation carries it as
+``obstacles`` (N, K, 9): a policy conditioned on it plans in layouts it never saw.
 """
 
 from __future__ import annotations
@@ -65,7 +69,14 @@ class MAMEnv(EnvBase):
         self._steps = torch.zeros(n, dtype=torch.long, device=dev)
         self._path = torch.zeros(n, dtype=dt, device=dev)
         self._done = torch.zeros(n, 3, dtype=torch.bool, device=dev)  # done, terminated, truncated
-        self._pending: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.layouts = scene.layouts
+        #: each episode's layout (N, K, 9), on a scene with randomised obstacles; else None
+        self._layout = (
+            None
+            if self.layouts is None
+            else torch.as_tensor(self.layouts.nominal, dtype=dt, device=dev).expand(n, -1, -1).clone()
+        )
+        self._pending: tuple[torch.Tensor, ...] | None = None
         self._fractions = (
             torch.arange(1, self.config.substeps + 1, dtype=dt, device=dev) / self.config.substeps
         )
@@ -84,6 +95,9 @@ class MAMEnv(EnvBase):
         def flag():
             return Categorical(2, shape=(n, 1), dtype=torch.bool, device=dev)
 
+        extra = {}
+        if self.layouts is not None:
+            extra["obstacles"] = Unbounded(shape=(n, *self.layouts.shape), dtype=dt, device=dev)
         self.observation_spec = Composite(
             observation=joint_box(),
             achieved_goal=joint_box(),
@@ -91,6 +105,7 @@ class MAMEnv(EnvBase):
             path_length=Unbounded(shape=(n, 1), dtype=dt, device=dev),
             success=flag(),
             blocked=flag(),
+            **extra,
             shape=(n,),
             device=dev,
         )
@@ -104,16 +119,33 @@ class MAMEnv(EnvBase):
 
     # ------------------------------------------------------------------ reset
 
-    def reset_to(self, start: Any, goal: Any) -> TensorDictBase:
-        """Reset every episode to the given queries, (N, dof) tensors or arrays each.
+    def reset_to(
+        self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False
+    ) -> TensorDictBase:
+        """Reset every episode to the given queries, (N, dof) tensors or arrays each, and on a
+        scene with randomised obstacles to the layouts ``obstacles``, (K, 9) for all or
+        (N, K, 9) (None: the scene's nominal layout).
 
         Raises ``ValueError`` for a wrong shape, a start or goal outside the limits or in
-        collision, or a goal already within eta * alpha of its start.
+        collision (with its layout), a goal already within eta * alpha of its start, or a
+        layout that is malformed or, unless ``allow_outside``, outside the scene's ranges.
         """
-        s, g = check_queries(self.scene, start, goal, self.config.goal_tolerance, source="reset_to")
+        lay = None
+        if obstacles is not None and self.layouts is None:
+            raise ValueError(
+                f"reset_to: scene {self.scene.name!r} has no randomised obstacles: it takes no layout"
+            )
+        if self.layouts is not None:
+            given = self.layouts.nominal if obstacles is None else obstacles
+            lay = self.layouts.check(given, allow_outside, name="reset_to: obstacles")[0]
+            lay = lay.to(device=self.device, dtype=self.scene.dtype)
+            lay = lay.expand(self.num_envs, -1, -1).clone() if len(lay) == 1 else lay
+        s, g = check_queries(
+            self.scene, start, goal, self.config.goal_tolerance, source="reset_to", obstacles=lay
+        )
         if s.shape[0] != self.num_envs:
             raise ValueError(f"reset_to: expected {self.num_envs} queries (num_envs), got {s.shape[0]}")
-        self._pending = (s, g)
+        self._pending = (s, g, lay)
         try:
             return self.reset()
         finally:
@@ -123,14 +155,22 @@ class MAMEnv(EnvBase):
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if self._pending is not None:
             idx = torch.arange(self.num_envs, device=self.device)
-            start, goal = self._pending
+            start, goal, lay = self._pending
         else:
             idx = (
                 torch.arange(self.num_envs, device=self.device)
                 if mask is None
                 else torch.nonzero(mask.reshape(-1)).flatten()
             )
-            start, goal = sample_queries(self.scene, idx.numel(), self._generator, self.config.goal_tolerance)
+            lay = None
+            if self.layouts is not None:  # a new layout per episode, then a query valid in it
+                drawn = self.scene.sample_layouts(idx.numel(), generator=self._generator)
+                lay = torch.from_numpy(drawn).to(self.scene.dtype).to(self.device)
+            start, goal = sample_queries(
+                self.scene, idx.numel(), self._generator, self.config.goal_tolerance, obstacles=lay
+            )
+        if lay is not None:
+            self._layout[idx] = lay
         self._q[idx], self._goal[idx] = start, goal
         self._steps[idx] = 0
         self._path[idx] = 0
@@ -182,12 +222,14 @@ class MAMEnv(EnvBase):
             if not cols or rows.numel() == 0:
                 continue
             pts = points[rows][:, cols].reshape(-1, self.dof)
+            lay = None if self._layout is None else self._layout[rows].repeat_interleave(len(cols), 0)
             # inside the limits by now, and finite: the kernel needs neither check again
-            free = ~scene.collide_unchecked(pts).reshape(rows.numel(), len(cols)).any(-1)
+            free = ~scene.collide_unchecked(pts, lay).reshape(rows.numel(), len(cols)).any(-1)
             ok[rows] = free
         if cfg.exact_check_step is not None and ok.any():
             rows = torch.nonzero(ok).flatten()
-            ok[rows] = scene.segment_valid(q[rows], q[rows] + move[rows], cfg.exact_check_step)
+            lay = None if self._layout is None else self._layout[rows]
+            ok[rows] = scene.segment_valid(q[rows], q[rows] + move[rows], cfg.exact_check_step, obstacles=lay)
         return ok
 
     def _output(self, blocked: torch.Tensor, reward: torch.Tensor | None) -> TensorDictBase:
@@ -203,6 +245,8 @@ class MAMEnv(EnvBase):
             "terminated": reached.clone(),
             "truncated": self._done[:, 2:3].clone(),
         }
+        if self._layout is not None:
+            out["obstacles"] = self._layout.clone()
         if reward is not None:
             out["reward"] = reward.unsqueeze(-1)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)

@@ -1,7 +1,9 @@
 """Fixed query sets: (start, goal) pairs for evaluation, saved as ``.npz``.
 
-File format: arrays ``start`` and ``goal``, float64, shape (B, dof); optional scalars
-``seed`` and ``scene`` (the scene's name) record where the set came from.
+File format: arrays ``start`` and ``goal``, float64, shape (B, dof); on a scene with
+randomised obstacles optionally ``obstacles``, float64 (B, K, 9), each query's layout
+(:mod:`mammrl.scene.layouts`); optional scalars ``seed`` and ``scene`` (the scene's name)
+record where the set came from.
 """
 
 from __future__ import annotations
@@ -25,8 +27,16 @@ def _rows(mask: torch.Tensor) -> list[int]:
     return torch.nonzero(mask).flatten()[:10].tolist()
 
 
-def check_queries(scene: Scene, start: Any, goal: Any, min_distance: float = 0.0, source: str = "queries"):
-    """Validate (start, goal) batches against the scene; return them as (B, dof) tensors.
+def check_queries(
+    scene: Scene,
+    start: Any,
+    goal: Any,
+    min_distance: float = 0.0,
+    source: str = "queries",
+    obstacles: torch.Tensor | None = None,
+):
+    """Validate (start, goal) batches against the scene (row i against layout ``obstacles[i]``,
+    a checked (B, K, 9) tensor, if given); return them as (B, dof) tensors.
 
     Raises ``ValueError`` naming the offending rows for a shape mismatch, a configuration
     outside the limits or in collision, or a goal within ``min_distance`` of its start.
@@ -45,11 +55,15 @@ def check_queries(scene: Scene, start: Any, goal: Any, min_distance: float = 0.0
                 f"{source}: {name} rows {rows} are outside the joint limits (strict) "
                 f"[{scene.joint_low.tolist()}, {scene.joint_high.tolist()}]; first: {q[rows[0]].tolist()}"
             )
-        hit = scene.in_collision(q)
+        if obstacles is not None and len(obstacles) != len(q):
+            raise ValueError(f"{source}: expected {len(q)} layouts (one per query), got {len(obstacles)}")
+        hit = scene.in_collision(q, obstacles)
         if hit.any():
             rows = _rows(hit)
-            pairs = scene.colliding_pairs(q[rows[0]])[0]
-            raise ValueError(f"{source}: {name} rows {rows} are in collision (row {rows[0]}: {pairs})")
+            own = None if obstacles is None else obstacles[rows[0]]
+            pairs = scene.colliding_pairs(q[rows[0]], own)[0]
+            where = "" if obstacles is None else " with their layouts"
+            raise ValueError(f"{source}: {name} rows {rows} are in collision{where} (row {rows[0]}: {pairs})")
     if min_distance > 0:
         close = torch.linalg.vector_norm(s - g, dim=-1) <= min_distance
         if close.any():
@@ -62,12 +76,14 @@ def check_queries(scene: Scene, start: Any, goal: Any, min_distance: float = 0.0
 
 @dataclass
 class QuerySet:
-    """A batch of (start, goal) pairs, (B, dof) each."""
+    """A batch of (start, goal) pairs, (B, dof) each, and on a scene with randomised obstacles
+    optionally each query's layout, ``obstacles`` (B, K, 9) float64."""
 
     start: torch.Tensor
     goal: torch.Tensor
     seed: int | None = None
     scene: str | None = None
+    obstacles: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return self.start.shape[0]
@@ -76,6 +92,8 @@ class QuerySet:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         extra = {k: v for k, v in (("seed", self.seed), ("scene", self.scene)) if v is not None}
+        if self.obstacles is not None:
+            extra["obstacles"] = self.obstacles.cpu().double().numpy()
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, start=self.start.cpu().double().numpy(), goal=self.goal.cpu().double().numpy(), **extra)
         tmp.replace(path)  # atomic: a crash never leaves a half-written query file
@@ -106,18 +124,49 @@ class QuerySet:
                 f"query file {path}: missing array(s) {missing}; expected {expected}, found {sorted(arrays)}"
             )
         start, goal = arrays["start"], arrays["goal"]
+        obstacles = None
+        if "obstacles" in arrays:
+            if scene.layouts is None:
+                raise ValueError(
+                    f"query file {path} carries layouts ('obstacles'), but scene {scene.name!r} has no "
+                    "randomised obstacles"
+                )
+            obstacles, _ = scene.layouts.check(
+                arrays["obstacles"], allow_outside=True, name=f"query file {path}: 'obstacles'"
+            )
+            if len(obstacles) != len(start):
+                raise ValueError(
+                    f"query file {path}: 'obstacles' must have one layout per query, shape "
+                    f"({len(start)}, {scene.layouts.shape[0]}, 9), got {np.shape(arrays['obstacles'])}"
+                )
         seed = int(arrays["seed"]) if "seed" in arrays else None
         name = str(arrays["scene"]) if "scene" in arrays else None
         for key, arr in (("start", start), ("goal", goal)):
             shape = np.shape(arr)  # a member that is not a .npy array reads as bytes: shape ()
             if len(shape) != 2 or shape[1] != scene.dof:
                 raise ValueError(f"query file {path}: {key!r} must have shape (B, {scene.dof}), got {shape}")
-        s, g = check_queries(scene, start, goal, min_distance, source=f"query file {path}")
-        return cls(s, g, seed, name)
+        s, g = check_queries(
+            scene, start, goal, min_distance, source=f"query file {path}", obstacles=obstacles
+        )
+        return cls(s, g, seed, name, obstacles)
 
 
-def make_query_set(scene: Scene, n: int, seed: int, min_distance: float) -> QuerySet:
+def make_query_set(
+    scene: Scene, n: int, seed: int, min_distance: float, per_layout: int | None = None
+) -> QuerySet:
     """A seeded evaluation set, drawn like the environment's resets but from the evaluation
-    stream of ``seed``, so it is disjoint from anything training draws."""
-    start, goal = sample_queries(scene, n, stream_generator(seed, Stream.EVAL, scene.device), min_distance)
-    return QuerySet(start, goal, seed, scene.name)
+    stream of ``seed``, so it is disjoint from anything training draws. On a scene with
+    randomised obstacles the set also draws layouts: ``n / per_layout`` of them (``per_layout``
+    queries each; None: one per query), so its layouts are never those of training."""
+    generator = stream_generator(seed, Stream.EVAL, scene.device)
+    obstacles = None
+    if scene.layouts is not None:
+        per = per_layout or 1
+        if n % per:
+            raise ValueError(f"a layout query set of {n} queries cannot have {per} queries per layout")
+        layouts = scene.sample_layouts(n // per, generator=stream_generator(seed, Stream.LAYOUT))
+        obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0))
+    start, goal = sample_queries(
+        scene, n, generator, min_distance, None if obstacles is None else obstacles.to(scene.dtype)
+    )
+    return QuerySet(start, goal, seed, scene.name, obstacles)

@@ -32,6 +32,7 @@ class Stream(IntEnum):
     HER = 2  #: HER's choice of relabelled goals (the training loop)
     PRM = 3  #: PRM roadmap samples (``PRMPlanner``; its ``seed`` parameter is the seed)
     DEMO = 4  #: the queries of the demonstrations written into the replay (``mammrl.training.demos``)
+    LAYOUT = 5  #: the layouts of held-out query sets (``make_query_set``; training's come from TRAIN)
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:
@@ -48,10 +49,12 @@ def sample_valid(
     generator: torch.Generator | None = None,
     avoid: torch.Tensor | None = None,
     min_distance: float = 0.0,
+    obstacles: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """(n, dof) configurations uniform over the valid set (inside the limits, collision-free).
 
-    With ``avoid`` (n, dof), row i is also redrawn while within ``min_distance`` of avoid[i].
+    With ``avoid`` (n, dof), row i is also redrawn while within ``min_distance`` of avoid[i];
+    with ``obstacles`` (n, K, 9), row i is valid in layout i (:mod:`mammrl.scene.layouts`).
     Rejection rounds are batched: the Python loop runs over rounds, not configurations.
     """
     out = torch.empty(n, scene.dof, dtype=scene.dtype, device=scene.device)
@@ -60,7 +63,7 @@ def sample_valid(
         if need.numel() == 0:
             return out
         cand = scene.sample_uniform(need.numel(), generator)
-        ok = scene.is_valid(cand)
+        ok = scene.is_valid(cand, None if obstacles is None else obstacles[need])
         if avoid is not None:
             ok &= torch.linalg.vector_norm(cand - avoid[need], dim=-1) > min_distance
         out[need[ok]] = cand[ok]
@@ -72,9 +75,14 @@ def sample_valid(
 
 
 def sample_queries(
-    scene: Scene, n: int, generator: torch.Generator | None, min_distance: float
+    scene: Scene,
+    n: int,
+    generator: torch.Generator | None,
+    min_distance: float,
+    obstacles: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """n (start, goal) pairs: both valid, the goal farther than ``min_distance`` from the start."""
-    start = sample_valid(scene, n, generator)
-    goal = sample_valid(scene, n, generator, avoid=start, min_distance=min_distance)
+    """n (start, goal) pairs: both valid (in layout i for row i, with ``obstacles``), the goal
+    farther than ``min_distance`` from the start."""
+    start = sample_valid(scene, n, generator, obstacles=obstacles)
+    goal = sample_valid(scene, n, generator, avoid=start, min_distance=min_distance, obstacles=obstacles)
     return start, goal

@@ -5,6 +5,11 @@ exactly the query's start, end at exactly its goal, and every segment must pass
 ``scene.segment_valid`` at ``validate_step``; a path that fails counts as a failure with the
 reason recorded. Costs, roughness and execution time (each path timed within the joints' limits,
 ``mammrl.trajectory``) are compared over the queries *all* planners solved.
+
+Queries that carry layouts (a scene with randomised obstacles, ``QuerySet.obstacles``) are a
+layout sweep: every planner gets each query's layout, every path is validated and timed in
+its own layout, and the planners plan in one call each (a per-layout planner's build is
+then shared by its layout's queries, :mod:`mammrl.planners.layouts`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy as np
 
 from mammrl.envs import QuerySet
 from mammrl.planners import PlanResult, path_costs, validate_paths
+from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.metrics import roughness
 from mammrl.scene import Scene
 from mammrl.trajectory import TrajectoryError, retime
@@ -66,11 +72,15 @@ class PlannerRecord:
     def to_json(self, queries: QuerySet) -> dict:
         rows = []
         for i in range(len(self.success)):
+            layout = (
+                {} if queries.obstacles is None else {"obstacles": queries.obstacles[i].double().tolist()}
+            )
             rows.append(
                 {
                     "index": i,
                     "start": queries.start[i].double().tolist(),
                     "goal": queries.goal[i].double().tolist(),
+                    **layout,
                     "success": bool(self.success[i]),
                     "cost": float(self.cost[i]) if self.success[i] else None,
                     "roughness": float(self.roughness[i]) if self.success[i] else None,
@@ -121,6 +131,13 @@ class Evaluation:
                 row["gap_to_reference_percent"] = 100.0 * float(
                     np.mean(r.cost[common] / ref.cost[common] - 1.0)
                 )
+            if ref is not None:  # on the queries this planner and the reference both solved
+                both = r.success & ref.success
+                row["both_with_reference"] = int(both.sum())
+                row["cost_over_reference"] = (
+                    float(np.mean(r.cost[both]) / np.mean(ref.cost[both])) if both.any() else float("nan")
+                )
+            row["time_ms_mean"] = float(np.mean(r.time_s) * 1e3)
             out[name] = row
         self.summary = out
         return out
@@ -219,22 +236,30 @@ def evaluate_planners(
     reference: str | None = "reference",
     baseline: str | None = "prm",
     batched: bool = False,
+    scenes: LayoutScenes | None = None,
 ) -> Evaluation:
     """Plan every query with every planner, then validate. Queries are planned one at a time
-    and timed each; with ``batched=True`` in one call per planner, each query's time being
-    the call's time divided by the number of queries."""
+    and timed each; with ``batched=True`` (always, for a layout sweep) in one call per
+    planner, each query's time being the call's time divided by the number of queries, or
+    the planner's own per-query account (``PlanResult.query_time_s``). ``scenes``: the fixed
+    scenes of a sweep's layouts, shared with the planners that build on them."""
     start = queries.start.double().cpu().numpy()
     goal = queries.goal.double().cpu().numpy()
+    lay = queries.obstacles
+    if lay is not None:
+        scenes = scenes or LayoutScenes(scene)
     records = {}
     for name, planner in planners.items():
-        if batched:
+        if batched or lay is not None:
             t0 = time.perf_counter()
-            res = planner.plan(start, goal)
+            res = planner.plan(start, goal) if lay is None else planner.plan(start, goal, obstacles=lay)
+            elapsed = time.perf_counter() - t0
             paths, reason = list(res.paths), list(res.reason) if res.reason else [""] * len(queries)
-            times = [(time.perf_counter() - t0) / len(queries)] * len(queries)
+            own = getattr(res, "query_time_s", None)
+            times = list(own) if own is not None else [elapsed / len(queries)] * len(queries)
         else:
             paths, reason, times = plan_one_at_a_time(planner, start, goal)
-        ok = validate_paths(scene, paths, validate_step)
+        ok = validate_paths(scene, paths, validate_step, lay)
         for i, p in enumerate(paths):
             if p is None:
                 continue
@@ -247,7 +272,12 @@ def evaluate_planners(
                 )
                 ok[i], paths[i] = False, None
         rough = np.array([roughness(p) if p is not None else np.nan for p in paths])
-        execution = np.array([_execution_time(scene, p, validate_step) for p in paths])
+        execution = np.array(
+            [
+                _execution_time(scene if lay is None else scenes[lay[i]], p, validate_step)
+                for i, p in enumerate(paths)
+            ]
+        )
         records[name] = PlannerRecord(
             name, ok, path_costs(paths), rough, np.array(times), paths, reason, execution
         )

@@ -67,6 +67,7 @@ from mammrl.validation import as_batch
 __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
 SAMPLING = ("stuck", "always")
+_INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
 ROLLOUTS = ("fast", "env")
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 
@@ -185,7 +186,9 @@ class PolicyPlanner:
         """Rows whose goal is within one action and visible: their action becomes the exact
         step to the goal. Returns the bool mask of those rows (n,), an array."""
         every = np.ones(td.shape[0], dtype=bool)
-        near, td["action"] = self._approach_plain(td["observation"], td["desired_goal"], td["action"], every)
+        near, td["action"] = self._approach_plain(
+            td["observation"], td["desired_goal"], td["action"], every, td.get("obstacles", None)
+        )
         return near
 
     def _sample(self, obs: TensorDictBase, mean: torch.Tensor) -> torch.Tensor:
@@ -196,13 +199,15 @@ class PolicyPlanner:
         noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
         return (mean + noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
 
-    def _rollout(self, s: torch.Tensor, g: torch.Tensor, sample: bool) -> list[np.ndarray | None]:
+    def _rollout(
+        self, s: torch.Tensor, g: torch.Tensor, sample: bool, lay: torch.Tensor | None = None
+    ) -> list[np.ndarray | None]:
         """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached.
         ``sample``: sample while stuck (or always, by ``sampling``); else the mean throughout."""
         n = s.shape[0]
         env = self._env(n)
         env.set_seed(self.seed)  # the same noise on every call: a plan is reproducible
-        td = env.reset_to(s, g)
+        td = env.reset_to(s, g, obstacles=lay, allow_outside=True)
         done = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=int)
         snapped = np.zeros(n, dtype=bool)  # reached by the final approach's exact step
@@ -237,11 +242,22 @@ class PolicyPlanner:
                 traj.append(np.where((done & ~hit)[:, None], traj[-1], q))
                 if done.all():
                     break
-                td = out.select("observation", "achieved_goal", "desired_goal")
+                td = out.select(
+                    "observation",
+                    "achieved_goal",
+                    "desired_goal",
+                    *(("obstacles",) if lay is not None else ()),
+                )
         return [_points(traj, i, steps, snapped) if done[i] else None for i in range(n)]
 
     def _rollout_fast(
-        self, s: torch.Tensor, g: torch.Tensor, n_mean: int, s64: np.ndarray, g64: np.ndarray
+        self,
+        s: torch.Tensor,
+        g: torch.Tensor,
+        n_mean: int,
+        s64: np.ndarray,
+        g64: np.ndarray,
+        lay: torch.Tensor | None = None,
     ) -> tuple[list[np.ndarray | None], dict[int, bool]]:
         """:meth:`_rollout` on plain tensors, the mean's rollout and the sampled ones in one
         batch: rows [0, n_mean) follow the mean, the others sample (row r samples for query
@@ -256,7 +272,7 @@ class PolicyPlanner:
         validated; if valid, its query's sampled rows stop, as not reached, once their path so
         far plus the straight distance to the goal exceeds its cost (they could only end
         longer). Returns the waypoints per row (None: not reached) and the validity of each
-        mean row's path that was validated (row -> valid)."""
+        mean row's path that was validated (row -> valid). ``lay``: each row's layout (n, K, 9)."""
         cfg, scene = self.env_config, self.scene
         n, dof = s.shape
         dev, dt = s.device, scene.dtype
@@ -288,7 +304,7 @@ class PolicyPlanner:
                 # the network sees the running rows only (any actor that is not SAC's or TD3's: all)
                 rows = np.nonzero(running)[0] if self._policy.row_wise else np.arange(n)
                 idx = torch.from_numpy(rows).to(dev)
-                mean, sampler = self._policy.mean(q[idx], goal[idx])
+                mean, sampler = self._policy.mean(q[idx], goal[idx], None if lay is None else lay[idx])
                 if n > n_mean and (running & sampled).any():  # drawn at every step, as _rollout draws
                     srows = np.nonzero(sampled[rows])[0]
                     share = torch.from_numpy(rows[srows] - n_mean).to(dev)
@@ -301,7 +317,7 @@ class PolicyPlanner:
                 action[idx] = mean
                 near = np.zeros(n, dtype=bool)
                 if self.final_approach:
-                    near, action = self._approach_plain(q, goal, action, running)
+                    near, action = self._approach_plain(q, goal, action, running, lay)
                 a = action.to(dt)
                 a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
                 q_hat = q + cfg.alpha * a
@@ -314,11 +330,13 @@ class PolicyPlanner:
                     q_hat = q_hat + cfg.noise_std * noise
                 rows = np.nonzero(running)[0]
                 ok = np.zeros(n, dtype=bool)
+                own = None if lay is None else lay[rows]
                 if exact is not None:  # the whole segment, certified: its points are valid too
-                    ok[rows] = _segments_valid(scene, q[rows], q_hat[rows], exact)
+                    ok[rows] = _segments_valid(scene, q[rows], q_hat[rows], exact, own)
                 else:  # the move's substeps points (limits and collision)
                     points = q[rows].unsqueeze(1) + fractions * (q_hat[rows] - q[rows]).unsqueeze(1)
-                    ok[rows] = _all_valid(scene, points.reshape(-1, dof)).reshape(len(rows), -1).all(-1)
+                    per = None if own is None else own.repeat_interleave(points.shape[1], 0)
+                    ok[rows] = _all_valid(scene, points.reshape(-1, dof), per).reshape(len(rows), -1).all(-1)
                 q = torch.where(torch.from_numpy(ok).to(dev).unsqueeze(-1), q_hat, q)
                 dist_goal = torch.linalg.vector_norm(q - goal, dim=-1).cpu().numpy()
                 closer = dist_goal < best - 1e-3
@@ -335,7 +353,8 @@ class PolicyPlanner:
                 finished = np.nonzero(hit & ~sampled)[0]
                 if len(finished) and n > n_mean:  # bound the sampled rows of those queries
                     paths = [_exact_ends(_points(traj, r, steps, snapped), s64[r], g64[r]) for r in finished]
-                    valid = validate_paths(scene, paths, self.validate_step)
+                    own = None if lay is None else lay[torch.from_numpy(finished)]
+                    valid = validate_paths(scene, paths, self.validate_step, own)
                     for r, v, path in zip(finished, valid, paths, strict=True):
                         known[int(r)] = bool(v)
                         if v:
@@ -365,7 +384,12 @@ class PolicyPlanner:
         return (mean[at] + noise * eps).clamp(-1.0, 1.0)
 
     def _approach_plain(
-        self, q: torch.Tensor, goal: torch.Tensor, action: torch.Tensor, running: np.ndarray
+        self,
+        q: torch.Tensor,
+        goal: torch.Tensor,
+        action: torch.Tensor,
+        running: np.ndarray,
+        lay: torch.Tensor | None = None,
     ) -> tuple[np.ndarray, torch.Tensor]:
         """The final approach on plain tensors, for the running rows: (the bool mask of the
         rows whose goal is within one action and visible, the actions with theirs the exact
@@ -375,7 +399,8 @@ class PolicyPlanner:
         rows = np.nonzero(near & running)[0]
         near[:] = False
         if len(rows):
-            free = _segments_valid(self.scene, q[rows], goal[rows], self.validate_step)
+            own = None if lay is None else lay[torch.from_numpy(rows)]
+            free = _segments_valid(self.scene, q[rows], goal[rows], self.validate_step, own)
             rows = rows[free]
             near[rows] = True
             action = action.clone()
@@ -383,24 +408,59 @@ class PolicyPlanner:
         return near, action
 
     @torch.no_grad()
-    def plan(self, start: Any, goal: Any) -> PlanResult:
-        """Plan B queries at once: start and goal (B, dof) or (dof,), tensors or arrays.
+    def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
+        """Plan B queries at once: start and goal (B, dof) or (dof,), tensors or arrays; on a
+        scene with randomised obstacles, ``obstacles`` is each query's layout, (K, 9) for all or
+        (B, K, 9) (None: the nominal layout), and every path is validated in its own layout.
 
-        Raises ``ValueError`` for a start or goal outside the limits or in collision.
+        Raises ``ValueError`` for a start or goal outside the limits or in collision (with its
+        layout), and for a layout with a wrong shape, a NaN or, unless ``allow_outside``, a
+        value outside the scene's declared ranges; ``allow_outside=True`` plans those too and
+        flags them in ``PlanResult.outside``.
         A goal within eta * alpha of its start is solved by the straight segment.
         """
         t0 = time.perf_counter()
-        s, g = check_queries(self.scene, start, goal, 0.0, source="plan")
+        lay, outside = self._layouts(obstacles, allow_outside, start)
+        s, g = check_queries(self.scene, start, goal, 0.0, source="plan", obstacles=lay)
         # the path's end points are exactly the caller's start and goal, in float64
         s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
         g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
-        candidates, known = self._candidates(s, g, s64, g64)
-        paths, reason = self._select(candidates, self._validate_shortest(candidates, known))
+        candidates, known = self._candidates(s, g, s64, g64, lay)
+        paths, reason = self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
         success = np.array([p is not None for p in paths])
-        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason)
+        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason, outside)
+
+    def _layouts(
+        self, obstacles: Any, allow_outside: bool, start: Any
+    ) -> tuple[torch.Tensor | None, np.ndarray | None]:
+        """The queries' layouts as a (B, K, 9) tensor of the scene's dtype and the rows outside
+        the distribution; (None, None) on a scene without randomised obstacles."""
+        space = self.scene.layouts
+        if space is None:
+            if obstacles is not None:
+                raise ValueError(
+                    f"plan: scene {self.scene.name!r} has no randomised obstacles: it takes no layout"
+                )
+            return None, None
+        lay, outside = space.check(
+            space.nominal if obstacles is None else obstacles, allow_outside, "plan: obstacles"
+        )
+        batch = as_batch(start, self.scene.dof, name="start")[0].shape[0]
+        if len(lay) == 1:
+            lay, outside = lay.expand(batch, -1, -1), np.repeat(outside, batch)
+        if len(lay) != batch:
+            raise ValueError(
+                f"plan: obstacles must give one layout or {batch} (one per query), got {len(lay)}"
+            )
+        return lay.to(device=self.scene.device, dtype=self.scene.dtype), outside
 
     def _candidates(
-        self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray
+        self,
+        s: torch.Tensor,
+        g: torch.Tensor,
+        s64: np.ndarray,
+        g64: np.ndarray,
+        lay: torch.Tensor | None = None,
     ) -> tuple[list[list[np.ndarray]], dict[int, bool]]:
         """Per query, the paths to validate: the straight segment where the goal test already
         holds at the start, else every rollout that reached the goal (the mean's first, then
@@ -422,12 +482,16 @@ class PolicyPlanner:
         rep = idx.repeat(self.attempts)  # the mean's rollout, then attempts - 1 sampled ones
         if self.rollout == "fast":
             rows = rep.cpu().numpy()
-            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows])
+            own = None if lay is None else lay[rep]
+            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows], own)
             known = {int(todo[r]): v for r, v in done.items()}
         else:
-            rollouts = self._rollout(s[idx], g[idx], sample=False)
+            rollouts = self._rollout(s[idx], g[idx], sample=False, lay=None if lay is None else lay[idx])
             if self.attempts > 1:
-                rollouts += self._rollout(s[rep[len(todo) :]], g[rep[len(todo) :]], sample=True)
+                more = rep[len(todo) :]
+                rollouts += self._rollout(
+                    s[more], g[more], sample=True, lay=None if lay is None else lay[more]
+                )
         for j, pts in enumerate(rollouts):
             if pts is not None:
                 i = int(todo[j % len(todo)])
@@ -435,7 +499,10 @@ class PolicyPlanner:
         return candidates, known
 
     def _validate_shortest(
-        self, candidates: list[list[np.ndarray]], known: dict[int, bool] | None = None
+        self,
+        candidates: list[list[np.ndarray]],
+        known: dict[int, bool] | None = None,
+        lay: torch.Tensor | None = None,
     ) -> list[list[bool]]:
         """Which candidates pass validation at ``validate_step``, as far as choosing needs: each
         query's candidates in order of length (one batched check per round over all queries)
@@ -452,7 +519,10 @@ class PolicyPlanner:
                 zip(
                     ask,
                     validate_paths(
-                        self.scene, [candidates[i][order[i][rank]] for i in ask], self.validate_step
+                        self.scene,
+                        [candidates[i][order[i][rank]] for i in ask],
+                        self.validate_step,
+                        None if lay is None else lay[torch.as_tensor(ask, dtype=torch.long)],
                     ),
                     strict=True,
                 )
@@ -464,16 +534,16 @@ class PolicyPlanner:
         return valid
 
     def _select(
-        self, candidates: list[list[np.ndarray]], valid: list[list[bool]]
+        self, candidates: list[list[np.ndarray]], valid: list[list[bool]], lay: torch.Tensor | None = None
     ) -> tuple[list[np.ndarray | None], list[str]]:
         """Per query the shortest valid candidate (then shortcut, with ``shortcut``), or None
         and the reason: no rollout reached the goal, or none passed validation."""
         paths: list[np.ndarray | None] = []
         reason: list[str] = []
-        for cands, ok in zip(candidates, valid, strict=True):
+        for i, (cands, ok) in enumerate(zip(candidates, valid, strict=True)):
             good = [p for p, v in zip(cands, ok, strict=True) if v]
             if good:
-                paths.append(self._shorten(min(good, key=path_cost)))
+                paths.append(self._shorten(min(good, key=path_cost), None if lay is None else lay[i]))
                 reason.append("")
             else:
                 paths.append(None)
@@ -484,12 +554,14 @@ class PolicyPlanner:
                 )
         return paths, reason
 
-    def _shorten(self, path: np.ndarray) -> np.ndarray:
-        """``path`` shortcut greedily when ``shortcut`` is on and the result passes validation."""
+    def _shorten(self, path: np.ndarray, layout: torch.Tensor | None = None) -> np.ndarray:
+        """``path`` shortcut greedily when ``shortcut`` is on and the result passes validation
+        (in the query's own layout, if any)."""
         if not self.shortcut:
             return path
-        short = shortcut_path(self.scene, path, self.validate_step)
-        return short if validate_paths(self.scene, [short], self.validate_step)[0] else path
+        scene = self.scene if layout is None else self.scene.with_obstacles(layout)
+        short = shortcut_path(scene, path, self.validate_step)
+        return short if validate_paths(scene, [short], self.validate_step)[0] else path
 
 
 class _PlainPolicy:
@@ -504,7 +576,8 @@ class _PlainPolicy:
     def __init__(self, actor: TensorDictModuleBase):
         self.actor, self.kind = actor, "module"
         first = actor.module[0] if isinstance(actor, ProbabilisticActor) else None
-        if first is not None and list(first.in_keys) == ["observation", "desired_goal"]:
+        self.takes_layout = "obstacles" in actor.in_keys
+        if first is not None and list(first.in_keys) in _INPUTS:
             head = actor.module[1]
             kwargs = dict(getattr(head, "distribution_kwargs", {}) or {})
             low, high = kwargs.get("low", -1.0), kwargs.get("high", 1.0)
@@ -514,26 +587,28 @@ class _PlainPolicy:
                 self.kind, self.net, self._kwargs = "sac", first.module, kwargs
         elif isinstance(actor, TensorDictSequential) and len(actor.module) == 2:
             body, squash = actor.module
-            if isinstance(squash, TanhModule) and list(body.in_keys) == ["observation", "desired_goal"]:
+            if isinstance(squash, TanhModule) and list(body.in_keys) in _INPUTS:
                 self.kind, self.net, self._squash = "td3", body.module, squash
         self._layers, self._head = _mlp_layers(self.net) if self.kind != "module" else (None, None)
         self._lim = None
         self.row_wise = self.kind != "module"  # a row's actions do not depend on the other rows
 
-    def _forward(self, q: torch.Tensor, goal: torch.Tensor):
+    def _forward(self, q: torch.Tensor, goal: torch.Tensor, lay: torch.Tensor | None):
         """The network's output, layer by layer where it is a goal-conditioned MLP."""
+        extra = [lay] if self.takes_layout else []
         if self._layers is None:
-            return self.net(q, goal), None
-        x = self.net.inputs(q, goal)
+            return self.net(q, goal, *extra), None
+        x = self.net.inputs(q, goal, *extra)
         for weight, bias in self._layers[:-1]:
             x = torch.relu(torch.nn.functional.linear(x, weight, bias))
         weight, bias = self._layers[-1]
         return None, torch.nn.functional.linear(x, weight, bias)
 
-    def mean(self, q: torch.Tensor, goal: torch.Tensor):
-        """(the mean action (n, dof), a callable drawing the policy's own sample, or None)."""
+    def mean(self, q: torch.Tensor, goal: torch.Tensor, lay: torch.Tensor | None = None):
+        """(the mean action (n, dof), a callable drawing the policy's own sample, or None);
+        ``lay``: the rows' layouts, which a policy that does not read them ignores."""
         if self.kind == "sac":
-            params, raw = self._forward(q, goal)
+            params, raw = self._forward(q, goal, lay)
             if params is None:  # the head (loc, scale) is applied only when a sample is drawn
                 loc = raw.chunk(2, -1)[0]
                 params = (loc, None)
@@ -551,10 +626,13 @@ class _PlainPolicy:
 
             return mean, sample
         if self.kind == "td3":
-            params, raw = self._forward(q, goal)
+            params, raw = self._forward(q, goal, lay)
             param = raw if params is None else params
             return self._squash(TensorDict({"param": param}, batch_size=q.shape[:1]))["action"], None
-        td = TensorDict({"observation": q, "achieved_goal": q, "desired_goal": goal}, batch_size=q.shape[:1])
+        fields = {"observation": q, "achieved_goal": q, "desired_goal": goal}
+        if self.takes_layout:
+            fields["obstacles"] = lay
+        td = TensorDict(fields, batch_size=q.shape[:1])
         mean = self.actor(td.clone())["action"]
         if not isinstance(self.actor, ProbabilisticActor):
             return mean, None
@@ -600,19 +678,23 @@ def _points(traj: list[np.ndarray], row: int, steps: np.ndarray, snapped: np.nda
     return np.stack([t[row] for t in traj[: steps[row] + 1 - snapped[row]]])
 
 
-def _segments_valid(scene: Scene, a: torch.Tensor, b: torch.Tensor, step: float) -> np.ndarray:
-    """``scene.segment_valid`` (certified) of finite (n, dof) tensors, as a bool array,
-    straight to the compiled checker on a CPU."""
+def _segments_valid(
+    scene: Scene, a: torch.Tensor, b: torch.Tensor, step: float, lay: torch.Tensor | None = None
+) -> np.ndarray:
+    """``scene.segment_valid`` (certified) of finite (n, dof) tensors (in the rows' layouts
+    ``lay``, if any), as a bool array, straight to the compiled checker on a CPU."""
     if scene.use_compiled:
-        return scene.compiled.segment_valid(a.double().numpy(), b.double().numpy(), step)
-    return scene.segment_valid(a, b, step).cpu().numpy()
+        own = None if lay is None else lay.double().numpy()
+        return scene.compiled.segment_valid(a.double().numpy(), b.double().numpy(), step, obstacles=own)
+    return scene.segment_valid(a, b, step, obstacles=lay).cpu().numpy()
 
 
-def _all_valid(scene: Scene, q: torch.Tensor) -> np.ndarray:
+def _all_valid(scene: Scene, q: torch.Tensor, lay: torch.Tensor | None = None) -> np.ndarray:
     """bool (B,) array: each configuration inside the limits and free (compiled on a CPU)."""
     if scene.use_compiled:
-        return scene.compiled.is_valid(q.double().cpu().numpy())
-    return scene.is_valid(q).cpu().numpy()
+        own = None if lay is None else lay.double().cpu().numpy()
+        return scene.compiled.is_valid(q.double().cpu().numpy(), own)
+    return scene.is_valid(q, lay).cpu().numpy()
 
 
 def _exact_ends(points: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:

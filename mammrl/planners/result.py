@@ -22,6 +22,11 @@ class PlanResult:
     cost: np.ndarray  # (B,) joint-space length in radians
     time_s: float  # wall time of the call
     reason: list[str] = field(default_factory=list)  # per query: "" on success, else why it failed
+    #: bool (B,): queries planned in a layout outside the scene's distribution (allow_outside)
+    outside: np.ndarray | None = None
+    #: (B,) seconds per query where the planner accounts them itself (a build shared by a
+    #: layout's queries, mammrl.planners.layouts); None: the call's time is the measure
+    query_time_s: np.ndarray | None = None
 
     @property
     def success_rate(self) -> float:
@@ -38,9 +43,12 @@ def path_costs(paths: list[np.ndarray | None]) -> np.ndarray:
     return np.array([np.inf if p is None else path_cost(p) for p in paths], dtype=np.float64)
 
 
-def validate_paths(scene: Scene, paths: list[np.ndarray | None], max_step: float) -> np.ndarray:
+def validate_paths(
+    scene: Scene, paths: list[np.ndarray | None], max_step: float, obstacles: torch.Tensor | None = None
+) -> np.ndarray:
     """bool (B,): every segment of each path is valid at joint-space spacing <= max_step
-    (one batched ``segment_valid`` call over all segments of all paths). None is False."""
+    (one batched ``segment_valid`` call over all segments of all paths), path i in layout
+    ``obstacles[i]`` ((B, K, 9), a scene with randomised obstacles) if given. None is False."""
     ok = np.zeros(len(paths), dtype=bool)
     idx = [i for i, p in enumerate(paths) if p is not None]
     if not idx:
@@ -48,11 +56,17 @@ def validate_paths(scene: Scene, paths: list[np.ndarray | None], max_step: float
     segs0 = np.concatenate([paths[i][:-1] for i in idx])
     segs1 = np.concatenate([paths[i][1:] for i in idx])
     owner = np.concatenate([[i] * (len(paths[i]) - 1) for i in idx]).astype(int)
+    lay = None if obstacles is None else torch.as_tensor(obstacles)
     if len(segs0):
-        valid = scene.segment_valid(torch.as_tensor(segs0), torch.as_tensor(segs1), max_step).cpu().numpy()
+        own = None if lay is None else lay[torch.as_tensor(owner)]
+        valid = scene.segment_valid(torch.as_tensor(segs0), torch.as_tensor(segs1), max_step, obstacles=own)
+        valid = valid.cpu().numpy()
     else:
         valid = np.zeros(0, dtype=bool)
-    ends = scene.is_valid(torch.as_tensor(np.stack([paths[i][0] for i in idx] + [paths[i][-1] for i in idx])))
+    own = None if lay is None else lay[torch.as_tensor(idx + idx)]
+    ends = scene.is_valid(
+        torch.as_tensor(np.stack([paths[i][0] for i in idx] + [paths[i][-1] for i in idx])), obstacles=own
+    )
     ends = ends.cpu().numpy().reshape(2, -1).all(0)
     for j, i in enumerate(idx):
         ok[i] = bool(ends[j]) and bool(valid[owner == i].all())

@@ -19,8 +19,10 @@ import math
 
 import numba
 import numpy as np
+import torch
 
 from mammrl.scene.kinematics import axis_alignment
+from mammrl.scene.layouts import LayoutSpace
 from mammrl.scene.scene import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, Scene
 from mammrl.scene.spec import BASE_FRAME
 from mammrl.validation import check_segments
@@ -163,10 +165,27 @@ def _hits(q, geo, work, half, margin, pa, pb, eps):
 
 
 @numba.njit(cache=True)
-def _valid_many(qs, low, high, geo, half, pa, pb, eps, out):
+def _set_layout(n, geo, half, lay):
+    """Row n's randomised obstacles into the static boxes (``geo``'s and ``half``'s own copies):
+    ``lay`` = (box indices (R,), centres (N, R, 3), rotations (N, R, 3, 3), half sizes (N, R, 3))."""
+    boxes, centre, rot, size = lay
+    s_centre, s_rot = geo[8], geo[9]
+    for r in range(boxes.shape[0]):
+        b = boxes[r]
+        for i in range(3):
+            s_centre[b, i] = centre[n, r, i]
+            half[b, i] = size[n, r, i]
+            for j in range(3):
+                s_rot[b, i, j] = rot[n, r, i, j]
+
+
+@numba.njit(cache=True)
+def _valid_many(qs, low, high, geo, half, pa, pb, eps, lay, out):
     work = _workspace(geo, qs.shape[1])
     margin = np.zeros(geo[5].shape[0])
     for n in range(qs.shape[0]):
+        if lay[0].shape[0]:
+            _set_layout(n, geo, half, lay)
         out[n] = _inside(qs[n], low, high) and not _hits(qs[n], geo, work, half, margin, pa, pb, eps)
 
 
@@ -178,7 +197,7 @@ def _point_at(a, b, t, q):
 
 
 @numba.njit(cache=True)
-def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, out):
+def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, lay, out):
     """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
     or the evenly spaced points coarse to fine; each stops at its first failure."""
     b_static = geo[7]
@@ -189,6 +208,8 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
     stack = np.empty((128, 2))
     for s in range(q0.shape[0]):
         a, b = q0[s], q1[s]
+        if lay[0].shape[0]:
+            _set_layout(s, geo, half, lay)
         if not (_inside(a, low, high) and _inside(b, low, high)):  # then every point is (convexity)
             out[s] = False
             continue
@@ -319,6 +340,27 @@ class CompiledChecker:
         lever = np.zeros((len(scene.box_info), scene.dof))
         lever[: scene.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
         self._lever = lever
+        self._layout_boxes = np.array(scene.layout_boxes, dtype=np.int64)
+        self._no_layout = (
+            np.zeros(0, dtype=np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0, 3, 3)), np.zeros((0, 0, 3))
+        )  # fmt: skip
+
+    def _tables(self, obstacles, n: int) -> tuple[tuple, np.ndarray, tuple]:
+        """The geometry tables and half sizes a call reads, and its per-row layouts: the
+        checker's own tables without ``obstacles``, else copies that the kernel overwrites
+        row by row with each row's layout ((N, K, 9), see :mod:`mammrl.scene.layouts`)."""
+        if obstacles is None:
+            return self._geo, self._half, self._no_layout
+        if not len(self._layout_boxes):
+            raise ValueError("this scene has no randomised obstacles: it takes no layout (obstacles=...)")
+        lay = np.ascontiguousarray(obstacles, dtype=np.float64)
+        if lay.shape != (n, len(self._layout_boxes), 9):
+            raise ValueError(
+                f"obstacles must have shape ({n}, {len(self._layout_boxes)}, 9), got {lay.shape}"
+            )
+        centre, rot, half = (np.ascontiguousarray(x.numpy()) for x in LayoutSpace.boxes(torch.tensor(lay)))
+        geo = (*self._geo[:8], self._geo[8].copy(), self._geo[9].copy())
+        return geo, self._half.copy(), (self._layout_boxes, centre, rot, half)
 
     def _q(self, q, name: str) -> tuple[np.ndarray, bool]:
         arr = np.ascontiguousarray(q, dtype=np.float64)
@@ -330,22 +372,26 @@ class CompiledChecker:
             raise ValueError(f"{name} contains NaN or inf")
         return arr, batched
 
-    def is_valid(self, q) -> np.ndarray:
-        """bool (N,) (or a bool for one (dof,) configuration): inside the limits and free."""
+    def is_valid(self, q, obstacles=None) -> np.ndarray:
+        """bool (N,) (or a bool for one (dof,) configuration): inside the limits and free;
+        ``obstacles``: (N, K, 9) layouts, one per row (None: the scene's own obstacles)."""
         arr, batched = self._q(q, "q")
         out = np.empty(len(arr), dtype=bool)
-        _valid_many(arr, self._low, self._high, self._geo, self._half, *self._pairs, self._eps, out)
+        geo, half, lay = self._tables(obstacles, len(arr))
+        _valid_many(arr, self._low, self._high, geo, half, *self._pairs, self._eps, lay, out)
         return out if batched else bool(out[0])
 
-    def segment_valid(self, q0, q1, max_step: float, certified: bool = True) -> np.ndarray:
-        """``Scene.segment_valid``: bool (N,) (or a bool), compiled."""
+    def segment_valid(self, q0, q1, max_step: float, certified: bool = True, obstacles=None) -> np.ndarray:
+        """``Scene.segment_valid``: bool (N,) (or a bool), compiled; ``obstacles`` as in
+        :meth:`is_valid`."""
         a, batched = self._q(q0, "q0")
         b, _ = self._q(q1, "q1")
         check_segments(max_step, a.shape, b.shape)
         pairs = self._certified_pairs if certified else self._pairs
         out = np.empty(len(a), dtype=bool)
+        geo, half, lay = self._tables(obstacles, len(a))
         _segments(
             a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, ROUNDING_MARGIN, self._lever,
-            self._low, self._high, self._geo, self._half, *pairs, self._eps, out,
+            self._low, self._high, geo, half, *pairs, self._eps, lay, out,
         )  # fmt: skip
         return out if batched else bool(out[0])

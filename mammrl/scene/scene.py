@@ -17,6 +17,7 @@ free, not just the point itself.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +29,8 @@ import torch
 from mammrl.scene.bounds import arm_box_aabbs, lever_arms
 from mammrl.scene.collision import obb_intersect
 from mammrl.scene.kinematics import Kinematics
-from mammrl.scene.spec import BASE_FRAME, SceneError, SceneSpec, load_scene_spec
+from mammrl.scene.layouts import LayoutError, LayoutSpace
+from mammrl.scene.spec import BASE_FRAME, ObstacleSpec, SceneError, SceneSpec, load_scene_spec, rpy_matrix
 from mammrl.validation import as_batch, check_segments
 
 __all__ = ["Scene", "load_scene"]
@@ -52,6 +54,20 @@ class _Pairs:
     sat_b: torch.Tensor
     aabb_a: torch.Tensor
     aabb_b: torch.Tensor
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Per-row boxes of the randomised obstacles, batch-last: centres (R, 3, B), rotations
+    (R, 3, 3, B), half sizes (R, 3, B), world AABB half extents (R, 3, B)."""
+
+    centre: torch.Tensor
+    rot: torch.Tensor
+    half: torch.Tensor
+    ext: torch.Tensor
+
+    def rows(self, i: slice | torch.Tensor) -> _Layout:
+        return _Layout(self.centre[..., i], self.rot[..., i], self.half[..., i], self.ext[..., i])
 
 
 @dataclass(frozen=True)
@@ -102,6 +118,8 @@ class Scene:
         )
         self.arm_names = [a.name for a in spec.arms]
 
+        #: the layout distribution (None: every obstacle fixed); see :mod:`mammrl.scene.layouts`
+        self.layouts = LayoutSpace(spec) if spec.randomised else None
         self.box_info = self._box_table()
         self.box_names = [b.name for b in self.box_info]
         half = [np.asarray(b.size) / 2 for a in spec.arms for b in spec.arm_types[a.type].boxes]
@@ -116,6 +134,8 @@ class Scene:
             np.array([o.rot for o in spec.obstacles]).reshape(-1, 3, 3, 1), dtype=dtype, device=self.device
         )
 
+        #: public box indices of the randomised obstacles, in layout order
+        self.layout_boxes = [self.num_arm_boxes + i for i in spec.randomised]
         self.pairs = spec.checked_pairs()
         self.pair_names = [(self.box_names[a], self.box_names[b]) for a, b in self.pairs]
         self._check_static_pairs()
@@ -177,6 +197,15 @@ class Scene:
         self._static_rot = sr.permute(1, 2, 0).contiguous()  # (3, 3, S)
         frame = self.kinematics.moving_box_frame
         self._box_frame = torch.cat((frame, torch.zeros(len(static), dtype=torch.long, device=self.device)))
+        # the randomised obstacles: their places among the static boxes, and per kernel box its
+        # layout row (-1: not randomised)
+        self._lay_static = torch.tensor(
+            [self._internal[b] - len(moving) for b in self.layout_boxes], dtype=torch.long, device=self.device
+        )
+        lay_row = torch.full((len(order),), -1, dtype=torch.long, device=self.device)
+        for row, b in enumerate(self.layout_boxes):
+            lay_row[self._internal[b]] = row
+        self._lay_row = lay_row
 
     def _internal_pairs(self, pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
         """Public box pairs in the kernel's order, the moving box first."""
@@ -209,7 +238,13 @@ class Scene:
             l, h = arm_box_aabbs(self.spec, ai, splits)
             lo += list(l.transpose(1, 0, 2))
             hi += list(h.transpose(1, 0, 2))
-        for o in self.spec.obstacles:
+        reach = self.layouts.reach() if self.layouts is not None else None
+        for i, o in enumerate(self.spec.obstacles):
+            if o.random:  # every box the distribution can put there
+                row = self.spec.randomised.index(i)
+                lo.append(reach[0][row][None])
+                hi.append(reach[1][row][None])
+                continue
             ext = np.abs(np.asarray(o.rot)) @ (np.asarray(o.size) / 2)
             lo.append((np.asarray(o.center) - ext)[None])
             hi.append((np.asarray(o.center) + ext)[None])
@@ -236,7 +271,7 @@ class Scene:
         if self.box_info[b].arm != -1 or self.box_info[a].static:
             return False
         obstacle = self.spec.obstacles[b - self.num_arm_boxes]
-        if not np.allclose(obstacle.rot, np.eye(3)):
+        if obstacle.random or not np.allclose(obstacle.rot, np.eye(3)):
             return False
         reach_lo, reach_hi = lo[a].min(0), hi[a].max(0)
         inside = (reach_lo >= lo[b][0]) & (reach_hi <= hi[b][0])
@@ -258,6 +293,90 @@ class Scene:
         """The same scene with its tensors on ``device``."""
         return Scene(self.spec, device, self.dtype)
 
+    # ------------------------------------------------------------------ layouts
+
+    def _layouts_or_fail(self) -> LayoutSpace:
+        if self.layouts is None:
+            raise LayoutError(
+                f"scene {self.name!r} has no randomised obstacles: it takes no layout (obstacles=...); "
+                "a scene file declares them with 'random:' (docs/layouts.md)"
+            )
+        return self.layouts
+
+    def sample_layouts(self, n: int, seed: int = 0, generator: torch.Generator | None = None) -> np.ndarray:
+        """(n, K, 9) float64 layouts drawn from the scene's distribution (seeded by ``seed``, or
+        drawn from ``generator``). A draw whose obstacle meets a fixed part of an arm (then
+        every configuration collides) is drawn again."""
+        space = self._layouts_or_fail()
+        if generator is None:
+            generator = torch.Generator().manual_seed(int(seed))
+        out = space.sample(n, generator)
+        for _ in range(1000):
+            bad = torch.from_numpy(self.layout_blocked(out.cpu().numpy())).to(out.device)
+            if not bool(bad.any()):
+                return out.cpu().numpy()
+            out[bad] = space.sample(int(bad.sum()), generator)
+        raise RuntimeError(
+            f"scene {self.name!r}: layouts keep meeting the arms' fixed boxes after 1000 draws"
+        )
+
+    def layout_blocked(self, layout: Any) -> np.ndarray:
+        """bool (B,): layouts whose randomised obstacles meet a fixed box of an arm (its base)."""
+        t = self._layouts_or_fail().as_tensor(layout, dtype=self.dtype, device=self.device)
+        static = {i for i, b in enumerate(self.box_info) if b.static and b.arm >= 0}
+        pairs = [(a, b) for a, b in self.pairs if a in static and b in self.layout_boxes]
+        if not pairs:
+            return np.zeros(len(t), dtype=bool)
+        lay = self._layout_geometry(t)
+        q0 = torch.zeros(self.dof, len(t), dtype=self.dtype, device=self.device)
+        centres, rots = self._world_boxes_t(q0, lay)
+        hit = self._pair_test(
+            centres, rots, [a for a, _ in pairs], [b for _, b in pairs], self._half_rows(lay)
+        )
+        return hit.any(0).cpu().numpy()
+
+    def with_obstacles(self, layout: Any) -> Scene:
+        """A fixed scene (no randomised obstacles) with the boxes of one layout (K, 9): for the
+        planners that build on one workcell (PRM, the reference), validation and rendering."""
+        space = self._layouts_or_fail()
+        t = space.as_tensor(layout, "with_obstacles: layout")
+        if len(t) != 1:
+            raise LayoutError(f"with_obstacles takes one layout, shape {space.shape}, got {len(t)}")
+        obstacles = list(self.spec.obstacles)
+        for row, i in enumerate(self.spec.randomised):
+            v = t[0, row].tolist()
+            rot = tuple(tuple(float(x) for x in r) for r in rpy_matrix(*v[6:9]))
+            obstacles[i] = ObstacleSpec(obstacles[i].name, tuple(v[0:3]), tuple(v[3:6]), rot)
+        spec = dataclasses.replace(self.spec, obstacles=tuple(obstacles))
+        return Scene(spec, self.device, self.dtype, self.chunk_size, self.use_compiled)
+
+    def _rows_layout(self, obstacles: Any, batch: int, name: str = "obstacles") -> _Layout | None:
+        """``obstacles`` (K, 9) or (batch, K, 9) as per-row boxes; None stays None (the nominal
+        obstacles)."""
+        if obstacles is None:
+            return None
+        t = self._layouts_or_fail().as_tensor(obstacles, name, dtype=self.dtype, device=self.device)
+        if len(t) == 1 and batch != 1:
+            t = t.expand(batch, -1, -1)
+        if len(t) != batch:
+            raise LayoutError(f"{name}: expected one layout or {batch} (one per row), got {len(t)}")
+        return self._layout_geometry(t)
+
+    def _layout_geometry(self, layout: torch.Tensor) -> _Layout:
+        centre, rot, half = LayoutSpace.boxes(layout.to(self.dtype))
+        ext = (rot.abs() * half.unsqueeze(-2)).sum(-1)
+        return _Layout(
+            centre.permute(1, 2, 0), rot.permute(1, 2, 3, 0), half.permute(1, 2, 0), ext.permute(1, 2, 0)
+        )
+
+    def _half_rows(self, lay: _Layout | None) -> torch.Tensor | None:
+        """(K, 3, B) half sizes of every box with the layout's, or None without a layout."""
+        if lay is None:
+            return None
+        half = self.half_sizes.unsqueeze(-1).expand(-1, -1, lay.half.shape[-1]).clone()
+        half[self.layout_boxes] = lay.half
+        return half
+
     @property
     def compiled(self):
         """The scene's checks compiled with numba, on float64 arrays (:mod:`mammrl.scene.compiled`)."""
@@ -274,25 +393,30 @@ class Scene:
         """Per arm, world positions (B, F, 3) and rotations (B, F, 3, 3) of its frames."""
         return self.kinematics.frames(self._q(q)[0])
 
-    def boxes(self, q: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def boxes(self, q: Any, obstacles: Any = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """World centres (B, K, 3), rotations (B, K, 3, 3) and half sizes (K, 3) of all boxes
-        (arm boxes arm-major, then obstacles; names in ``box_names``)."""
+        (arm boxes arm-major, then obstacles; names in ``box_names``); with ``obstacles``
+        (layouts, (K, 9) or (B, K, 9)) the randomised ones are the layout's and the half sizes
+        (B, K, 3)."""
         q, _ = self._q(q)
-        c, r = self._world_boxes_t(q.T)
         batch = q.shape[0]
-        return (
-            c.expand(-1, -1, batch).permute(2, 0, 1),
-            r.expand(-1, -1, -1, batch).permute(3, 0, 1, 2),
-            self.half_sizes,
-        )
+        lay = self._rows_layout(obstacles, batch)
+        c, r = self._world_boxes_t(q.T, lay)
+        half = self.half_sizes if lay is None else self._half_rows(lay).permute(2, 0, 1)
+        return c.expand(-1, -1, batch).permute(2, 0, 1), r.expand(-1, -1, -1, batch).permute(3, 0, 1, 2), half
 
-    def _world_boxes_t(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _world_boxes_t(
+        self, qt: torch.Tensor, lay: _Layout | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Batch-last world boxes for qt (dof, B): centres (K, 3, B), rotations (K, 3, 3, B)."""
         centres, rots = self.kinematics.arm_boxes(qt)
         if len(self.spec.obstacles):
             batch = qt.shape[1]
             centres = torch.cat((centres, self._obstacle_centres.expand(-1, -1, batch)))
             rots = torch.cat((rots, self._obstacle_rots.expand(-1, -1, -1, batch)))
+            if lay is not None:
+                centres[self.layout_boxes] = lay.centre
+                rots[self.layout_boxes] = lay.rot
         return centres, rots
 
     def within_limits(self, q: Any) -> torch.Tensor:
@@ -301,45 +425,73 @@ class Scene:
         out = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
         return out if batched else out[0]
 
-    def in_collision(self, q: Any) -> torch.Tensor:
-        """bool (B,) (or a 0-d bool for one (dof,) configuration): any checked box pair intersects."""
+    def in_collision(self, q: Any, obstacles: Any = None) -> torch.Tensor:
+        """bool (B,) (or a 0-d bool for one (dof,) configuration): any checked box pair intersects.
+
+        ``obstacles``: a layout (K, 9) for every row, or (B, K, 9), one per row, of a scene with
+        randomised obstacles (:mod:`mammrl.scene.layouts`); None: the nominal obstacles. The
+        same holds for every check below."""
         q, batched = self._q(q)
-        out = self._collide(q)
+        out = self._collide(q, lay=self._rows_layout(obstacles, q.shape[0]))
         return out if batched else out[0]
 
-    def is_valid(self, q: Any) -> torch.Tensor:
+    def is_valid(self, q: Any, obstacles: Any = None) -> torch.Tensor:
         """bool (B,): within the limits and collision-free."""
         q, batched = self._q(q)
+        lay = self._rows_layout(obstacles, q.shape[0])
         if self.use_compiled and q.shape[0] <= _COMPILED_BATCH:
-            out = torch.from_numpy(self.compiled.is_valid(q.double().numpy()))
+            out = torch.from_numpy(
+                self.compiled.is_valid(q.double().numpy(), self._layout_array(obstacles, q))
+            )
         else:
-            out = self._valid(q)
+            out = self._valid(q, lay)
         return out if batched else out[0]
 
-    def colliding_pairs(self, q: Any) -> list[list[tuple[str, str]]]:
+    def _layout_array(self, obstacles: Any, q: torch.Tensor) -> np.ndarray | None:
+        """``obstacles`` as the compiled checker's (B, K, 9) float64 array, or None."""
+        if obstacles is None:
+            return None
+        t = self._layouts_or_fail().as_tensor(obstacles).cpu().numpy()
+        return np.broadcast_to(t, (q.shape[0], *t.shape[1:])) if len(t) == 1 else t
+
+    def colliding_pairs(self, q: Any, obstacles: Any = None) -> list[list[tuple[str, str]]]:
         """For each configuration, the names of the checked box pairs that intersect
         (every pair tested, no culling: a slow path for diagnostics and tests)."""
         q, _ = self._q(q)
-        centres, rots = self._world_boxes_t(q.T)
-        hit = self._pair_test(centres, rots, [a for a, _ in self.pairs], [b for _, b in self.pairs])
+        lay = self._rows_layout(obstacles, q.shape[0])
+        centres, rots = self._world_boxes_t(q.T, lay)
+        hit = self._pair_test(
+            centres, rots, [a for a, _ in self.pairs], [b for _, b in self.pairs], self._half_rows(lay)
+        )
         return [[self.pair_names[j] for j in torch.nonzero(row).flatten().tolist()] for row in hit.T]
 
     def _pair_test(
-        self, centres: torch.Tensor, rots: torch.Tensor, ia: list[int], ib: list[int]
+        self,
+        centres: torch.Tensor,
+        rots: torch.Tensor,
+        ia: list[int],
+        ib: list[int],
+        half: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """bool (P, B): the separating-axis test on listed pairs for every configuration."""
+        """bool (P, B): the separating-axis test on listed pairs for every configuration
+        (``half``: (K, 3, B) half sizes per row, else the scene's)."""
         batch = centres.shape[-1]
         ia_t, ib_t = torch.tensor(ia, device=self.device), torch.tensor(ib, device=self.device)
 
         def side(idx):
             c = centres[idx].permute(1, 0, 2).reshape(3, -1)
             r = rots[idx].permute(1, 2, 0, 3).reshape(3, 3, -1)
-            h = self._half_t[:, idx].repeat_interleave(batch, dim=1)
+            if half is None:
+                h = self._half_t[:, idx].repeat_interleave(batch, dim=1)
+            else:
+                h = half[idx].permute(1, 0, 2).reshape(3, -1)
             return c, r, h
 
         return obb_intersect(*side(ia_t), *side(ib_t), self.eps).reshape(len(ia), batch)
 
-    def segment_valid(self, q0: Any, q1: Any, max_step: float, certified: bool = True) -> torch.Tensor:
+    def segment_valid(
+        self, q0: Any, q1: Any, max_step: float, certified: bool = True, obstacles: Any = None
+    ) -> torch.Tensor:
         """bool (B,): every point of each straight segment q0 -> q1 is valid.
 
         ``certified`` (the default): True proves every configuration of the segment valid. The
@@ -361,17 +513,26 @@ class Scene:
         a, batched = self._q(q0, "q0")
         b, batched_b = self._q(q1, "q1")
         check_segments(max_step, a.shape, b.shape)
+        lay = self._rows_layout(obstacles, a.shape[0])
         if self.use_compiled:
             out = torch.from_numpy(
-                self.compiled.segment_valid(a.double().numpy(), b.double().numpy(), max_step, certified)
+                self.compiled.segment_valid(
+                    a.double().numpy(),
+                    b.double().numpy(),
+                    max_step,
+                    certified,
+                    self._layout_array(obstacles, a),
+                )
             )
         elif certified:
-            out = self._certified_segments(a, b, max_step)
+            out = self._certified_segments(a, b, max_step, lay)
         else:
-            out = self._point_segments(a, b, max_step)
+            out = self._point_segments(a, b, max_step, lay)
         return out if batched and batched_b else out[0]
 
-    def _certified_segments(self, a: torch.Tensor, b: torch.Tensor, max_step: float) -> torch.Tensor:
+    def _certified_segments(
+        self, a: torch.Tensor, b: torch.Tensor, max_step: float, lay: _Layout | None = None
+    ) -> torch.Tensor:
         """``segment_valid``'s certified rule, breadth first: one batched check per halving."""
         length = torch.linalg.vector_norm(b - a, dim=-1)
         sweep = (b - a).abs() @ self._lever_moving.T  # (S, D): each box's travel over the segment
@@ -390,7 +551,10 @@ class Scene:
             if rows.numel():
                 mid = torch.lerp(a[seg[rows]], b[seg[rows]], ((t0[rows] + t1[rows]) / 2).unsqueeze(-1))
                 free[rows] = ~self._collide(
-                    mid, exact_outside_limits=False, margin=margin[rows].T.contiguous()
+                    mid,
+                    exact_outside_limits=False,
+                    margin=margin[rows].T.contiguous(),
+                    lay=None if lay is None else lay.rows(seg[rows]),
                 )
             failed = check & ~free & (width * length[seg] <= max_step)
             out[seg[failed]] = False
@@ -401,7 +565,9 @@ class Scene:
             seg, t0, t1 = torch.cat((seg, seg)), torch.cat((lo, half)), torch.cat((half, hi))
         return out
 
-    def _point_segments(self, a: torch.Tensor, b: torch.Tensor, max_step: float) -> torch.Tensor:
+    def _point_segments(
+        self, a: torch.Tensor, b: torch.Tensor, max_step: float, lay: _Layout | None = None
+    ) -> torch.Tensor:
         """``segment_valid(certified=False)``: the evenly spaced points alone."""
         n = torch.ceil(torch.linalg.vector_norm(b - a, dim=-1) / max_step).clamp_(min=1).long()
         counts = n + 1
@@ -418,7 +584,7 @@ class Scene:
             first = torch.cumsum(c, 0) - c
             local = torch.arange(int(c.sum()), device=self.device) - torch.repeat_interleave(first, c)
             t = (local.to(self.dtype) / n[seg].to(self.dtype)).unsqueeze(-1)
-            ok = self._valid(torch.lerp(a[seg], b[seg], t))
+            ok = self._valid(torch.lerp(a[seg], b[seg], t), None if lay is None else lay.rows(seg))
             out[lo:hi] = (
                 torch.zeros(hi - lo, dtype=torch.bool, device=self.device)
                 .index_put_((seg[~ok] - lo,), torch.tensor(True, device=self.device))
@@ -439,23 +605,35 @@ class Scene:
 
     # ------------------------------------------------------------------ kernels
 
-    def collide_unchecked(self, q: torch.Tensor) -> torch.Tensor:
+    def collide_unchecked(self, q: torch.Tensor, obstacles: torch.Tensor | None = None) -> torch.Tensor:
         """``in_collision`` for callers that already hold a finite (B, dof) tensor of the scene's
-        dtype and device with every row inside the joint limits (the environment's hot path)."""
-        return self._collide(q, exact_outside_limits=False)
+        dtype and device with every row inside the joint limits (the environment's hot path),
+        and, if any, checked (B, K, 9) layouts of the same dtype."""
+        lay = None if obstacles is None else self._layout_geometry(obstacles)
+        return self._collide(q, exact_outside_limits=False, lay=lay)
 
-    def _valid(self, q: torch.Tensor) -> torch.Tensor:
+    def _valid(self, q: torch.Tensor, lay: _Layout | None = None) -> torch.Tensor:
         inside = ((q > self.joint_low) & (q < self.joint_high)).all(-1)
-        return inside & ~self._collide(q, exact_outside_limits=False)  # outside rows are invalid anyway
+        return inside & ~self._collide(
+            q, exact_outside_limits=False, lay=lay
+        )  # outside rows are invalid anyway
 
     def _collide(
-        self, q: torch.Tensor, exact_outside_limits: bool = True, margin: torch.Tensor | None = None
+        self,
+        q: torch.Tensor,
+        exact_outside_limits: bool = True,
+        margin: torch.Tensor | None = None,
+        lay: _Layout | None = None,
     ) -> torch.Tensor:
         qt = q.T.contiguous()
         n = self.chunk_size
         out = torch.cat(
             [
-                self._collide_chunk(qt[:, i : i + n], None if margin is None else margin[:, i : i + n])
+                self._collide_chunk(
+                    qt[:, i : i + n],
+                    None if margin is None else margin[:, i : i + n],
+                    None if lay is None else lay.rows(slice(i, i + n)),
+                )
                 for i in range(0, qt.shape[1], n)
             ]
         )
@@ -467,14 +645,19 @@ class Scene:
             rows = torch.nonzero(outside).flatten()
             for i in range(0, len(rows), n):
                 r = rows[i : i + n]
-                centres, rots = self._world_boxes_t(q[r].T)
+                lay_r = None if lay is None else lay.rows(r)
+                centres, rots = self._world_boxes_t(q[r].T, lay_r)
                 out[r] = self._pair_test(
-                    centres, rots, [a for a, _ in self.pairs], [b for _, b in self.pairs]
+                    centres,
+                    rots,
+                    [a for a, _ in self.pairs],
+                    [b for _, b in self.pairs],
+                    self._half_rows(lay_r),
                 ).any(0)
         return out
 
     def _broad(
-        self, qt: torch.Tensor, pairs: _Pairs, margin: torch.Tensor | None
+        self, qt: torch.Tensor, pairs: _Pairs, margin: torch.Tensor | None, lay: _Layout | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Boxes (batch-last, kernel order) and the broad phase. Returns centres (K, 3, B),
         the moving frames' rotations (F, 3, 3, B), bool (P_sat, B): where the world AABBs of
@@ -485,16 +668,22 @@ class Scene:
             row_sums = frame_rot.abs().sum(2)[self._box_frame[: self._num_moving]]  # (D, 3, B)
             ext = ext + margin.unsqueeze(1) * row_sums
         batch = qt.shape[1]
-        c = torch.cat((centre, self._static_centre.expand(-1, -1, batch)))
-        e = torch.cat((ext, self._static_ext.expand(-1, -1, batch)))
+        sc, se = self._static_centre.expand(-1, -1, batch), self._static_ext.expand(-1, -1, batch)
+        if lay is not None:  # each row's own randomised obstacles
+            sc, se = sc.clone(), se.clone()
+            sc[self._lay_static], se[self._lay_static] = lay.centre, lay.ext
+        c = torch.cat((centre, sc))
+        e = torch.cat((ext, se))
         lo, hi = c - e, c + e
         decided = _overlap(lo, hi, pairs.aabb_a, pairs.aabb_b).any(0)
         near = _overlap(lo - _BROAD_MARGIN, hi, pairs.sat_a, pairs.sat_b)
         return c, frame_rot, near, decided
 
-    def _collide_chunk(self, qt: torch.Tensor, margin: torch.Tensor | None = None) -> torch.Tensor:
+    def _collide_chunk(
+        self, qt: torch.Tensor, margin: torch.Tensor | None = None, lay: _Layout | None = None
+    ) -> torch.Tensor:
         pairs = self._exact if margin is None else self._certified
-        c, frame_rot, near, out = self._broad(qt, pairs, margin)
+        c, frame_rot, near, out = self._broad(qt, pairs, margin, lay)
         near &= ~out  # configurations already known to collide need no SAT
         pair, cfg = torch.nonzero(near, as_tuple=True)
         if pair.numel():
@@ -505,6 +694,13 @@ class Scene:
             if bool(static_b.any()):
                 rb = torch.where(static_b, self._static_rot[:, :, (ib - self._num_moving).clamp(min=0)], rb)
             ha, hb = self._half_internal[:, ia], self._half_internal[:, ib]
+            if lay is not None:  # pairs with a randomised obstacle: the row's box
+                row = self._lay_row[ib]
+                mine = torch.nonzero(row >= 0).flatten()
+                if mine.numel():
+                    rb, hb = rb.clone(), hb.clone()
+                    rb[:, :, mine] = lay.rot[row[mine], :, :, cfg[mine]].permute(1, 2, 0)
+                    hb[:, mine] = lay.half[row[mine], :, cfg[mine]].T
             if margin is not None:
                 ha = ha + margin[ia, cfg]
                 hb = hb + torch.where(static_b, 0.0, margin[ib.clamp(max=self._num_moving - 1), cfg])

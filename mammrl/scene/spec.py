@@ -34,6 +34,7 @@ __all__ = [
     "BoxSpec",
     "FrameSpec",
     "JointSpec",
+    "LAYOUT_PARAMS",
     "ObstacleSpec",
     "SceneError",
     "SceneSpec",
@@ -107,12 +108,29 @@ class ArmSpec:
     rot: tuple[tuple[float, ...], ...]
 
 
+#: The nine numbers of a randomised obstacle in a layout, in order: centre, full size, URDF rpy.
+LAYOUT_PARAMS = ("x", "y", "z", "sx", "sy", "sz", "roll", "pitch", "yaw")
+
+
 @dataclass(frozen=True)
 class ObstacleSpec:
+    """A world box. ``random`` makes it part of the scene's layout distribution: per parameter of
+    :data:`LAYOUT_PARAMS` either ``(name, low, high, "")`` (uniform in [low, high]) or
+    ``(name, low, high, other)`` (equal to the parameter ``other``, whose range it repeats);
+    the parameters it does not name stay at the nominal values (``center``, ``size``, ``rpy``).
+    An obstacle without ``random`` is fixed."""
+
     name: str
     center: tuple[float, float, float]
     size: tuple[float, float, float]
     rot: tuple[tuple[float, ...], ...]
+    rpy: tuple[float, float, float] | None = None  # randomised obstacles: the nominal rpy
+    random: tuple[tuple[str, float, float, str], ...] = ()
+
+    @property
+    def nominal(self) -> tuple[float, ...]:
+        """The nine layout numbers of the nominal box (:data:`LAYOUT_PARAMS` order)."""
+        return (*self.center, *self.size, *(self.rpy or (0.0, 0.0, 0.0)))
 
 
 @dataclass(frozen=True)
@@ -136,6 +154,11 @@ class SceneSpec:
     @property
     def dof(self) -> int:
         return sum(self.arm_types[a.type].dof for a in self.arms)
+
+    @property
+    def randomised(self) -> tuple[int, ...]:
+        """Indices into ``obstacles`` of the randomised ones: the rows of a layout, in order."""
+        return tuple(i for i, o in enumerate(self.obstacles) if o.random)
 
     def box_offsets(self) -> list[int]:
         """Index of each arm's first box, then the number of arm boxes: boxes are numbered arm-major
@@ -199,7 +222,7 @@ _KEYS = {
     "joint": ("axis", "range", "velocity", "acceleration"),
     "box": ("name", "frame", "center", "size"),
     "arm": ("name", "type", "pos", "rot", "rpy"),
-    "obstacle": ("name", "center", "size", "rot", "rpy"),
+    "obstacle": ("name", "center", "size", "rot", "rpy", "random"),
 }
 _DEFAULTS = "defaults"  # the Hydra defaults list, present until the scene is composed
 _SELF = "_self_"
@@ -273,7 +296,7 @@ class _Ctx:
             raise self.fail(where, "give either 'rot' or 'rpy', not both")
         if has_rpy:
             r, p, y = self.vec(d["rpy"], f"{where}.rpy")
-            mat = _rpy_matrix(r, p, y)
+            mat = rpy_matrix(r, p, y)
         elif has_rot:
             rows = d["rot"]
             if not isinstance(rows, list | tuple) or len(rows) != 3:
@@ -294,7 +317,7 @@ def _as_float(x: Any) -> float:
     return float(x)
 
 
-def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     """URDF convention: R = Rz(yaw) · Ry(pitch) · Rx(roll)."""
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
@@ -384,6 +407,70 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
             raise ctx.fail(pw, f"a box cannot collide with itself: {p!r}")
         pairs.add((a, b))
     return ArmTypeSpec(type_name, tuple(frames), tuple(boxes), tuple(sorted(pairs)))
+
+
+def _parse_random(ctx: _Ctx, o: dict, obstacle: ObstacleSpec, where: str) -> ObstacleSpec:
+    """An obstacle's ``random`` mapping: parameter -> [low, high] or the name of another
+    parameter of the same obstacle that it equals (a square post: ``sy: sx``)."""
+    where = f"{where}.random"
+    raw = o["random"]
+    if not isinstance(raw, dict) or not raw:
+        raise ctx.fail(
+            where, f"expected a mapping of parameter -> [low, high] or a parameter name, got {raw!r}"
+        )
+    if "rot" in o:
+        raise ctx.fail(
+            where, "a randomised obstacle gives its orientation as 'rpy' (its layout numbers), not 'rot'"
+        )
+    rpy = ctx.vec(o["rpy"], f"{where[: -len('.random')]}.rpy") if "rpy" in o else (0.0, 0.0, 0.0)
+    obstacle = ObstacleSpec(obstacle.name, obstacle.center, obstacle.size, obstacle.rot, rpy)
+    nominal = dict(zip(LAYOUT_PARAMS, obstacle.nominal, strict=True))
+    ranges: dict[str, tuple[float, float]] = {}
+    for key, value in raw.items():
+        if key not in LAYOUT_PARAMS:
+            close = difflib.get_close_matches(str(key), LAYOUT_PARAMS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ctx.fail(where, f"unknown parameter {key!r}{hint} (parameters: {list(LAYOUT_PARAMS)})")
+        if isinstance(value, str):
+            continue
+        low, high = ctx.vec(value, f"{where}.{key}", n=2)
+        if not low < high:
+            raise ctx.fail(
+                f"{where}.{key}",
+                f"expected low < high, got [{low}, {high}] (a fixed value goes in center, size or rpy)",
+            )
+        if key.startswith("s") and low <= 0:
+            raise ctx.fail(f"{where}.{key}", f"a size must stay > 0, got the range [{low}, {high}]")
+        if not low <= nominal[key] <= high:
+            raise ctx.fail(f"{where}.{key}", f"the nominal value {nominal[key]} lies outside [{low}, {high}]")
+        ranges[key] = (low, high)
+    out = []
+    for key, value in raw.items():
+        if isinstance(value, str):
+            if value not in ranges:
+                raise ctx.fail(
+                    f"{where}.{key}",
+                    f"{value!r} is not a parameter of this obstacle with a range; "
+                    f"expected one of {sorted(ranges)}",
+                )
+            if nominal[key] != nominal[value]:
+                raise ctx.fail(
+                    f"{where}.{key}",
+                    f"equals {value!r}, but their nominal values differ "
+                    f"({nominal[key]} and {nominal[value]})",
+                )
+            out.append((key, *ranges[value], value))
+        else:
+            out.append((key, *ranges[key], ""))
+    order = {k: i for i, k in enumerate(LAYOUT_PARAMS)}
+    return ObstacleSpec(
+        obstacle.name,
+        obstacle.center,
+        obstacle.size,
+        obstacle.rot,
+        rpy,
+        tuple(sorted(out, key=lambda r: order[r[0]])),
+    )
 
 
 # --------------------------------------------------------------------------- arm-type files
@@ -494,14 +581,15 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
     for i, o in enumerate(obstacles_raw):
         ow = f"obstacles[{i}]"
         o = ctx.mapping(o, ow, "obstacle")
-        obstacles.append(
-            ObstacleSpec(
-                _name(ctx, o, ow, seen),
-                ctx.vec(ctx.get(o, "center", ow), f"{ow}.center"),
-                ctx.vec(ctx.get(o, "size", ow), f"{ow}.size", positive=True),
-                ctx.rotation(o, ow),
-            )
+        obstacle = ObstacleSpec(
+            _name(ctx, o, ow, seen),
+            ctx.vec(ctx.get(o, "center", ow), f"{ow}.center"),
+            ctx.vec(ctx.get(o, "size", ow), f"{ow}.size", positive=True),
+            ctx.rotation(o, ow),
         )
+        if "random" in o:
+            obstacle = _parse_random(ctx, o, obstacle, ow)
+        obstacles.append(obstacle)
     eps = ctx.number(ctx.get(data, "sat_eps", "top level", 1e-6), "sat_eps", positive=True)
     return SceneSpec(str(name), arm_types, tuple(arms), tuple(obstacles), eps, source)
 

@@ -65,6 +65,7 @@ SECTIONS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
     },
     "eval": {
         "num_queries": _int(1),
+        "queries_per_layout": _int(1),
         "query_file": _STR_OR_NULL,
         "every_frames": _int(1),
         "noise_std": _optional(_number(positive=False)),

@@ -96,6 +96,11 @@ def add_demonstrations(
     were written."""
     if episodes <= 0:
         return 0
+    if scene.layouts is not None:
+        raise ValueError(
+            f"demos.episodes={episodes}: PRM demonstrations plan one fixed workcell, and scene "
+            f"{scene.name!r} draws a layout per episode; set demos.episodes=0"
+        )
     start, goal = sample_queries(
         scene, episodes, stream_generator(seed, Stream.DEMO, scene.device), env_cfg.goal_tolerance
     )

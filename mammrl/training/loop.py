@@ -157,7 +157,13 @@ def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> Quer
     """The held-out queries: ``eval.query_file``, or the evaluation stream of the seed."""
     if cfg.eval.query_file:
         return QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
-    return make_query_set(scene, int(cfg.eval.num_queries), int(cfg.seed), env_cfg.goal_tolerance)
+    return make_query_set(
+        scene,
+        int(cfg.eval.num_queries),
+        int(cfg.seed),
+        env_cfg.goal_tolerance,
+        per_layout=int(cfg.eval.queries_per_layout),
+    )
 
 
 def make_eval_planner(cfg: DictConfig, algo: Algorithm, scene: Scene, env_cfg: EnvConfig) -> PolicyPlanner:
@@ -213,7 +219,7 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     planner as configured (``eval.attempts``, ``eval.final_approach``, ``eval.exact_moves``),
     and, when that is not the paper's procedure, of the deterministic rollout alone
     (``eval/success_rate_deterministic``)."""
-    result = planner.plan(queries.start, queries.goal)
+    result = planner.plan(queries.start, queries.goal, queries.obstacles)
     cost = result.cost[result.success]
     metrics = {
         "eval/success_rate": result.success_rate,
@@ -222,7 +228,7 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     }
     if not planner.follows_paper:
         with planner.configured(**PAPER_PROCEDURE):
-            det = planner.plan(queries.start, queries.goal)
+            det = planner.plan(queries.start, queries.goal, queries.obstacles)
         det_cost = det.cost[det.success]
         metrics["eval/success_rate_deterministic"] = det.success_rate
         metrics["eval/path_cost_deterministic"] = float(det_cost.mean()) if len(det_cost) else float("nan")

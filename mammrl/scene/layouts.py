@@ -1,0 +1,190 @@
+"""Layouts: the randomised obstacles of a scene as numbers, and the distribution they come from.
+
+A layout is a float array ``(K, 9)``, one row per randomised obstacle in the scene file's
+order (``SceneSpec.randomised``): centre xyz, full size xyz, URDF rpy (metres, radians;
+:data:`~mammrl.scene.spec.LAYOUT_PARAMS`), or ``(B, K, 9)``, one layout per query. A scene
+file declares each randomised parameter's range (``random:`` of an obstacle,
+:mod:`mammrl.scene.spec`); every other parameter stays at its nominal value. The
+distribution is uniform and independent per range; a tied parameter equals its partner.
+
+:class:`LayoutSpace` samples layouts, checks them (shape, NaN, sizes, the declared ranges)
+and turns them into box poses (for the checkers) and network features (the randomised
+parameters scaled to [-1, 1]).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from mammrl.scene.spec import LAYOUT_PARAMS, SceneSpec
+
+__all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
+
+#: how far (in the layout's units) a value may stray past its declared range and still count
+#: as inside it: float32 round trips of a drawn value
+_TOLERANCE = 1e-6
+
+
+class LayoutError(ValueError):
+    """A layout is malformed (shape, NaN, a size <= 0) or outside the scene's declared ranges."""
+
+
+def rpy_matrices(rpy: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) rotations of URDF roll-pitch-yaw angles (..., 3): Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = rpy.unbind(-1)
+    cr, sr, cp, sp, cy, sy = r.cos(), r.sin(), p.cos(), p.sin(), y.cos(), y.sin()
+    rows = (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+    return torch.stack([torch.stack(row, -1) for row in rows], -2)
+
+
+class LayoutSpace:
+    """The layout distribution of a scene: ``K`` randomised obstacles, their ranges and ties."""
+
+    def __init__(self, spec: SceneSpec):
+        self.obstacles = spec.randomised
+        if not self.obstacles:
+            raise ValueError(f"scene {spec.name!r} has no randomised obstacle (no 'random:' in its file)")
+        self.names = [spec.obstacles[i].name for i in self.obstacles]
+        k = len(self.obstacles)
+        self.nominal = np.array([spec.obstacles[i].nominal for i in self.obstacles], dtype=np.float64)
+        self.low, self.high = self.nominal.copy(), self.nominal.copy()
+        self.source = np.tile(np.arange(9), (k, 1))  # the parameter whose draw each one takes
+        self.free = np.zeros((k, 9), dtype=bool)  # drawn parameters (not fixed, not tied)
+        index = {name: j for j, name in enumerate(LAYOUT_PARAMS)}
+        for row, i in enumerate(self.obstacles):
+            for name, low, high, tie in spec.obstacles[i].random:
+                j = index[name]
+                self.low[row, j], self.high[row, j] = low, high
+                if tie:
+                    self.source[row, j] = index[tie]
+                else:
+                    self.free[row, j] = True
+        self.shape = (k, 9)
+
+    @property
+    def num_features(self) -> int:
+        """How many numbers :meth:`features` gives per layout: the drawn parameters."""
+        return int(self.free.sum())
+
+    def describe(self) -> list[str]:
+        """One line per randomised parameter: ``post.x ~ U[0.15, 0.35]``, ``post.sy = post.sx``."""
+        out = []
+        for row, name in enumerate(self.names):
+            for j, param in enumerate(LAYOUT_PARAMS):
+                if self.free[row, j]:
+                    out.append(f"{name}.{param} ~ U[{self.low[row, j]:.4g}, {self.high[row, j]:.4g}]")
+                elif self.source[row, j] != j:
+                    out.append(f"{name}.{param} = {name}.{LAYOUT_PARAMS[self.source[row, j]]}")
+        return out
+
+    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(n, K, 9) float64 layouts drawn from the distribution (on the generator's device)."""
+        device = generator.device if generator is not None else torch.device("cpu")
+        low = torch.as_tensor(self.low, device=device)
+        high = torch.as_tensor(self.high, device=device)
+        u = torch.rand((n, *self.shape), generator=generator, device=device, dtype=torch.float64)
+        drawn = low + u * (high - low)
+        src = torch.as_tensor(self.source, device=device)
+        rows = torch.arange(self.shape[0], device=device).unsqueeze(-1)
+        return drawn[:, rows, src]  # a tied parameter takes its partner's draw
+
+    def as_tensor(
+        self, layout: Any, name: str = "obstacles", dtype=torch.float64, device="cpu"
+    ) -> torch.Tensor:
+        """``layout`` as a (B, K, 9) tensor (a (K, 9) layout as B = 1), after the checks that
+        hold for any box: the shape, finite values, sizes > 0. Raises :class:`LayoutError`."""
+        try:
+            t = torch.as_tensor(
+                np.asarray(layout, dtype=np.float64) if not torch.is_tensor(layout) else layout
+            )
+        except (TypeError, ValueError):
+            raise LayoutError(
+                f"{name} must be a float array of shape {self.shape} or (B, *{self.shape}), "
+                f"got {layout!r:.80}"
+            ) from None
+        if t.dim() == 2:
+            t = t.unsqueeze(0)
+        k = self.shape[0]
+        if t.dim() != 3 or tuple(t.shape[1:]) != self.shape:
+            raise LayoutError(
+                f"{name} must have shape ({k}, 9) or (B, {k}, 9): one row per randomised obstacle "
+                f"{self.names}, each centre xyz, size xyz, rpy; got {tuple(t.shape)}"
+            )
+        t = t.to(dtype=torch.float64)
+        bad = ~torch.isfinite(t).reshape(len(t), -1).all(-1)
+        if bool(bad.any()):
+            rows = torch.nonzero(bad).flatten()[:10].tolist()
+            raise LayoutError(f"{name}: layout rows {rows} contain NaN or inf (first: {t[rows[0]].tolist()})")
+        small = ~(t[..., 3:6] > 0).reshape(len(t), -1).all(-1)
+        if bool(small.any()):
+            rows = torch.nonzero(small).flatten()[:10].tolist()
+            raise LayoutError(
+                f"{name}: layout rows {rows} have a box size <= 0 (first: {t[rows[0]].tolist()})"
+            )
+        return t.to(dtype=dtype, device=device)
+
+    def outside(self, layout: torch.Tensor) -> torch.Tensor:
+        """bool (B, K, 9): the values outside their declared ranges (a fixed parameter's range
+        is its nominal value, a tied one's its partner's value), for a (B, K, 9) tensor."""
+        t = layout.to(torch.float64)
+        low = torch.as_tensor(self.low, device=t.device)
+        high = torch.as_tensor(self.high, device=t.device)
+        out = (t < low - _TOLERANCE) | (t > high + _TOLERANCE)
+        src = torch.as_tensor(self.source, device=t.device)
+        rows = torch.arange(self.shape[0], device=t.device).unsqueeze(-1)
+        return out | ((t - t[:, rows, src]).abs() > _TOLERANCE)
+
+    def check(
+        self, layout: Any, allow_outside: bool = False, name: str = "obstacles"
+    ) -> tuple[torch.Tensor, np.ndarray]:
+        """(the layout as a float64 (B, K, 9) tensor, bool (B,) rows outside the distribution).
+
+        A row outside the declared ranges is an error naming the rows and the first bad value,
+        unless ``allow_outside`` (planning outside the trained distribution), when it is flagged.
+        """
+        t = self.as_tensor(layout, name)
+        out = self.outside(t)
+        rows = out.reshape(len(t), -1).any(-1)
+        if bool(rows.any()) and not allow_outside:
+            bad = torch.nonzero(rows).flatten()[:10].tolist()
+            k, j = (int(x) for x in torch.nonzero(out[bad[0]])[0])
+            value, low, high = float(t[bad[0], k, j]), self.low[k, j], self.high[k, j]
+            want = (
+                f"the declared range [{low:.6g}, {high:.6g}]"
+                if self.free[k, j]
+                else f"{self.names[k]}.{LAYOUT_PARAMS[self.source[k, j]]} (tied)"
+                if self.source[k, j] != j
+                else f"the fixed value {low:.6g}"
+            )
+            raise LayoutError(
+                f"{name}: layout rows {bad} are outside the scene's distribution: row {bad[0]} has "
+                f"{self.names[k]}.{LAYOUT_PARAMS[j]} = {value:.6g}, expected {want}; "
+                "pass allow_outside=True to plan outside the trained distribution anyway"
+            )
+        return t, rows.cpu().numpy()
+
+    def features(self, layout: torch.Tensor) -> torch.Tensor:
+        """(B, F): each drawn parameter of (B, K, 9) layouts scaled to [-1, 1] by its range."""
+        free = torch.as_tensor(self.free, device=layout.device)
+        low = torch.as_tensor(self.low, dtype=layout.dtype, device=layout.device)[free]
+        high = torch.as_tensor(self.high, dtype=layout.dtype, device=layout.device)[free]
+        return (layout[:, free] - (low + high) / 2) / ((high - low) / 2)
+
+    @staticmethod
+    def boxes(layout: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """World centres (B, K, 3), rotations (B, K, 3, 3) and half sizes (B, K, 3) of layouts."""
+        return layout[..., 0:3], rpy_matrices(layout[..., 6:9]), layout[..., 3:6] / 2
+
+    def reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K, 3) lo and hi: world AABBs that hold each randomised box for every layout of the
+        distribution (its centre's range, padded by its largest half diagonal)."""
+        centre_lo, centre_hi = self.low[:, 0:3], self.high[:, 0:3]
+        radius = np.linalg.norm(self.high[:, 3:6], axis=-1, keepdims=True) / 2
+        return centre_lo - radius, centre_hi + radius
