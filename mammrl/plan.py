@@ -7,6 +7,12 @@ status is 0 when every query was solved and 1 when some was not (the JSON is wri
 way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
 query file, a missing or corrupted run) is one line ``error: <message>`` and status 2.
 
+On a scene with randomised obstacles (``dual_arm_layouts``) each query plans in a layout:
+the query file's ``obstacles`` array, or ``--obstacles`` (K x 9 numbers: per randomised
+obstacle centre xyz, size xyz, rpy) for all; without either, the nominal layout. A layout
+outside the trained distribution is an error unless ``--allow-outside`` (then flagged as
+``"outside": true``). Each query's JSON then has its ``obstacles``.
+
 ``--trajectory T.json`` also times every path (``mammrl.trajectory.retime``, ``--dt``,
 ``--method``) and writes ROS 2 ``trajectory_msgs/JointTrajectory`` data: one for the
 virtual arm (joints ``<arm>_joint<k>``), or with ``--per-arm`` one per arm (joints
@@ -41,6 +47,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--start", type=vector, help="start configuration, dof numbers")
     p.add_argument("--goal", type=vector, help="goal configuration, dof numbers")
     p.add_argument("--queries", type=Path, help="an .npz with arrays start and goal, (B, dof)")
+    p.add_argument(
+        "--obstacles",
+        type=vector,
+        help="a layout for every query: K x 9 numbers (scenes with randomised obstacles)",
+    )
+    p.add_argument(
+        "--allow-outside",
+        action="store_true",
+        help="plan in a layout outside the trained distribution (flagged)",
+    )
     p.add_argument("--out", type=Path, help="write the JSON here instead of printing it")
     p.add_argument(
         "--trajectory", type=Path, help="also write timed trajectories (ROS 2 JointTrajectory JSON)"
@@ -63,12 +79,23 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError(f"--dt {a.dt} must be a positive number of seconds")
 
     planner = PolicyPlanner.from_run(a.run, device=a.device)
+    obstacles = None
     if a.queries is not None:
         qs = QuerySet.load(a.queries, planner.scene)
-        start, goal = qs.start, qs.goal
+        start, goal, obstacles = qs.start, qs.goal, qs.obstacles
     else:
         start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
-    result = planner.plan(start, goal)
+    if a.obstacles is not None:
+        space = planner.scene.layouts
+        if space is None:
+            raise ValueError(f"--obstacles: scene {planner.scene.name!r} has no randomised obstacles")
+        if len(a.obstacles) != 9 * space.shape[0]:
+            raise ValueError(
+                f"--obstacles must be {9 * space.shape[0]} numbers (9 per randomised obstacle "
+                f"{space.names}: centre xyz, size xyz, rpy), got {len(a.obstacles)}"
+            )
+        obstacles = torch.tensor(a.obstacles, dtype=torch.float64).reshape(space.shape)
+    result = planner.plan(start, goal, obstacles=obstacles, allow_outside=a.allow_outside)
     starts, goals = (
         torch.as_tensor(x, dtype=torch.float64).reshape(len(result.success), -1).tolist()
         for x in (start, goal)
@@ -84,6 +111,13 @@ def main(argv: list[str] | None = None) -> int:
         }
         for i in range(len(result.success))
     ]
+    if result.outside is not None:  # each query's layout, as planned
+        layouts, _ = planner.scene.layouts.check(
+            planner.scene.layouts.nominal if obstacles is None else obstacles, allow_outside=True
+        )
+        for i, row in enumerate(rows):
+            row["obstacles"] = layouts[i if len(layouts) > 1 else 0].tolist()
+            row["outside"] = bool(result.outside[i])
     text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
     if a.out:
         a.out.write_text(text)

@@ -8,6 +8,9 @@ libosmesa6 must be installed, which ``make`` does). Renderers are closed explici
     python -m mammrl.render --scene dual_arm --q "0 -1.57 1.57 0 -1.57 1.57" --out scene.png
     python -m mammrl.render --path paths.json --index 0 --out path.gif   # from mammrl.plan
     python -m mammrl.render --trajectory traj.json --out plan.mp4        # plan --trajectory
+
+On a scene with randomised obstacles ``--obstacles`` (K x 9 numbers) draws that layout; a
+path from ``mammrl.plan`` is drawn in its own query's layout.
 """
 
 from __future__ import annotations
@@ -133,6 +136,30 @@ def configuration_problems(scene: Scene, q: list[float]) -> list[str]:
     return problems
 
 
+def in_layout(scene: Scene, layout) -> Scene:
+    """The fixed scene of one layout (K x 9 numbers, flat or (K, 9)) of a scene with randomised
+    obstacles; an error names what was expected."""
+    space = scene.layouts
+    if space is None:
+        raise ValueError(f"--obstacles: scene {scene.name!r} has no randomised obstacles")
+    values = np.asarray(layout, dtype=np.float64).reshape(-1)
+    if values.size != 9 * space.shape[0]:
+        raise ValueError(
+            f"--obstacles must be {9 * space.shape[0]} numbers (9 per randomised obstacle {space.names}: "
+            f"centre xyz, size xyz, rpy), got {values.size}"
+        )
+    return scene.with_obstacles(values.reshape(space.shape))
+
+
+def load_layout(path: Path, index: int):
+    """The layout query ``index`` of a ``mammrl.plan`` JSON file was planned in, or None."""
+    data = read_json(path, "path file")
+    if isinstance(data, dict) and isinstance(data.get("queries"), list) and 0 <= index < len(data["queries"]):
+        query = data["queries"][index]
+        return query.get("obstacles") if isinstance(query, dict) else None
+    return None
+
+
 def load_waypoints(path: Path, index: int) -> np.ndarray:
     """The path of query ``index`` in a JSON file written by ``mammrl.plan`` (or the file's
     list of waypoints) as a float64 array; its shape is checked where it is drawn."""
@@ -169,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trajectory", type=Path, help="a JSON file written by mammrl.plan --trajectory")
     p.add_argument("--index", type=int, default=0, help="which query of --path or --trajectory")
     p.add_argument(
+        "--obstacles", type=vector, help="a layout: K x 9 numbers (scenes with randomised obstacles)"
+    )
+    p.add_argument(
         "--out", type=Path, required=True, help=".png for --q, .gif for --path, .mp4 or .gif for --trajectory"
     )
     p.add_argument("--width", type=int, default=640)
@@ -180,6 +210,11 @@ def main(argv: list[str] | None = None) -> int:
     if a.trajectory is not None:
         return _play(a)
     scene = load_scene(a.scene)
+    layout = a.obstacles
+    if layout is None and a.path is not None:
+        layout = load_layout(a.path, a.index)
+    if layout is not None:
+        scene = in_layout(scene, layout)
     if a.q is not None:
         if len(a.q) != scene.dof or not np.all(np.isfinite(a.q)):
             raise ValueError(

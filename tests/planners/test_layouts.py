@@ -1,0 +1,131 @@
+"""Planning with one layout per query: the learned planner and the planners rebuilt per layout."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict.nn import TensorDictModule
+
+from mammrl.agents.networks import NetworkConfig, make_stochastic_actor
+from mammrl.envs import EnvConfig, make_env, make_query_set
+from mammrl.planners import PolicyPlanner, validate_paths
+from mammrl.planners.layouts import PerLayoutPlanner, layout_groups
+from mammrl.planners.prm import PRMPlanner
+from mammrl.scene import load_scene
+from tests.planners.test_policy import StraightLine
+
+NAME = "dual_arm_layouts"
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene(NAME)
+
+
+@pytest.fixture(scope="module")
+def queries(scene):
+    return make_query_set(scene, 40, seed=3, min_distance=EnvConfig.from_file().goal_tolerance, per_layout=5)
+
+
+def straight(scene, **options):
+    cfg = EnvConfig.from_file(noise_std=0.0)
+    actor = TensorDictModule(
+        StraightLine(cfg.alpha), in_keys=["observation", "desired_goal"], out_keys=["action"]
+    )
+    return PolicyPlanner(actor, scene, cfg, **options)
+
+
+def test_each_query_plans_in_its_own_layout(scene, queries):
+    """A batch over 8 layouts gives each query the answer of its own fixed scene."""
+    res = straight(scene).plan(queries.start, queries.goal, obstacles=queries.obstacles)
+    assert 0 < res.success.mean() < 1 and not res.outside.any()
+    for i in range(len(queries)):
+        fixed = scene.with_obstacles(queries.obstacles[i])
+        own = straight(fixed).plan(queries.start[i : i + 1], queries.goal[i : i + 1])
+        assert bool(own.success[0]) == bool(res.success[i])
+        if res.success[i]:
+            np.testing.assert_allclose(res.paths[i], own.paths[0], atol=1e-6)
+            assert validate_paths(fixed, [res.paths[i]], 0.01)[0]
+    # the same queries in the nominal layout: other answers (the layouts matter)
+    nominal_ok = [bool(scene.is_valid(q)) for q in queries.start]
+    if all(nominal_ok):
+        nominal = straight(scene).plan(queries.start, queries.goal)
+        assert nominal.success.tolist() != res.success.tolist()
+
+
+def test_bad_layouts_are_errors_and_outside_is_flagged(scene, queries):
+    planner = straight(scene)
+    lay = queries.obstacles.clone()
+    lay[7, 0, 8] = 1.2  # the post's yaw beyond pi/4
+    with pytest.raises(ValueError, match=r"rows \[7\].*post\.yaw = 1\.2.*allow_outside=True"):
+        planner.plan(queries.start, queries.goal, obstacles=lay)
+    res = planner.plan(queries.start, queries.goal, obstacles=lay, allow_outside=True)
+    assert res.outside.tolist() == [i == 7 for i in range(len(queries))]
+    nan = queries.obstacles.clone()
+    nan[2, 1, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"layout rows \[2\] contain NaN"):
+        planner.plan(queries.start, queries.goal, obstacles=nan, allow_outside=True)
+    with pytest.raises(ValueError, match=r"one layout or 40 \(one per query\), got 3"):
+        planner.plan(queries.start, queries.goal, obstacles=queries.obstacles[:3])
+    dual = straight(load_scene("dual_arm"))
+    with pytest.raises(ValueError, match="'dual_arm' has no randomised obstacles"):
+        dual.plan(queries.start[:1], queries.goal[:1], obstacles=queries.obstacles[:1])
+
+
+def test_a_goal_in_collision_with_its_layout_names_the_row(scene, queries):
+    fixed = scene.with_obstacles(queries.obstacles[4])
+    q = scene.sample_uniform(200, torch.Generator().manual_seed(1))
+    hits_post = [
+        i for i, pairs in enumerate(fixed.colliding_pairs(q)) if pairs and all("post" in p for p in pairs)
+    ]
+    goal = queries.goal.clone()
+    goal[4] = q[hits_post[0]]  # in collision with row 4's post, and nothing else
+    with pytest.raises(
+        ValueError, match=r"goal rows \[4\] are in collision with their layouts \(row 4: \[\('arm"
+    ):
+        straight(scene).plan(queries.start, goal, obstacles=queries.obstacles)
+
+
+@pytest.mark.parametrize("procedure", ["paper", "evaluation"])
+def test_a_layout_policy_plans_the_same_paths_in_both_rollouts(scene, queries, procedure):
+    """An (untrained) layout-conditioned SAC actor: the fast rollout, which reads the layout
+    on plain tensors, equals the TorchRL environment's."""
+    torch.manual_seed(0)
+    env = make_env(NAME)
+    actor = make_stochastic_actor(scene, env.config.alpha, NetworkConfig(), env.action_spec)
+    cfg = EnvConfig.from_file(noise_std=0.002)
+    options = {"attempts": 1} if procedure == "paper" else {"attempts": 3, "final_approach": True}
+    fast = PolicyPlanner(actor, scene, cfg, rollout="fast", **options)
+    slow = PolicyPlanner(actor, scene, cfg, rollout="env", **options)
+    # near goals, so that some rollouts arrive
+    goal = queries.start + 0.15 * (queries.goal - queries.start)
+    keep = scene.is_valid(goal, obstacles=queries.obstacles)
+    s, g, lay = queries.start[keep], goal[keep], queries.obstacles[keep]
+    a = fast.plan(s, g, obstacles=lay)
+    b = slow.plan(s, g, obstacles=lay)
+    assert a.success.tolist() == b.success.tolist()
+    for p, r in zip(a.paths, b.paths, strict=True):
+        assert (p is None) == (r is None)
+        if p is not None:
+            np.testing.assert_allclose(p, r, atol=1e-6)
+
+
+def test_per_layout_planner_builds_once_per_layout_and_counts_the_build(scene, queries):
+    made = []
+
+    def make(fixed):
+        made.append(fixed)
+        return PRMPlanner(fixed, cache_dir=None, n_samples=400, k=8)
+
+    planner = PerLayoutPlanner(scene, make)
+    res = planner.plan(queries.start, queries.goal, obstacles=queries.obstacles)
+    groups = layout_groups(queries.obstacles)
+    assert len(made) == len(groups) == 8 and [len(r) for _, r in groups] == [5] * 8
+    for (layout, rows), (count, build, plan_s) in zip(groups, planner.builds, strict=True):
+        assert count == 5 and build > 0
+        np.testing.assert_allclose(res.query_time_s[rows], (build + plan_s) / 5)
+        fixed = scene.with_obstacles(layout)
+        ok = validate_paths(fixed, [res.paths[i] for i in rows], 0.01)
+        assert ok.tolist() == res.success[rows].tolist()
+    assert res.success.any()
+    with pytest.raises(ValueError, match="needs obstacles"):
+        planner.plan(queries.start, queries.goal)
