@@ -24,16 +24,19 @@ prm:
   n_samples: 35000
   k: 10
   seed: 0
+  lazy: null              # Lazy PRM (the same paths, edges checked when a path needs them); null: in layout sweeps
 reference:                # near-optimal: straight segment, else dense PRM* + shortcutting
   enabled: true
   n_samples: 35000
   seed: 0
+  lazy: null              # as prm.lazy: a layout sweep rebuilds the roadmap per layout
 ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row named ompl_<planner>
   planners: []            # some of rrt_connect, prm_star, bit_star
   time_limit: null        # seconds per query; null: each planner's default (rrt_connect 1, the others 0.1)
   simplify: true          # OMPL's path simplification
   seed: 0
 cache_dir: outputs/prm_cache
+workers: 1                # layout sweeps: processes that build the per-layout roadmaps first (one thread each)
 queries:
   num: 100                # as in the paper; drawn from the evaluation stream of the seed
   per_layout: 10          # scenes with randomised obstacles: queries per held-out layout (num / per_layout layouts)

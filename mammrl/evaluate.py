@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
+from functools import partial
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -57,7 +58,13 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     scenes = LayoutScenes(scene) if sweep else None
 
     def per_layout(make):  # a planner that builds on one workcell: rebuilt per layout of a sweep
-        return PerLayoutPlanner(scene, make, scenes) if sweep else make(scene)
+        return PerLayoutPlanner(scene, make, scenes, int(cfg.workers)) if sweep else make(scene)
+
+    def section(name: str) -> dict:
+        out = OmegaConf.to_container(cfg[name], resolve=True)
+        if out.get("lazy", False) is None:  # a roadmap rebuilt per layout is lazy by default
+            out["lazy"] = sweep
+        return out
 
     fixed: dict[str, PolicyPlanner] = {}  # runs of one fixed layout, planning in a sweep's layouts
     planners = {}
@@ -81,14 +88,15 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
             options = {**planner.options, "shortcut": True}  # the same actor, its paths shortcut
             same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
             planners[f"{name}+shortcut"] = PolicyPlanner(*same, **options)
-    if cfg.prm.enabled:
-        planners["prm"] = per_layout(lambda s: make_prm(s, cfg.prm, cfg.cache_dir))
+    if cfg.prm.enabled:  # factories as partials: a sweep's workers rebuild them
+        planners["prm"] = per_layout(partial(make_prm, section=section("prm"), cache_dir=cfg.cache_dir))
     if cfg.reference.enabled:
-        planners["reference"] = per_layout(lambda s: make_reference(s, cfg.reference, cfg.cache_dir))
+        reference = partial(make_reference, section=section("reference"), cache_dir=cfg.cache_dir)
+        planners["reference"] = per_layout(reference)
     for name in cfg.ompl.planners or []:
-        section = {k: v for k, v in cfg.ompl.items() if k != "planners"}
-        section = {**section, "planner": name, "validate_step": float(cfg.validate_step)}
-        planners[f"ompl_{name}"] = per_layout(lambda s, section=section: make_ompl(s, section, "ompl"))
+        ompl = {k: v for k, v in section("ompl").items() if k != "planners"}
+        ompl = {**ompl, "planner": name, "validate_step": float(cfg.validate_step)}
+        planners[f"ompl_{name}"] = per_layout(partial(make_ompl, section=ompl, name="ompl"))
     if not planners:
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"

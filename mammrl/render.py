@@ -10,7 +10,8 @@ libosmesa6 must be installed, which ``make`` does). Renderers are closed explici
     python -m mammrl.render --trajectory traj.json --out plan.mp4        # plan --trajectory
 
 On a scene with randomised obstacles ``--obstacles`` (K x 9 numbers) draws that layout; a
-path from ``mammrl.plan`` is drawn in its own query's layout.
+path from ``mammrl.plan`` is drawn in its own query's layout. ``--index`` may name several
+queries of a path file: their animations play side by side (each in its own layout).
 """
 
 from __future__ import annotations
@@ -194,7 +195,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--q", type=vector, help="a configuration: dof numbers separated by spaces or commas")
     p.add_argument("--path", type=Path, help="a JSON file written by mammrl.plan (or a list of waypoints)")
     p.add_argument("--trajectory", type=Path, help="a JSON file written by mammrl.plan --trajectory")
-    p.add_argument("--index", type=int, default=0, help="which query of --path or --trajectory")
+    p.add_argument(
+        "--index",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="which query of --path (several: side by side) or --trajectory",
+    )
     p.add_argument(
         "--obstacles", type=vector, help="a layout: K x 9 numbers (scenes with randomised obstacles)"
     )
@@ -207,8 +214,14 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     if sum(x is not None for x in (a.q, a.path, a.trajectory)) != 1:
         p.error("give exactly one of --q, --path and --trajectory")
+    if len(a.index) > 1 and a.path is None:
+        p.error("several --index values need --path (their animations play side by side)")
     if a.trajectory is not None:
+        a.index = a.index[0]
         return _play(a)
+    if a.path is not None and len(a.index) > 1:
+        return _side_by_side(a)
+    a.index = a.index[0]
     scene = load_scene(a.scene)
     layout = a.obstacles
     if layout is None and a.path is not None:
@@ -229,6 +242,24 @@ def main(argv: list[str] | None = None) -> int:
             save_png(renderer.render(a.q), a.out)
         else:
             save_gif(renderer.render_path(waypoints), a.out, a.fps)
+    print(a.out)
+    return 0
+
+
+def _side_by_side(a) -> int:
+    """Several queries of a path file, each drawn in its own layout, animated side by side
+    (a finished path holds its last frame until the longest ends)."""
+    base = load_scene(a.scene)
+    panels = []
+    for index in a.index:
+        waypoints = load_waypoints(a.path, index)
+        layout = a.obstacles if a.obstacles is not None else load_layout(a.path, index)
+        scene = base if layout is None else in_layout(base, layout)
+        with SceneRenderer(scene, a.width, a.height) as renderer:
+            panels.append(renderer.render_path(waypoints))
+    length = max(len(f) for f in panels)
+    frames = [np.concatenate([f[min(i, len(f) - 1)] for f in panels], axis=1) for i in range(length)]
+    save_gif(frames, a.out, a.fps)
     print(a.out)
     return 0
 

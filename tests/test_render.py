@@ -134,3 +134,48 @@ def test_trajectory_plays_at_real_time_as_mp4(tmp_path):
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 1
     err = _render_fails("--trajectory", str(src), "--out", str(tmp_path / "x.png"))
     assert err == f"error: --out {str(tmp_path / 'x.png')!r}: a trajectory plays as .mp4 or .gif\n"
+
+
+def test_layouts_are_drawn_and_several_paths_play_side_by_side(tmp_path):
+    """A layout scene draws the given layout (the post moves in the picture), and a plan file's
+    queries play side by side, each in its own layout."""
+    post_left = [0.17, 0.12, 0.5, 0.08, 0.08, 1.0, 0, 0, 0, 0.25, 0.175, 0.55, 0.04, 0.7, 0.04, 0, 0, 0]
+    post_right = [0.33, 0.24, 0.5, 0.08, 0.08, 1.0, 0, 0, 0, 0.25, 0.175, 0.55, 0.04, 0.7, 0.04, 0, 0, 0]
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    q = " ".join(map(str, HOME + HOME))
+    size = ["--width", "120", "--height", "90"]
+    for lay, out in ((post_left, a), (post_right, b)):
+        _render(
+            "--scene",
+            "dual_arm_layouts",
+            "--q",
+            q,
+            "--obstacles",
+            " ".join(map(str, lay)),
+            "--out",
+            str(out),
+            *size,
+        )
+    diff = np.abs(np.asarray(Image.open(a)).astype(int) - np.asarray(Image.open(b)).astype(int)).mean()
+    assert diff > 1  # the same arms, another layout
+    path = [HOME + HOME, [0.6] + HOME[1:] + HOME]
+    src = tmp_path / "plan.json"
+    src.write_text(
+        json.dumps(
+            {
+                "queries": [
+                    {"path": path, "obstacles": [post_left[:9], post_left[9:]]},
+                    {
+                        "path": path[:1] + [[0.3] + HOME[1:] + HOME],
+                        "obstacles": [post_right[:9], post_right[9:]],
+                    },
+                ]
+            }
+        )
+    )
+    out = tmp_path / "both.gif"
+    _render("--scene", "dual_arm_layouts", "--path", str(src), "--index", "0", "1", "--out", str(out), *size)
+    gif = Image.open(out)
+    assert gif.size == (240, 90) and gif.n_frames >= 12  # two panels; the longer path's frames
+    err = _render_fails("--scene", "dual_arm_layouts", "--q", q, "--obstacles", "1 2 3", "--out", str(a))
+    assert "--obstacles must be 18 numbers (9 per randomised obstacle ['post', 'beam']" in err

@@ -11,6 +11,7 @@ BENCHMARKS = {
     "collision": "mammrl.bench.collision",
     "env": "mammrl.bench.env",
     "latency": "mammrl.bench.latency",
+    "layouts": "mammrl.bench.layouts",
     "learning": "mammrl.bench.learning",
     "planner": "mammrl.bench.planner",
     "prm": "mammrl.bench.prm",

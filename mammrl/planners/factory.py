@@ -23,12 +23,15 @@ from mammrl.scene import Scene
 __all__ = ["make_ompl", "make_prm", "make_reference"]
 
 PRM_KEYS = tuple(f.name for f in fields(PRMParams))
-REFERENCE_KEYS = ("n_samples", "seed", "edge_step")  # k follows from n_samples and the dimension
+REFERENCE_KEYS = ("n_samples", "seed", "edge_step", "lazy")  # k follows from n_samples and the dimension
 OMPL_KEYS = tuple(f.name for f in fields(OMPLParams))
 
 
 def _params(section: Mapping[str, Any] | None, keys: tuple[str, ...], name: str) -> dict[str, Any]:
-    given = {str(k): v for k, v in (section or {}).items() if k != "enabled"}
+    # lazy: null is the caller's to decide (mammrl.evaluate: a layout sweep); here the default
+    given = {
+        str(k): v for k, v in (section or {}).items() if k != "enabled" and not (k == "lazy" and v is None)
+    }
     unknown = sorted(set(given) - set(keys))
     if unknown:
         raise ValueError(f"{name}.{unknown[0]} is unknown; expected some of {list(keys)} (and enabled)")

@@ -6,21 +6,29 @@ queries by layout and, per layout, builds the planner on ``scene.with_obstacles(
 and plans that layout's queries: what such a planner must do when the cell changes. Each
 query's time is its share of its layout's build (the roadmap's own build time, also when it
 comes from the cache) plus its share of the planning call.
+
+Roadmaps of many layouts can be built in parallel processes first (``workers``; each builds
+with one thread and writes its roadmap to the planner's cache, which the planning then
+reads): the factory must then be picklable (a module-level function or a
+``functools.partial`` of one, as :func:`mammrl.planners.factory.make_prm`).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 import torch
 
 from mammrl.planners.result import PlanResult, path_costs
-from mammrl.scene import Scene
+from mammrl.scene import Scene, SceneSpec
 
-__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups"]
+__all__ = ["LayoutScenes", "PerLayoutPlanner", "build_roadmaps", "layout_groups"]
 
 
 def layout_groups(obstacles: Any) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -49,12 +57,56 @@ class LayoutScenes:
         return self._cache[key]
 
 
+def _roadmap_of(planner: Any):
+    """The roadmap a planner builds on its scene (PRM's own, the reference's PRM's), or None."""
+    if hasattr(planner, "roadmap"):
+        return planner.roadmap
+    if hasattr(planner, "prm"):
+        return planner.prm.roadmap
+    return None
+
+
+def _build_one(spec: SceneSpec, layout: np.ndarray, make: Callable[[Scene], Any]) -> float:
+    """A worker's job: the roadmap of one layout, built (or read) and cached; its build seconds."""
+    torch.set_num_threads(1)
+    roadmap = _roadmap_of(make(Scene(spec).with_obstacles(layout)))
+    return 0.0 if roadmap is None else float(roadmap.build_s)
+
+
+def build_roadmaps(scene: Scene, make: Callable[[Scene], Any], layouts: Any, workers: int = 1) -> list[float]:
+    """Build and cache the roadmap of ``make(scene.with_obstacles(layout))`` for each layout
+    ((L, K, 9)) in ``workers`` processes (spawned, one thread each); the roadmaps' build seconds.
+    Those already in the cache are read, not rebuilt."""
+    lay = np.asarray(torch.as_tensor(layouts).double().cpu().numpy())
+    if workers <= 1:
+        return [_build_one(scene.spec, row, make) for row in lay]
+    env = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"  # the spawned workers' threads
+    try:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            return list(pool.map(_build_one, [scene.spec] * len(lay), lay, [make] * len(lay)))
+    finally:
+        if env is None:
+            os.environ.pop("OMP_NUM_THREADS")
+        else:
+            os.environ["OMP_NUM_THREADS"] = env
+
+
 class PerLayoutPlanner:
     """``PerLayoutPlanner(scene, make).plan(start, goal, obstacles)``: ``make(fixed_scene)``
     builds a planner (with a ``roadmap`` to build, or not) per distinct layout of the queries,
     which then plans that layout's queries in one call."""
 
-    def __init__(self, scene: Scene, make: Callable[[Scene], Any], scenes: LayoutScenes | None = None):
+    def __init__(
+        self,
+        scene: Scene,
+        make: Callable[[Scene], Any],
+        scenes: LayoutScenes | None = None,
+        workers: int = 1,
+    ):
+        if not (isinstance(workers, int) and workers >= 1):
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        self.workers = workers
         if scene.layouts is None:
             raise ValueError(
                 f"scene {scene.name!r} has no randomised obstacles: plan it with the planner itself"
@@ -77,11 +129,12 @@ class PerLayoutPlanner:
         paths: list[np.ndarray | None] = [None] * b
         reason = [""] * b
         per_query = np.zeros(b)
-        for layout, rows in layout_groups(lay):
+        groups = layout_groups(lay)
+        if self.workers > 1:  # every roadmap first, in parallel, into the cache
+            build_roadmaps(self.scene, self.make, np.stack([layout for layout, _ in groups]), self.workers)
+        for layout, rows in groups:
             planner = self.make(self.scenes[layout])
-            roadmap = getattr(planner, "roadmap", None)
-            if roadmap is None and hasattr(planner, "prm"):  # the reference: a PRM inside
-                roadmap = planner.prm.roadmap
+            roadmap = _roadmap_of(planner)
             build = 0.0 if roadmap is None else float(roadmap.build_s)
             idx = torch.as_tensor(rows)
             res = planner.plan(s[idx], g[idx])

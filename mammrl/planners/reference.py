@@ -85,11 +85,21 @@ class ReferencePlanner:
     :class:`PRMPlanner` (``cache_dir``)."""
 
     def __init__(
-        self, scene: Scene, n_samples: int = 35_000, seed: int = 0, edge_step: float = 0.01, **kw: Any
+        self,
+        scene: Scene,
+        n_samples: int = 35_000,
+        seed: int = 0,
+        edge_step: float = 0.01,
+        lazy: bool = False,
+        **kw: Any,
     ):
-        PRMParams(n_samples=n_samples, seed=seed, edge_step=edge_step)  # checked before k uses them
+        PRMParams(
+            n_samples=n_samples, seed=seed, edge_step=edge_step, lazy=lazy
+        )  # checked before k uses them
         k = math.ceil(math.e * (1 + 1 / scene.dof) * math.log(n_samples))
-        self.prm = PRMPlanner(scene, n_samples=n_samples, k=k, seed=seed, edge_step=edge_step, **kw)
+        self.prm = PRMPlanner(
+            scene, n_samples=n_samples, k=k, seed=seed, edge_step=edge_step, lazy=lazy, **kw
+        )
         self.scene, self.edge_step = scene, edge_step
 
     def plan(self, start: Any, goal: Any) -> PlanResult:

@@ -318,3 +318,81 @@ def test_a_path_whose_timed_motion_collides_has_no_execution_time(setup, monkeyp
     text = table3_markdown(ev.summary, 2)
     assert "between the validation's check points (no execution time; mammrl.trajectory): sac 1" in text
     assert sac["timed_queries"] == 1 and "execution time: the 1 of them whose paths all have one" in text
+
+
+class StraightEach:
+    """Returns the straight segment for every query (one call for all, layouts accepted)."""
+
+    def plan(self, start, goal, obstacles=None):
+        paths = [
+            np.stack([s, g]) for s, g in zip(np.asarray(start, float), np.asarray(goal, float), strict=True)
+        ]
+        return PlanResult(np.ones(len(paths), bool), paths, np.array([path_cost(p) for p in paths]), 0.0)
+
+
+def test_a_layout_sweep_validates_each_path_in_its_own_layout():
+    from mammrl.envs import EnvConfig, make_query_set
+
+    scene = load_scene("dual_arm_layouts")
+    qs = make_query_set(scene, 30, seed=2, min_distance=EnvConfig.from_file().goal_tolerance, per_layout=5)
+    ev = evaluate_planners({"straight": StraightEach()}, scene, qs, 0.01, reference=None, baseline=None)
+    own = [
+        bool(scene.with_obstacles(qs.obstacles[i]).segment_valid(qs.start[i], qs.goal[i], 0.01))
+        for i in range(30)
+    ]
+    assert ev.records["straight"].success.tolist() == own and 0 < np.mean(own) < 1
+    assert all(
+        r == "returned path failed validation"
+        for r, ok in zip(ev.records["straight"].reason, own, strict=True)
+        if not ok
+    )
+
+
+def test_evaluate_command_sweeps_layouts(tmp_path):
+    """A layout policy, a fixed-layout policy of the same arms (planning blind in each layout,
+    also timed on its own scene), and PRM and the reference rebuilt per layout."""
+    from mammrl.evaluate import run_evaluation
+    from mammrl.paths import conf_dir
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    layouts, fixed = tmp_path / "layouts", tmp_path / "fixed"
+    train(
+        config(
+            "scene=dual_arm_layouts",
+            "train.max_frames=128",
+            "eval.every_frames=1000000",
+            "eval.queries_per_layout=4",
+        ),
+        layouts,
+    )
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), fixed)
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "scene=dual_arm_layouts",
+                f"runs.sac={layouts}",
+                f"+runs.fixed={fixed}",
+                "queries.num=6",
+                "queries.per_layout=3",
+                "prm.n_samples=300",
+                "reference.n_samples=300",
+                "attempts=1",
+                "logger.backend=none",
+                f"cache_dir={tmp_path / 'cache'}",
+            ],
+        )
+    ev, files = run_evaluation(cfg, tmp_path / "eval")
+    assert set(ev.records) == {"sac", "fixed", "prm", "reference"}
+    assert ev.queries.obstacles.shape == (6, 2, 9)
+    table = files["layouts_md"].read_text()
+    assert table.startswith("Layout sweep: 6 queries over 2 layouts (3 each)")
+    assert "| fixed on its own scene (dual_arm) |" in table and "| reference |" in table
+    assert files["fig_layouts"].is_file()
+    rows = json.loads(files["prm"].read_text())["queries"]
+    assert rows[0]["obstacles"] == ev.queries.obstacles[0].tolist()
+    assert len({json.dumps(r["obstacles"]) for r in rows}) == 2
+    # PRM's time per query: its layout's build shared by the layout's 3 queries
+    prm = ev.records["prm"].time_s
+    assert prm[0] == prm[1] == prm[2] and prm[3] == prm[4] == prm[5] and prm.min() > 0

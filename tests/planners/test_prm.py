@@ -209,3 +209,26 @@ def test_bad_queries(prm):
         prm.plan([bar], [GOAL])
     with pytest.raises(ValueError, match=r"plan: goal contains NaN"):
         prm.plan([START], [[float("nan")] * 6])
+
+
+@pytest.mark.parametrize("k", [10, 25])
+def test_lazy_prm_finds_the_checked_roadmaps_paths(k):
+    """Lazy PRM on the same nodes and neighbours: the same shortest valid paths as the roadmap
+    whose every edge was checked, from a small share of the edge checks."""
+    from mammrl.envs import EnvConfig, make_query_set
+
+    scene = load_scene("dual_arm")
+    qs = make_query_set(scene, 25, seed=6, min_distance=EnvConfig.from_file().goal_tolerance)
+    eager = PRMPlanner(scene, cache_dir=None, n_samples=1500, k=k)
+    lazy = PRMPlanner(scene, cache_dir=None, n_samples=1500, k=k, lazy=True)
+    a, b = eager.plan(qs.start, qs.goal), lazy.plan(qs.start, qs.goal)
+    assert a.success.tolist() == b.success.tolist() and 0.5 < a.success.mean()
+    np.testing.assert_allclose(b.cost[b.success], a.cost[a.success], rtol=1e-9)
+    assert validate_paths(scene, b.paths, 0.01)[b.success].all()
+    checked = lazy.roadmap.status != 0
+    assert checked.mean() < 0.3  # most edges never needed
+    # every edge it refused is one the checked roadmap left out, every one it passed is in it
+    pairs = lazy.roadmap.pairs
+    kept = eager.roadmap.graph
+    for (i, j), st in zip(pairs[checked], lazy.roadmap.status[checked], strict=True):
+        assert (kept[i, j] > 0) == (st == 1)
