@@ -16,6 +16,7 @@ nav:
   - More arms: scaling.md
   - Timed trajectories for robots: trajectories.md
   - The paper's claims over seeds: results.md
+  - Changing workcells (layouts): layouts.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md
       - Run the ablation sweep: tutorials/sweeps.md

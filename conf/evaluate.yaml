@@ -36,7 +36,7 @@ ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row n
   simplify: true          # OMPL's path simplification
   seed: 0
 cache_dir: outputs/prm_cache
-workers: 1                # layout sweeps: processes that build the per-layout roadmaps first (one thread each)
+workers: 1                # layout sweeps: processes that rebuild and plan the per-layout planners (one thread each)
 queries:
   num: 100                # as in the paper; drawn from the evaluation stream of the seed
   per_layout: 10          # scenes with randomised obstacles: queries per held-out layout (num / per_layout layouts)

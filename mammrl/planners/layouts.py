@@ -7,10 +7,10 @@ and plans that layout's queries: what such a planner must do when the cell chang
 query's time is its share of its layout's build (the roadmap's own build time, also when it
 comes from the cache) plus its share of the planning call.
 
-Roadmaps of many layouts can be built in parallel processes first (``workers``; each builds
-with one thread and writes its roadmap to the planner's cache, which the planning then
-reads): the factory must then be picklable (a module-level function or a
-``functools.partial`` of one, as :func:`mammrl.planners.factory.make_prm`).
+Layouts can be planned in parallel processes (``workers``, spawned, one thread each: each
+layout's build and queries in one of them); the factory must then be picklable (a
+module-level function or a ``functools.partial`` of one, as
+:func:`mammrl.planners.factory.make_prm`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import torch
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene, SceneSpec
 
-__all__ = ["LayoutScenes", "PerLayoutPlanner", "build_roadmaps", "layout_groups"]
+__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups"]
 
 
 def layout_groups(obstacles: Any) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -66,30 +66,24 @@ def _roadmap_of(planner: Any):
     return None
 
 
-def _build_one(spec: SceneSpec, layout: np.ndarray, make: Callable[[Scene], Any]) -> float:
-    """A worker's job: the roadmap of one layout, built (or read) and cached; its build seconds."""
+def _plan_layout(
+    make: Callable[[Scene], Any], scene: Scene, start: torch.Tensor, goal: torch.Tensor
+) -> tuple[list, list[str], float, float]:
+    """One layout's job: build the planner on its fixed scene, plan its queries; (paths,
+    reasons, the roadmap's build seconds, the planning call's seconds)."""
+    planner = make(scene)
+    roadmap = _roadmap_of(planner)
+    build = 0.0 if roadmap is None else float(roadmap.build_s)
+    res = planner.plan(start, goal)
+    return list(res.paths), list(res.reason) or [""] * len(start), build, res.time_s
+
+
+def _plan_layout_in_worker(
+    make: Callable[[Scene], Any], spec: SceneSpec, layout: np.ndarray, start: torch.Tensor, goal: torch.Tensor
+):
+    """:func:`_plan_layout` in a worker process, with one thread, from the scene's spec."""
     torch.set_num_threads(1)
-    roadmap = _roadmap_of(make(Scene(spec).with_obstacles(layout)))
-    return 0.0 if roadmap is None else float(roadmap.build_s)
-
-
-def build_roadmaps(scene: Scene, make: Callable[[Scene], Any], layouts: Any, workers: int = 1) -> list[float]:
-    """Build and cache the roadmap of ``make(scene.with_obstacles(layout))`` for each layout
-    ((L, K, 9)) in ``workers`` processes (spawned, one thread each); the roadmaps' build seconds.
-    Those already in the cache are read, not rebuilt."""
-    lay = np.asarray(torch.as_tensor(layouts).double().cpu().numpy())
-    if workers <= 1:
-        return [_build_one(scene.spec, row, make) for row in lay]
-    env = os.environ.get("OMP_NUM_THREADS")
-    os.environ["OMP_NUM_THREADS"] = "1"  # the spawned workers' threads
-    try:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            return list(pool.map(_build_one, [scene.spec] * len(lay), lay, [make] * len(lay)))
-    finally:
-        if env is None:
-            os.environ.pop("OMP_NUM_THREADS")
-        else:
-            os.environ["OMP_NUM_THREADS"] = env
+    return _plan_layout(make, Scene(spec).with_obstacles(layout), start, goal)
 
 
 class PerLayoutPlanner:
@@ -116,6 +110,27 @@ class PerLayoutPlanner:
         #: per layout planned so far: (its rows' count, build seconds, planning seconds)
         self.builds: list[tuple[int, float, float]] = []
 
+    def _each_layout(self, groups, s: torch.Tensor, g: torch.Tensor):
+        """Per layout group, :func:`_plan_layout`'s answer: here, or in ``workers`` spawned
+        processes of one thread each."""
+        jobs = [(layout, torch.as_tensor(rows)) for layout, rows in groups]
+        if self.workers <= 1:
+            return [_plan_layout(self.make, self.scenes[layout], s[idx], g[idx]) for layout, idx in jobs]
+        env = os.environ.get("OMP_NUM_THREADS")
+        os.environ["OMP_NUM_THREADS"] = "1"  # the spawned workers' threads
+        try:
+            with ProcessPoolExecutor(self.workers, mp_context=get_context("spawn")) as pool:
+                futures = [
+                    pool.submit(_plan_layout_in_worker, self.make, self.scene.spec, layout, s[idx], g[idx])
+                    for layout, idx in jobs
+                ]
+                return [f.result() for f in futures]
+        finally:
+            if env is None:
+                os.environ.pop("OMP_NUM_THREADS")
+            else:
+                os.environ["OMP_NUM_THREADS"] = env
+
     def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
         t0 = time.perf_counter()
         if obstacles is None:
@@ -130,19 +145,11 @@ class PerLayoutPlanner:
         reason = [""] * b
         per_query = np.zeros(b)
         groups = layout_groups(lay)
-        if self.workers > 1:  # every roadmap first, in parallel, into the cache
-            build_roadmaps(self.scene, self.make, np.stack([layout for layout, _ in groups]), self.workers)
-        for layout, rows in groups:
-            planner = self.make(self.scenes[layout])
-            roadmap = _roadmap_of(planner)
-            build = 0.0 if roadmap is None else float(roadmap.build_s)
-            idx = torch.as_tensor(rows)
-            res = planner.plan(s[idx], g[idx])
+        for (_, rows), (got, why, build, plan_s) in zip(groups, self._each_layout(groups, s, g), strict=True):
             for j, i in enumerate(rows):
-                paths[i] = res.paths[j]
-                reason[i] = res.reason[j] if res.reason else ""
-            per_query[rows] = (build + res.time_s) / len(rows)
-            self.builds.append((len(rows), build, res.time_s))
+                paths[i], reason[i] = got[j], why[j]
+            per_query[rows] = (build + plan_s) / len(rows)
+            self.builds.append((len(rows), build, plan_s))
         success = np.array([p is not None for p in paths])
         elapsed = time.perf_counter() - t0
         return PlanResult(success, paths, path_costs(paths), elapsed, reason, outside, per_query)

@@ -129,3 +129,25 @@ def test_per_layout_planner_builds_once_per_layout_and_counts_the_build(scene, q
     assert res.success.any()
     with pytest.raises(ValueError, match="needs obstacles"):
         planner.plan(queries.start, queries.goal)
+
+
+def test_workers_give_the_same_answers(scene, queries):
+    """Layouts planned in two spawned processes: the same paths as in this one."""
+    from functools import partial
+
+    from mammrl.planners import make_prm
+
+    make = partial(make_prm, section={"n_samples": 400, "k": 8, "lazy": True}, cache_dir=None)
+    here = PerLayoutPlanner(scene, make).plan(
+        queries.start[:10], queries.goal[:10], obstacles=queries.obstacles[:10]
+    )
+    there = PerLayoutPlanner(scene, make, workers=2).plan(
+        queries.start[:10], queries.goal[:10], obstacles=queries.obstacles[:10]
+    )
+    assert here.success.tolist() == there.success.tolist() and here.success.any()
+    for a, b in zip(here.paths, there.paths, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_allclose(a, b)
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        PerLayoutPlanner(scene, make, workers=0)
