@@ -8,8 +8,8 @@ file declares each randomised parameter's range (``random:`` of an obstacle,
 distribution is uniform and independent per range; a tied parameter equals its partner.
 
 :class:`LayoutSpace` samples layouts, checks them (shape, NaN, sizes, the declared ranges)
-and turns them into box poses (for the checkers) and network features (the randomised
-parameters scaled to [-1, 1]).
+and turns them into box poses for the checkers; the networks read the drawn parameters
+(``free``) scaled to [-1, 1] by their ranges (:class:`mammrl.agents.networks.GoalInput`).
 """
 
 from __future__ import annotations
@@ -169,13 +169,6 @@ class LayoutSpace:
                 "pass allow_outside=True to plan outside the trained distribution anyway"
             )
         return t, rows.cpu().numpy()
-
-    def features(self, layout: torch.Tensor) -> torch.Tensor:
-        """(B, F): each drawn parameter of (B, K, 9) layouts scaled to [-1, 1] by its range."""
-        free = torch.as_tensor(self.free, device=layout.device)
-        low = torch.as_tensor(self.low, dtype=layout.dtype, device=layout.device)[free]
-        high = torch.as_tensor(self.high, dtype=layout.dtype, device=layout.device)[free]
-        return (layout[:, free] - (low + high) / 2) / ((high - low) / 2)
 
     @staticmethod
     def boxes(layout: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -44,7 +44,7 @@ from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.runtime import tune_malloc
 from mammrl.scene import Scene
-from mammrl.training.config import LIMITS, ConfigError, check_config
+from mammrl.training.config import LIMITS, SECTIONS, ConfigError, check_config
 from mammrl.training.demos import add_demonstrations
 from mammrl.training.logger import RunLogger
 
@@ -96,13 +96,18 @@ def resume_config(
     when the command line sets another one, so ``resume=RUN train.max_frames=4000000``
     continues a run that stopped on its wall time up to 4,000,000 frames; a finished run
     resumed without a new limit is an error, and so is a new limit it has already reached.
-    A section the run's config predates is taken from ``defaults`` (today's config).
+    A section the run's config predates is taken from ``defaults`` (today's config), and so
+    is a key it predates in one of the sections with fixed keys (``SECTIONS``).
     """
     cfg = OmegaConf.create(state["config"])
     reached = reached_limits(cfg.train, state["counters"])  # by the limits the run was saved with
     for key in defaults or {}:
         if key not in cfg and key != "resume":
             cfg[key] = defaults[key]
+        elif key in SECTIONS and isinstance(cfg[key], DictConfig):
+            for sub in defaults[key]:
+                if sub not in cfg[key]:
+                    cfg[key][sub] = defaults[key][sub]
     extra = [o.lstrip("+") for o in overrides if not o.lstrip("+~").startswith("resume=")]
     for o in overrides:
         key = o.lstrip("+~").split("=", 1)[0]

@@ -503,6 +503,19 @@ def test_resume_fills_a_section_the_run_predates(run_copy):
     assert load_checkpoint(run / "checkpoints" / "last.pt")["counters"]["frames"] == 192
 
 
+def test_resume_fills_a_key_the_run_predates(run_copy):
+    """A run saved before eval.queries_per_layout existed resumes with today's default of the
+    key, the rest of its section its own."""
+    run = run_copy
+    state = load_checkpoint(run / "checkpoints" / "last.pt")
+    del state["config"]["eval"]["queries_per_layout"]
+    state["config"]["eval"]["num_queries"] = 12
+    save_atomic(state, run / "checkpoints" / "last.pt")
+    train(config(f"resume={run}"), run, overrides=[f"resume={run}", "train.max_frames=192"])
+    saved = load_checkpoint(run / "checkpoints" / "last.pt")["config"]["eval"]
+    assert saved["queries_per_layout"] == 10 and saved["num_queries"] == 12
+
+
 def test_init_from_starts_a_three_arm_run_from_two_arm_weights(tmp_path):
     """init_from: a triple_arm run starts from a dual_arm run's arm-network weights (no
     update yet at 64 frames); its optimisers and counters are its own. resume with it is
