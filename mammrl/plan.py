@@ -81,8 +81,10 @@ def main(argv: list[str] | None = None) -> int:
     planner = PolicyPlanner.from_run(a.run, device=a.device)
     obstacles = None
     if a.queries is not None:
-        qs = QuerySet.load(a.queries, planner.scene)
+        qs = QuerySet.load(a.queries, planner.scene, allow_outside=a.allow_outside)
         start, goal, obstacles = qs.start, qs.goal, qs.obstacles
+        if obstacles is not None and a.obstacles is not None:
+            raise ValueError(f"--obstacles: the query file {a.queries} gives each query's layout already")
     else:
         start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
     if a.obstacles is not None:
@@ -123,19 +125,30 @@ def main(argv: list[str] | None = None) -> int:
         a.out.write_text(text)
     else:
         print(text)
-    timed = _write_trajectories(planner.scene, result.paths, a) if a.trajectory or a.trajectory_csv else True
+    scenes = [planner.scene] * len(rows)  # where each path is timed: its own layout's scene
+    if result.outside is not None:
+        from mammrl.planners.layouts import LayoutScenes
+
+        fixed = LayoutScenes(planner.scene)
+        scenes = [fixed[row["obstacles"]] for row in rows]
+    timed = (
+        _write_trajectories(planner.scene, result.paths, a, scenes)
+        if a.trajectory or a.trajectory_csv
+        else True
+    )
     return 0 if result.success.all() and timed else EXIT_FAILED
 
 
-def _write_trajectories(scene, paths, a: argparse.Namespace) -> bool:
-    """Time every found path (mammrl.trajectory) and write the files the flags asked for; a
+def _write_trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> bool:
+    """Time every found path (mammrl.trajectory) in its own query's scene (``scenes``: its
+    layout's, on a scene with randomised obstacles) and write the files the flags asked for; a
     path that cannot be timed gets ``null`` and its reason. True when every path was timed."""
     from mammrl.trajectory import TrajectoryError, retime, trajectory_file
 
     trajs, reasons = [], []
-    for p in paths:
+    for p, own in zip(paths, scenes, strict=True):
         try:
-            trajs.append(None if p is None else retime(scene, p, dt=a.dt, method=a.method))
+            trajs.append(None if p is None else retime(own, p, dt=a.dt, method=a.method))
             reasons.append("")  # trajectory_file says "no path" where there is none
         except TrajectoryError as e:
             trajs.append(None)

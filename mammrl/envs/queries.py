@@ -100,8 +100,12 @@ class QuerySet:
         return path
 
     @classmethod
-    def load(cls, path: str | Path, scene: Scene, min_distance: float = 0.0) -> QuerySet:
-        """Read and validate a query file against ``scene``."""
+    def load(
+        cls, path: str | Path, scene: Scene, min_distance: float = 0.0, allow_outside: bool = False
+    ) -> QuerySet:
+        """Read and validate a query file against ``scene``: on a scene with randomised
+        obstacles its ``obstacles`` must lie inside the scene's distribution unless
+        ``allow_outside``."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"query file {str(path)!r} does not exist")
@@ -124,27 +128,33 @@ class QuerySet:
                 f"query file {path}: missing array(s) {missing}; expected {expected}, found {sorted(arrays)}"
             )
         start, goal = arrays["start"], arrays["goal"]
-        obstacles = None
-        if "obstacles" in arrays:
-            if scene.layouts is None:
-                raise ValueError(
-                    f"query file {path} carries layouts ('obstacles'), but scene {scene.name!r} has no "
-                    "randomised obstacles"
-                )
-            obstacles, _ = scene.layouts.check(
-                arrays["obstacles"], allow_outside=True, name=f"query file {path}: 'obstacles'"
-            )
-            if len(obstacles) != len(start):
-                raise ValueError(
-                    f"query file {path}: 'obstacles' must have one layout per query, shape "
-                    f"({len(start)}, {scene.layouts.shape[0]}, 9), got {np.shape(arrays['obstacles'])}"
-                )
         seed = int(arrays["seed"]) if "seed" in arrays else None
         name = str(arrays["scene"]) if "scene" in arrays else None
         for key, arr in (("start", start), ("goal", goal)):
             shape = np.shape(arr)  # a member that is not a .npy array reads as bytes: shape ()
             if len(shape) != 2 or shape[1] != scene.dof:
                 raise ValueError(f"query file {path}: {key!r} must have shape (B, {scene.dof}), got {shape}")
+        obstacles = None
+        if "obstacles" in arrays and scene.layouts is None:
+            raise ValueError(
+                f"query file {path} carries layouts ('obstacles'), but scene {scene.name!r} has no "
+                "randomised obstacles"
+            )
+        if scene.layouts is not None:
+            if "obstacles" not in arrays:
+                raise ValueError(
+                    f"query file {path}: scene {scene.name!r} draws a layout per query, and the file has "
+                    f"no 'obstacles' array; expected one layout per query, shape "
+                    f"({len(start)}, {scene.layouts.shape[0]}, 9)"
+                )
+            obstacles, _ = scene.layouts.check(
+                arrays["obstacles"], allow_outside, name=f"query file {path}: 'obstacles'"
+            )
+            if len(obstacles) != len(start):
+                raise ValueError(
+                    f"query file {path}: 'obstacles' must have one layout per query, shape "
+                    f"({len(start)}, {scene.layouts.shape[0]}, 9), got {np.shape(arrays['obstacles'])}"
+                )
         s, g = check_queries(
             scene, start, goal, min_distance, source=f"query file {path}", obstacles=obstacles
         )
@@ -163,9 +173,12 @@ def make_query_set(
     if scene.layouts is not None:
         per = per_layout or 1
         if n % per:
-            raise ValueError(f"a layout query set of {n} queries cannot have {per} queries per layout")
+            raise ValueError(
+                f"a layout query set of {n} queries cannot have {per} queries per layout "
+                "(eval.num_queries / eval.queries_per_layout, or queries.num / queries.per_layout)"
+            )
         layouts = scene.sample_layouts(n // per, generator=stream_generator(seed, Stream.LAYOUT))
-        obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0))
+        obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0)).to(scene.device)
     start, goal = sample_queries(
         scene, n, generator, min_distance, None if obstacles is None else obstacles.to(scene.dtype)
     )

@@ -27,6 +27,7 @@ import torch
 
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene, SceneSpec
+from mammrl.validation import as_batch
 
 __all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups"]
 
@@ -136,10 +137,15 @@ class PerLayoutPlanner:
         if obstacles is None:
             raise ValueError("PerLayoutPlanner.plan needs obstacles: one layout per query, (B, K, 9)")
         lay, outside = self.scene.layouts.check(obstacles, allow_outside, "plan: obstacles")
-        s = torch.as_tensor(np.asarray(start, dtype=np.float64)) if not torch.is_tensor(start) else start
-        g = torch.as_tensor(np.asarray(goal, dtype=np.float64)) if not torch.is_tensor(goal) else goal
+        s = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0]
+        g = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0]
         if len(lay) == 1:
-            lay = lay.expand(len(s), -1, -1)
+            lay, outside = lay.expand(len(s), -1, -1), np.repeat(outside, len(s))
+        if len(lay) != len(s) or len(g) != len(s):
+            raise ValueError(
+                f"plan: {len(s)} starts, {len(g)} goals and {len(lay)} layouts; "
+                "expected as many goals, and one layout or one per query"
+            )
         b = len(s)
         paths: list[np.ndarray | None] = [None] * b
         reason = [""] * b

@@ -59,6 +59,7 @@ from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, check_queries, goal_reached
 from mammrl.envs.sampling import Stream, stream_generator
+from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
 from mammrl.scene import Scene
@@ -124,6 +125,7 @@ class PolicyPlanner:
         self.shortcut, self.final_approach = bool(shortcut), bool(final_approach)
         self.exact_moves = bool(exact_moves)
         self._envs: dict[tuple[int, bool], MAMEnv] = {}
+        self._fixed: LayoutScenes | None = None  # the fixed scenes of layouts, for shortcutting
 
     @property
     def options(self) -> dict[str, Any]:
@@ -427,13 +429,28 @@ class PolicyPlanner:
         g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
         candidates, known = self._candidates(s, g, s64, g64, lay)
         paths, reason = self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
+        if outside is not None and outside.any():
+            self._validate_outside(paths, reason, lay, outside)
         success = np.array([p is not None for p in paths])
         return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason, outside)
+
+    def _validate_outside(
+        self, paths: list[np.ndarray | None], reason: list[str], lay: torch.Tensor, outside: np.ndarray
+    ) -> None:
+        """Paths planned in layouts outside the distribution, validated again in each layout's
+        own fixed scene: the batched checks leave out pairs that no layout of the distribution
+        can bring into contact, which an outside layout may."""
+        for i in np.nonzero(outside)[0]:
+            if self._fixed is None:
+                self._fixed = LayoutScenes(self.scene)
+            own = self._fixed[lay[i]]
+            if paths[i] is not None and not validate_paths(own, [paths[i]], self.validate_step)[0]:
+                paths[i], reason[i] = None, f"path failed validation at spacing {self.validate_step} rad"
 
     def _layouts(
         self, obstacles: Any, allow_outside: bool, start: Any
     ) -> tuple[torch.Tensor | None, np.ndarray | None]:
-        """The queries' layouts as a (B, K, 9) tensor of the scene's dtype and the rows outside
+        """The queries' layouts as a (B, K, 9) float64 tensor and the rows outside
         the distribution; (None, None) on a scene without randomised obstacles."""
         space = self.scene.layouts
         if space is None:
@@ -452,7 +469,7 @@ class PolicyPlanner:
             raise ValueError(
                 f"plan: obstacles must give one layout or {batch} (one per query), got {len(lay)}"
             )
-        return lay.to(device=self.scene.device, dtype=self.scene.dtype), outside
+        return lay.to(device=self.scene.device), outside  # float64: validation in the caller's numbers
 
     def _candidates(
         self,
@@ -559,7 +576,9 @@ class PolicyPlanner:
         (in the query's own layout, if any)."""
         if not self.shortcut:
             return path
-        scene = self.scene if layout is None else self.scene.with_obstacles(layout)
+        if layout is not None and self._fixed is None:
+            self._fixed = LayoutScenes(self.scene)
+        scene = self.scene if layout is None else self._fixed[layout]
         short = shortcut_path(scene, path, self.validate_step)
         return short if validate_paths(scene, [short], self.validate_step)[0] else path
 

@@ -108,7 +108,10 @@ class PRMPlanner:
     @property
     def key(self) -> str:
         """What the roadmap depends on: the scene's geometry and every build parameter."""
-        spec = {"version": _VERSION, "scene": self.scene.spec.fingerprint(), **asdict(self.params)}
+        params = asdict(self.params)
+        if not params["lazy"]:  # checked roadmaps keep the keys they had before lazy existed
+            params.pop("lazy")
+        spec = {"version": _VERSION, "scene": self.scene.spec.fingerprint(), **params}
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
 
     @property
@@ -276,9 +279,9 @@ class PRMPlanner:
                 if ask_start:
                     a.append(s[i])
                     b.append(rm.nodes[chain[0]])
-                if ask_goal:
-                    a.append(rm.nodes[chain[-1]])
-                    b.append(g[i])
+                if ask_goal:  # checked from the goal, as the checked roadmap's query joins it
+                    a.append(g[i])
+                    b.append(rm.nodes[chain[-1]])
                 ok = _check_edges(self.scene, np.stack(a), np.stack(b), step)
                 rm.status[todo] = np.where(ok[: len(todo)], 1, -1)
                 if ask_start:

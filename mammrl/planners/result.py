@@ -57,6 +57,8 @@ def validate_paths(
     segs1 = np.concatenate([paths[i][1:] for i in idx])
     owner = np.concatenate([[i] * (len(paths[i]) - 1) for i in idx]).astype(int)
     lay = None if obstacles is None else torch.as_tensor(obstacles)
+    if lay is not None and lay.dim() == 2:  # one layout (K, 9) for every path
+        lay = lay.expand(len(paths), -1, -1)
     if len(segs0):
         own = None if lay is None else lay[torch.as_tensor(owner)]
         valid = scene.segment_valid(torch.as_tensor(segs0), torch.as_tensor(segs1), max_step, obstacles=own)

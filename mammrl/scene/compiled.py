@@ -341,6 +341,7 @@ class CompiledChecker:
         lever[: scene.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
         self._lever = lever
         self._layout_boxes = np.array(scene.layout_boxes, dtype=np.int64)
+        self._layout_blocked = scene.layout_blocked  # pairs of two boxes static within a layout
         self._no_layout = (
             np.zeros(0, dtype=np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0, 3, 3)), np.zeros((0, 0, 3))
         )  # fmt: skip
@@ -362,6 +363,12 @@ class CompiledChecker:
         geo = (*self._geo[:8], self._geo[8].copy(), self._geo[9].copy())
         return geo, self._half.copy(), (self._layout_boxes, centre, rot, half)
 
+    def _blocked(self, obstacles, out: np.ndarray) -> np.ndarray:
+        """``out`` False where a row's layout meets a fixed arm box (every configuration collides)."""
+        if obstacles is not None:
+            out[self._layout_blocked(obstacles)] = False
+        return out
+
     def _q(self, q, name: str) -> tuple[np.ndarray, bool]:
         arr = np.ascontiguousarray(q, dtype=np.float64)
         batched = arr.ndim == 2
@@ -379,6 +386,7 @@ class CompiledChecker:
         out = np.empty(len(arr), dtype=bool)
         geo, half, lay = self._tables(obstacles, len(arr))
         _valid_many(arr, self._low, self._high, geo, half, *self._pairs, self._eps, lay, out)
+        self._blocked(obstacles, out)
         return out if batched else bool(out[0])
 
     def segment_valid(self, q0, q1, max_step: float, certified: bool = True, obstacles=None) -> np.ndarray:
@@ -394,4 +402,5 @@ class CompiledChecker:
             a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, ROUNDING_MARGIN, self._lever,
             self._low, self._high, geo, half, *pairs, self._eps, lay, out,
         )  # fmt: skip
+        self._blocked(obstacles, out)
         return out if batched else bool(out[0])

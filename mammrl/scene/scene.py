@@ -59,15 +59,19 @@ class _Pairs:
 @dataclass(frozen=True)
 class _Layout:
     """Per-row boxes of the randomised obstacles, batch-last: centres (R, 3, B), rotations
-    (R, 3, 3, B), half sizes (R, 3, B), world AABB half extents (R, 3, B)."""
+    (R, 3, 3, B), half sizes (R, 3, B), world AABB half extents (R, 3, B); and bool (B,): the
+    layouts whose obstacles meet a fixed box of an arm (then every configuration collides)."""
 
     centre: torch.Tensor
     rot: torch.Tensor
     half: torch.Tensor
     ext: torch.Tensor
+    blocked: torch.Tensor
 
     def rows(self, i: slice | torch.Tensor) -> _Layout:
-        return _Layout(self.centre[..., i], self.rot[..., i], self.half[..., i], self.ext[..., i])
+        return _Layout(
+            self.centre[..., i], self.rot[..., i], self.half[..., i], self.ext[..., i], self.blocked[i]
+        )
 
 
 @dataclass(frozen=True)
@@ -206,6 +210,20 @@ class Scene:
         for row, b in enumerate(self.layout_boxes):
             lay_row[self._internal[b]] = row
         self._lay_row = lay_row
+        # pairs of a fixed arm box (a base) and a randomised obstacle: static for a layout, so
+        # no kernel tests them; each layout is tested once (_Layout.blocked)
+        static_arm = {i for i, b in enumerate(self.box_info) if b.static and b.arm >= 0}
+        base_pairs = [(a, b) for a, b in self.pairs if a in static_arm and b in self.layout_boxes]
+        c0, r0 = self._world_boxes_t(torch.zeros(self.dof, 1, dtype=self.dtype, device=self.device))
+        fixed = torch.tensor([a for a, _ in base_pairs], dtype=torch.long, device=self.device)
+        self._base_boxes = (
+            c0[fixed, :, 0],
+            r0[fixed, :, :, 0],
+            self.half_sizes[fixed],
+        )  # (P, 3), (P, 3, 3), (P, 3)
+        self._base_rows = torch.tensor(
+            [self.layout_boxes.index(b) for _, b in base_pairs], dtype=torch.long, device=self.device
+        )
 
     def _internal_pairs(self, pairs: list[tuple[int, int]]) -> list[tuple[int, int]]:
         """Public box pairs in the kernel's order, the moving box first."""
@@ -321,19 +339,10 @@ class Scene:
         )
 
     def layout_blocked(self, layout: Any) -> np.ndarray:
-        """bool (B,): layouts whose randomised obstacles meet a fixed box of an arm (its base)."""
+        """bool (B,): layouts whose randomised obstacles meet a fixed box of an arm (its base):
+        in such a layout every configuration is in collision."""
         t = self._layouts_or_fail().as_tensor(layout, dtype=self.dtype, device=self.device)
-        static = {i for i, b in enumerate(self.box_info) if b.static and b.arm >= 0}
-        pairs = [(a, b) for a, b in self.pairs if a in static and b in self.layout_boxes]
-        if not pairs:
-            return np.zeros(len(t), dtype=bool)
-        lay = self._layout_geometry(t)
-        q0 = torch.zeros(self.dof, len(t), dtype=self.dtype, device=self.device)
-        centres, rots = self._world_boxes_t(q0, lay)
-        hit = self._pair_test(
-            centres, rots, [a for a, _ in pairs], [b for _, b in pairs], self._half_rows(lay)
-        )
-        return hit.any(0).cpu().numpy()
+        return self._layout_geometry(t).blocked.cpu().numpy()
 
     def with_obstacles(self, layout: Any) -> Scene:
         """A fixed scene (no randomised obstacles) with the boxes of one layout (K, 9): for the
@@ -363,10 +372,29 @@ class Scene:
         return self._layout_geometry(t)
 
     def _layout_geometry(self, layout: torch.Tensor) -> _Layout:
-        centre, rot, half = LayoutSpace.boxes(layout.to(self.dtype))
+        centre, rot, half = LayoutSpace.boxes(layout.to(self.dtype))  # (B, R, ...)
         ext = (rot.abs() * half.unsqueeze(-2)).sum(-1)
+        batch, pairs = len(layout), len(self._base_rows)
+        blocked = torch.zeros(batch, dtype=torch.bool, device=self.device)
+        if pairs and batch:  # each fixed arm box against its randomised obstacle, every row
+            fc, fr, fh = self._base_boxes
+            r = self._base_rows
+
+            def flat(x):  # (P, B, ...) -> batch-last (..., P * B)
+                return x.reshape(pairs * batch, *x.shape[2:]).movedim(0, -1)
+
+            hit = obb_intersect(
+                flat(fc[:, None].expand(-1, batch, -1)), flat(fr[:, None].expand(-1, batch, -1, -1)),
+                flat(fh[:, None].expand(-1, batch, -1)), flat(centre[:, r].transpose(0, 1)),
+                flat(rot[:, r].transpose(0, 1)), flat(half[:, r].transpose(0, 1)), self.eps,
+            )  # fmt: skip
+            blocked = hit.reshape(pairs, batch).any(0)
         return _Layout(
-            centre.permute(1, 2, 0), rot.permute(1, 2, 3, 0), half.permute(1, 2, 0), ext.permute(1, 2, 0)
+            centre.permute(1, 2, 0),
+            rot.permute(1, 2, 3, 0),
+            half.permute(1, 2, 0),
+            ext.permute(1, 2, 0),
+            blocked,
         )
 
     def _half_rows(self, lay: _Layout | None) -> torch.Tensor | None:
@@ -684,6 +712,8 @@ class Scene:
     ) -> torch.Tensor:
         pairs = self._exact if margin is None else self._certified
         c, frame_rot, near, out = self._broad(qt, pairs, margin, lay)
+        if lay is not None:
+            out = out | lay.blocked
         near &= ~out  # configurations already known to collide need no SAT
         pair, cfg = torch.nonzero(near, as_tuple=True)
         if pair.numel():

@@ -409,6 +409,11 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     return ArmTypeSpec(type_name, tuple(frames), tuple(boxes), tuple(sorted(pairs)))
 
 
+def _kind(param: str) -> int:
+    """0 for a centre coordinate, 1 for a size, 2 for an angle: a tie joins two of one kind."""
+    return LAYOUT_PARAMS.index(param) // 3
+
+
 def _parse_random(ctx: _Ctx, o: dict, obstacle: ObstacleSpec, where: str) -> ObstacleSpec:
     """An obstacle's ``random`` mapping: parameter -> [low, high] or the name of another
     parameter of the same obstacle that it equals (a square post: ``sy: sx``)."""
@@ -452,6 +457,10 @@ def _parse_random(ctx: _Ctx, o: dict, obstacle: ObstacleSpec, where: str) -> Obs
                     f"{where}.{key}",
                     f"{value!r} is not a parameter of this obstacle with a range; "
                     f"expected one of {sorted(ranges)}",
+                )
+            if _kind(key) != _kind(value):
+                raise ctx.fail(
+                    f"{where}.{key}", f"equals {value!r}, a parameter of another kind (centre, size, angle)"
                 )
             if nominal[key] != nominal[value]:
                 raise ctx.fail(

@@ -222,3 +222,21 @@ def test_reachable_pairs_cover_every_layout(scene):
     q = scene.sample_uniform(400, torch.Generator().manual_seed(4))
     every = [bool(p) for p in scene.colliding_pairs(q, obstacles=lay)]
     assert scene.in_collision(q, obstacles=lay).tolist() == every
+
+
+def test_a_layout_on_an_arms_base_collides_everywhere(scene, torch_scene):
+    """A post over arm 1's base (a fixed box: no kernel pair tests it): every configuration
+    collides, in both checkers, and sampling never draws such a layout."""
+    lay = scene.sample_layouts(8, seed=2)
+    lay[3, 0, 0:2] = (0.0, 0.0)  # post on arm 1's base
+    assert scene.layout_blocked(lay).tolist() == [i == 3 for i in range(8)]
+    q = scene.sample_uniform(8, torch.Generator().manual_seed(5))
+    free_row = (~torch_scene.in_collision(q, obstacles=lay)).tolist()
+    assert free_row[3] is False
+    assert scene.compiled.is_valid(q.double().numpy(), lay)[3] == False  # noqa: E712
+    q1 = q + 0.01
+    assert not bool(scene.segment_valid(q[3:4], q1[3:4], 0.01, obstacles=lay[3:4])[0])
+    assert not bool(torch_scene.segment_valid(q[3:4], q1[3:4], 0.01, obstacles=lay[3:4])[0])
+    pairs = scene.colliding_pairs(q[3], lay[3])[0]
+    assert ("arm1/base", "post") in pairs
+    assert not scene.layout_blocked(scene.sample_layouts(2000, seed=8)).any()
