@@ -142,6 +142,7 @@ def _layout_outputs(
     from mammrl.envs import EnvConfig, make_query_set
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.layouts import layout_figure, layout_table
+    from mammrl.planners import PolicyPlanner
 
     extra = {}
     for name, planner in fixed.items():
@@ -149,7 +150,13 @@ def _layout_outputs(
             planner.scene, len(ev.queries), int(cfg.queries.seed), EnvConfig.from_file().goal_tolerance
         )
         label = f"{name} on its own scene ({planner.scene.name})"
-        res = evaluate_planners({label: planner}, planner.scene, own, float(cfg.validate_step), batched=True)
+        timed = {label: planner}
+        if cfg.get("shortcut"):  # the same procedure as the sweep's +shortcut rows
+            same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
+            timed[f"{name}+shortcut on its own scene ({planner.scene.name})"] = PolicyPlanner(
+                *same, **{**planner.options, "shortcut": True}
+            )
+        res = evaluate_planners(timed, planner.scene, own, float(cfg.validate_step), batched=True)
         extra.update(res.summary)
     notes = [
         "Time per query: one call per planner over all queries; PRM and the reference are rebuilt "

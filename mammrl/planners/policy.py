@@ -125,7 +125,7 @@ class PolicyPlanner:
         self.shortcut, self.final_approach = bool(shortcut), bool(final_approach)
         self.exact_moves = bool(exact_moves)
         self._envs: dict[tuple[int, bool], MAMEnv] = {}
-        self._fixed: LayoutScenes | None = None  # the fixed scenes of layouts, for shortcutting
+        self._fixed: LayoutScenes | None = None  # the fixed scenes of outside layouts
 
     @property
     def options(self) -> dict[str, Any]:
@@ -576,11 +576,8 @@ class PolicyPlanner:
         (in the query's own layout, if any)."""
         if not self.shortcut:
             return path
-        if layout is not None and self._fixed is None:
-            self._fixed = LayoutScenes(self.scene)
-        scene = self.scene if layout is None else self._fixed[layout]
-        short = shortcut_path(scene, path, self.validate_step)
-        return short if validate_paths(scene, [short], self.validate_step)[0] else path
+        short = shortcut_path(self.scene, path, self.validate_step, obstacles=layout)
+        return short if validate_paths(self.scene, [short], self.validate_step, layout)[0] else path
 
 
 class _PlainPolicy:

@@ -23,14 +23,15 @@ from mammrl.scene import Scene
 __all__ = ["ReferencePlanner", "partial_shortcuts", "shortcut"]
 
 
-def shortcut(scene: Scene, path: np.ndarray, step: float) -> np.ndarray:
+def shortcut(scene: Scene, path: np.ndarray, step: float, obstacles: Any = None) -> np.ndarray:
     """Greedy shortcutting: from each kept waypoint, the farthest later waypoint whose straight
-    segment is valid (all candidates of a waypoint checked in one batch)."""
+    segment is valid (all candidates of a waypoint checked in one batch); ``obstacles``: the
+    path's layout (K, 9), on a scene with randomised obstacles."""
     out, i = [path[0]], 0
     while i < len(path) - 1:
         later = np.arange(i + 1, len(path))
         a = torch.as_tensor(np.repeat(path[i][None], len(later), 0))
-        ok = scene.segment_valid(a, torch.as_tensor(path[later]), step).cpu().numpy()
+        ok = scene.segment_valid(a, torch.as_tensor(path[later]), step, obstacles=obstacles).cpu().numpy()
         j = int(later[np.nonzero(ok)[0].max()]) if ok.any() else i + 1
         out.append(path[j])
         i = j

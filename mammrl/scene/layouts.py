@@ -101,9 +101,7 @@ class LayoutSpace:
         """``layout`` as a (B, K, 9) tensor (a (K, 9) layout as B = 1), after the checks that
         hold for any box: the shape, finite values, sizes > 0. Raises :class:`LayoutError`."""
         try:
-            t = torch.as_tensor(
-                np.asarray(layout, dtype=np.float64) if not torch.is_tensor(layout) else layout
-            )
+            t = layout if torch.is_tensor(layout) else torch.from_numpy(np.array(layout, dtype=np.float64))
         except (TypeError, ValueError):
             raise LayoutError(
                 f"{name} must be a float array of shape {self.shape} or (B, *{self.shape}), "
