@@ -19,10 +19,8 @@ import math
 
 import numba
 import numpy as np
-import torch
 
 from mammrl.scene.kinematics import axis_alignment
-from mammrl.scene.layouts import LayoutSpace
 from mammrl.scene.scene import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, Scene
 from mammrl.scene.spec import BASE_FRAME
 from mammrl.validation import check_segments
@@ -167,16 +165,30 @@ def _hits(q, geo, work, half, margin, pa, pb, eps):
 @numba.njit(cache=True)
 def _set_layout(n, geo, half, lay):
     """Row n's randomised obstacles into the static boxes (``geo``'s and ``half``'s own copies):
-    ``lay`` = (box indices (R,), centres (N, R, 3), rotations (N, R, 3, 3), half sizes (N, R, 3))."""
-    boxes, centre, rot, size = lay
+    ``lay`` = (their box indices (R,), layouts (N, R, 9) or (1, R, 9) for every row: centre,
+    full size, URDF rpy, whose rotation is Rz(yaw) Ry(pitch) Rx(roll))."""
+    boxes, layouts = lay
+    row = n if layouts.shape[0] > 1 else 0
     s_centre, s_rot = geo[8], geo[9]
     for r in range(boxes.shape[0]):
-        b = boxes[r]
+        b, v = boxes[r], layouts[row, r]
         for i in range(3):
-            s_centre[b, i] = centre[n, r, i]
-            half[b, i] = size[n, r, i]
-            for j in range(3):
-                s_rot[b, i, j] = rot[n, r, i, j]
+            s_centre[b, i] = v[i]
+            half[b, i] = v[3 + i] / 2
+        cr, sr = math.cos(v[6]), math.sin(v[6])
+        cp, sp = math.cos(v[7]), math.sin(v[7])
+        cy, sy = math.cos(v[8]), math.sin(v[8])
+        s_rot[b, 0, 0], s_rot[b, 0, 1], s_rot[b, 0, 2] = (
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+        )
+        s_rot[b, 1, 0], s_rot[b, 1, 1], s_rot[b, 1, 2] = (
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+        )
+        s_rot[b, 2, 0], s_rot[b, 2, 1], s_rot[b, 2, 2] = -sp, cp * sr, cp * cr
 
 
 @numba.njit(cache=True)
@@ -335,39 +347,34 @@ class CompiledChecker:
                 [p[1] for p in order], dtype=np.int64
             )
 
-        self._pairs = pairs(scene.live_pairs)
-        self._certified_pairs = pairs(scene.certified_pairs)
+        # a fixed arm box and a randomised obstacle: static within a layout, so the scene's
+        # kernels leave them out; here they are two more pairs (an obstacle on a base collides)
+        layout = set(scene.layout_boxes)
+        base = [(a, b) for a, b in scene.pairs if b in layout and scene.box_info[a].static]
+        self._pairs = pairs(scene.live_pairs + base)
+        self._certified_pairs = pairs(scene.certified_pairs + base)
         lever = np.zeros((len(scene.box_info), scene.dof))
         lever[: scene.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
         self._lever = lever
         self._layout_boxes = np.array(scene.layout_boxes, dtype=np.int64)
-        self._layout_blocked = scene.layout_blocked  # pairs of two boxes static within a layout
-        self._no_layout = (
-            np.zeros(0, dtype=np.int64), np.zeros((0, 0, 3)), np.zeros((0, 0, 3, 3)), np.zeros((0, 0, 3))
-        )  # fmt: skip
+        self._no_layout = (np.zeros(0, dtype=np.int64), np.zeros((0, 0, 9)))
 
     def _tables(self, obstacles, n: int) -> tuple[tuple, np.ndarray, tuple]:
         """The geometry tables and half sizes a call reads, and its per-row layouts: the
         checker's own tables without ``obstacles``, else copies that the kernel overwrites
-        row by row with each row's layout ((N, K, 9), see :mod:`mammrl.scene.layouts`)."""
+        row by row with each row's layout ((N, K, 9) or (1, K, 9), :mod:`mammrl.scene.layouts`)."""
         if obstacles is None:
             return self._geo, self._half, self._no_layout
         if not len(self._layout_boxes):
             raise ValueError("this scene has no randomised obstacles: it takes no layout (obstacles=...)")
         lay = np.ascontiguousarray(obstacles, dtype=np.float64)
-        if lay.shape != (n, len(self._layout_boxes), 9):
+        if lay.ndim != 3 or lay.shape[0] not in (1, n) or lay.shape[1:] != (len(self._layout_boxes), 9):
             raise ValueError(
-                f"obstacles must have shape ({n}, {len(self._layout_boxes)}, 9), got {lay.shape}"
+                f"obstacles must have shape ({n}, {len(self._layout_boxes)}, 9) or "
+                f"(1, {len(self._layout_boxes)}, 9), got {lay.shape}"
             )
-        centre, rot, half = (np.ascontiguousarray(x.numpy()) for x in LayoutSpace.boxes(torch.tensor(lay)))
         geo = (*self._geo[:8], self._geo[8].copy(), self._geo[9].copy())
-        return geo, self._half.copy(), (self._layout_boxes, centre, rot, half)
-
-    def _blocked(self, obstacles, out: np.ndarray) -> np.ndarray:
-        """``out`` False where a row's layout meets a fixed arm box (every configuration collides)."""
-        if obstacles is not None:
-            out[self._layout_blocked(obstacles)] = False
-        return out
+        return geo, self._half.copy(), (self._layout_boxes, lay)
 
     def _q(self, q, name: str) -> tuple[np.ndarray, bool]:
         arr = np.ascontiguousarray(q, dtype=np.float64)
@@ -386,7 +393,6 @@ class CompiledChecker:
         out = np.empty(len(arr), dtype=bool)
         geo, half, lay = self._tables(obstacles, len(arr))
         _valid_many(arr, self._low, self._high, geo, half, *self._pairs, self._eps, lay, out)
-        self._blocked(obstacles, out)
         return out if batched else bool(out[0])
 
     def segment_valid(self, q0, q1, max_step: float, certified: bool = True, obstacles=None) -> np.ndarray:
@@ -402,5 +408,4 @@ class CompiledChecker:
             a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, ROUNDING_MARGIN, self._lever,
             self._low, self._high, geo, half, *pairs, self._eps, lay, out,
         )  # fmt: skip
-        self._blocked(obstacles, out)
         return out if batched else bool(out[0])

@@ -466,21 +466,23 @@ class Scene:
     def is_valid(self, q: Any, obstacles: Any = None) -> torch.Tensor:
         """bool (B,): within the limits and collision-free."""
         q, batched = self._q(q)
-        lay = self._rows_layout(obstacles, q.shape[0])
         if self.use_compiled and q.shape[0] <= _COMPILED_BATCH:
             out = torch.from_numpy(
                 self.compiled.is_valid(q.double().numpy(), self._layout_array(obstacles, q))
             )
         else:
-            out = self._valid(q, lay)
+            out = self._valid(q, self._rows_layout(obstacles, q.shape[0]))
         return out if batched else out[0]
 
     def _layout_array(self, obstacles: Any, q: torch.Tensor) -> np.ndarray | None:
-        """``obstacles`` as the compiled checker's (B, K, 9) float64 array, or None."""
+        """``obstacles`` as the compiled checker's float64 array: (B, K, 9), or (1, K, 9) for
+        every row; None stays None."""
         if obstacles is None:
             return None
         t = self._layouts_or_fail().as_tensor(obstacles).cpu().numpy()
-        return np.broadcast_to(t, (q.shape[0], *t.shape[1:])) if len(t) == 1 else t
+        if len(t) not in (1, q.shape[0]):
+            raise LayoutError(f"obstacles: expected one layout or {q.shape[0]} (one per row), got {len(t)}")
+        return t
 
     def colliding_pairs(self, q: Any, obstacles: Any = None) -> list[list[tuple[str, str]]]:
         """For each configuration, the names of the checked box pairs that intersect
@@ -541,7 +543,7 @@ class Scene:
         a, batched = self._q(q0, "q0")
         b, batched_b = self._q(q1, "q1")
         check_segments(max_step, a.shape, b.shape)
-        lay = self._rows_layout(obstacles, a.shape[0])
+        lay = None if self.use_compiled else self._rows_layout(obstacles, a.shape[0])
         if self.use_compiled:
             out = torch.from_numpy(
                 self.compiled.segment_valid(
