@@ -10,7 +10,15 @@ import torch  # noqa: E402
 
 from mammrl.scene import load_scene  # noqa: E402
 
-SCENES = ["dual_arm", "dual_arm_free", "dual_arm_4dof", "triple_arm", "quad_arm", "hex_arm"]
+SCENES = [
+    "dual_arm",
+    "dual_arm_free",
+    "dual_arm_4dof",
+    "triple_arm",
+    "quad_arm",
+    "hex_arm",
+    "dual_arm_layouts",
+]
 
 # Lines that tests want in the run's summary (for example, checker agreement rates).
 REPORT: list[str] = []

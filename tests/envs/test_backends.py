@@ -9,8 +9,10 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 from mammrl.envs import make_env, make_query_set
 from tests.conftest import SCENES
 
+FIXED = [s for s in SCENES if s != "dual_arm_layouts"]  # the dm_control backend models one workcell
 
-@pytest.mark.parametrize("scene", SCENES)
+
+@pytest.mark.parametrize("scene", FIXED)
 def test_dm_control_specs_pass(scene):
     check_env_specs(make_env(scene, backend="dm_control", seed=0))
 
@@ -39,7 +41,7 @@ def _run(env, start, goal, actions_fn, dtype):
     return rows
 
 
-@pytest.mark.parametrize("scene,max_steps", [*((s, 100) for s in SCENES), ("dual_arm", 12)])
+@pytest.mark.parametrize("scene,max_steps", [*((s, 100) for s in FIXED), ("dual_arm", 12)])
 def test_same_trajectories_rewards_and_terminations(scene, max_steps):
     torch_env = make_env(scene, num_envs=1, noise_std=0.0, dtype=torch.float64, max_steps=max_steps)
     dm_env = make_env(scene, backend="dm_control", noise_std=0.0, max_steps=max_steps)

@@ -41,7 +41,7 @@ def test_make_reference_derives_k_from_the_samples(scene, tmp_path):
         (
             make_reference,
             {"k": 10},
-            r"reference\.k is unknown; expected some of \['n_samples', 'seed', 'edge_step'\]",
+            r"reference\.k is unknown; expected some of \['n_samples', 'seed', 'edge_step', 'lazy'\]",
         ),
         (make_prm, {"n_samples": 1}, r"prm\.n_samples must be an integer >= 2, got 1"),
         (make_prm, {"k": 2.5}, r"prm\.k must be an integer >= 1, got 2\.5"),
