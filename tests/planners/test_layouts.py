@@ -151,3 +151,49 @@ def test_workers_give_the_same_answers(scene, queries):
             np.testing.assert_allclose(a, b)
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         PerLayoutPlanner(scene, make, workers=0)
+
+
+@pytest.fixture(scope="module")
+def tiny_layout_run(tmp_path_factory):
+    """A (tiny) trained run on the layout scene, for the plan command."""
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path_factory.mktemp("layouts") / "run"
+    train(
+        config(
+            "scene=dual_arm_layouts",
+            "train.max_frames=128",
+            "eval.every_frames=1000000",
+            "eval.queries_per_layout=4",
+        ),
+        run,
+    )
+    return run
+
+
+def test_plan_command_plans_each_query_in_its_layout(tmp_path, tiny_layout_run, capsys):
+    """python -m mammrl.plan: a query file's layouts, --obstacles for --start/--goal, and bad or
+    outside layouts as one error line (status 2) unless --allow-outside, which flags them."""
+    import json
+
+    from mammrl.plan import main
+
+    scene = load_scene(NAME)
+    qs = make_query_set(scene, 4, seed=1, min_distance=EnvConfig.from_file().goal_tolerance, per_layout=2)
+    qs.save(tmp_path / "q.npz")
+    main([str(tiny_layout_run), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "p.json")])
+    rows = json.loads((tmp_path / "p.json").read_text())["queries"]
+    assert [r["obstacles"] for r in rows] == qs.obstacles.tolist() and not any(r["outside"] for r in rows)
+    capsys.readouterr()
+    start, goal = " ".join(map(str, qs.start[0].tolist())), " ".join(map(str, qs.goal[0].tolist()))
+    layout = qs.obstacles[0].clone()
+    layout[0, 0] = 0.40  # the post beyond x 0.35
+    flat = " ".join(map(str, layout.flatten().tolist()))
+    args = [str(tiny_layout_run), "--start", start, "--goal", goal, "--obstacles", flat]
+    assert main(args + ["--out", str(tmp_path / "o.json")]) == 2
+    assert "post.x = 0.4, expected the declared range [0.15, 0.35]" in capsys.readouterr().err
+    main(args + ["--allow-outside", "--out", str(tmp_path / "o.json")])
+    assert json.loads((tmp_path / "o.json").read_text())["queries"][0]["outside"] is True
+    assert main(args[:-1] + ["1 2 3"]) == 2
+    assert "--obstacles must be 18 numbers" in capsys.readouterr().err
