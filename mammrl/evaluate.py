@@ -76,8 +76,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         planner = PolicyPlanner.from_run(run, scene=other_scene, **given_planner_options(cfg))
         if sweep and planner.scene.layouts is None and _same_arms(planner.scene.spec, scene.spec):
             fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
-            same = (planner.actor, scene, planner.env_config, planner.validate_step, planner.seed)
-            planner = PolicyPlanner(*same, **planner.options)
+            planner = planner.variant(scene)
         if planner.scene.spec != scene.spec:
             raise ValueError(
                 f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r} "
@@ -85,9 +84,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
             )
         planners[name] = planner
         if cfg.get("shortcut"):
-            options = {**planner.options, "shortcut": True}  # the same actor, its paths shortcut
-            same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
-            planners[f"{name}+shortcut"] = PolicyPlanner(*same, **options)
+            planners[f"{name}+shortcut"] = planner.variant(shortcut=True)  # the same actor, paths shortcut
     if cfg.prm.enabled:  # factories as partials: a sweep's workers rebuild them
         planners["prm"] = per_layout(partial(make_prm, section=section("prm"), cache_dir=cfg.cache_dir))
     if cfg.reference.enabled:
@@ -142,7 +139,6 @@ def _layout_outputs(
     from mammrl.envs import EnvConfig, make_query_set
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.layouts import layout_figure, layout_table
-    from mammrl.planners import PolicyPlanner
 
     extra = {}
     for name, planner in fixed.items():
@@ -152,10 +148,7 @@ def _layout_outputs(
         label = f"{name} on its own scene ({planner.scene.name})"
         timed = {label: planner}
         if cfg.get("shortcut"):  # the same procedure as the sweep's +shortcut rows
-            same = (planner.actor, planner.scene, planner.env_config, planner.validate_step, planner.seed)
-            timed[f"{name}+shortcut on its own scene ({planner.scene.name})"] = PolicyPlanner(
-                *same, **{**planner.options, "shortcut": True}
-            )
+            timed[f"{name}+shortcut on its own scene ({planner.scene.name})"] = planner.variant(shortcut=True)
         res = evaluate_planners(timed, planner.scene, own, float(cfg.validate_step), batched=True)
         extra.update(res.summary)
     notes = [

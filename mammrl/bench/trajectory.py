@@ -43,8 +43,7 @@ def run(
         learned = PolicyPlanner.from_run(run_dir)
         scene = learned.scene
         planners["learned"] = learned
-        same = (learned.actor, scene, learned.env_config, learned.validate_step, learned.seed)
-        planners["learned+shortcut"] = PolicyPlanner(*same, **{**learned.options, "shortcut": True})
+        planners["learned+shortcut"] = learned.variant(scene, shortcut=True)
     else:
         scene = load_scene(scene_name)
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)

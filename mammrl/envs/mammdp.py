@@ -137,9 +137,8 @@ class MAMEnv(EnvBase):
             )
         if self.layouts is not None:
             given = self.layouts.nominal if obstacles is None else obstacles
-            lay = self.layouts.check(given, allow_outside, name="reset_to: obstacles")[0]
+            lay = self.layouts.check(given, allow_outside, "reset_to: obstacles", self.num_envs)[0]
             lay = lay.to(device=self.device, dtype=self.scene.dtype)
-            lay = lay.expand(self.num_envs, -1, -1).clone() if len(lay) == 1 else lay
         s, g = check_queries(
             self.scene, start, goal, self.config.goal_tolerance, source="reset_to", obstacles=lay
         )

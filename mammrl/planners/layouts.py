@@ -136,16 +136,11 @@ class PerLayoutPlanner:
         t0 = time.perf_counter()
         if obstacles is None:
             raise ValueError("PerLayoutPlanner.plan needs obstacles: one layout per query, (B, K, 9)")
-        lay, outside = self.scene.layouts.check(obstacles, allow_outside, "plan: obstacles")
         s = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0]
         g = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0]
-        if len(lay) == 1:
-            lay, outside = lay.expand(len(s), -1, -1), np.repeat(outside, len(s))
-        if len(lay) != len(s) or len(g) != len(s):
-            raise ValueError(
-                f"plan: {len(s)} starts, {len(g)} goals and {len(lay)} layouts; "
-                "expected as many goals, and one layout or one per query"
-            )
+        if len(g) != len(s):
+            raise ValueError(f"plan: {len(s)} starts and {len(g)} goals; expected as many goals")
+        lay, outside = self.scene.layouts.check(obstacles, allow_outside, "plan: obstacles", len(s))
         b = len(s)
         paths: list[np.ndarray | None] = [None] * b
         reason = [""] * b

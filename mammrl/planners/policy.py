@@ -163,6 +163,19 @@ class PolicyPlanner:
             for key, value in saved.items():
                 setattr(self, key, value)
 
+    def variant(self, scene: Scene | None = None, **options: Any) -> PolicyPlanner:
+        """A planner with the same actor, MDP, validation spacing and seed, on ``scene`` (default:
+        this one's) and with ``options`` over this one's procedure."""
+        return PolicyPlanner(
+            self.actor,
+            self.scene if scene is None else scene,
+            self.env_config,
+            self.validate_step,
+            self.seed,
+            rollout=self.rollout,
+            **{**self.options, **options},
+        )
+
     @classmethod
     def from_run(
         cls, path: str | Path, device: str | torch.device = "cpu", scene: Any = None, **kwargs: Any
@@ -459,16 +472,9 @@ class PolicyPlanner:
                     f"plan: scene {self.scene.name!r} has no randomised obstacles: it takes no layout"
                 )
             return None, None
-        lay, outside = space.check(
-            space.nominal if obstacles is None else obstacles, allow_outside, "plan: obstacles"
-        )
         batch = as_batch(start, self.scene.dof, name="start")[0].shape[0]
-        if len(lay) == 1:
-            lay, outside = lay.expand(batch, -1, -1), np.repeat(outside, batch)
-        if len(lay) != batch:
-            raise ValueError(
-                f"plan: obstacles must give one layout or {batch} (one per query), got {len(lay)}"
-            )
+        given = space.nominal if obstacles is None else obstacles
+        lay, outside = space.check(given, allow_outside, "plan: obstacles", batch)
         return lay.to(device=self.scene.device), outside  # float64: validation in the caller's numbers
 
     def _candidates(

@@ -96,10 +96,17 @@ class LayoutSpace:
         return drawn[:, rows, src]  # a tied parameter takes its partner's draw
 
     def as_tensor(
-        self, layout: Any, name: str = "obstacles", dtype=torch.float64, device="cpu"
+        self,
+        layout: Any,
+        name: str = "obstacles",
+        dtype=torch.float64,
+        device="cpu",
+        batch: int | None = None,
     ) -> torch.Tensor:
         """``layout`` as a (B, K, 9) tensor (a (K, 9) layout as B = 1), after the checks that
-        hold for any box: the shape, finite values, sizes > 0. Raises :class:`LayoutError`."""
+        hold for any box: the shape, finite values, sizes > 0. With ``batch``, one layout is
+        repeated for every one of ``batch`` queries, and any other count than 1 or ``batch``
+        is an error. Raises :class:`LayoutError`."""
         try:
             t = layout if torch.is_tensor(layout) else torch.from_numpy(np.array(layout, dtype=np.float64))
         except (TypeError, ValueError):
@@ -126,6 +133,11 @@ class LayoutSpace:
             raise LayoutError(
                 f"{name}: layout rows {rows} have a box size <= 0 (first: {t[rows[0]].tolist()})"
             )
+        if batch is not None:
+            if len(t) == 1 and batch != 1:
+                t = t.expand(batch, -1, -1)
+            if len(t) != batch:
+                raise LayoutError(f"{name}: expected one layout or {batch} (one per query), got {len(t)}")
         return t.to(dtype=dtype, device=device)
 
     def outside(self, layout: torch.Tensor) -> torch.Tensor:
@@ -140,14 +152,15 @@ class LayoutSpace:
         return out | ((t - t[:, rows, src]).abs() > _TOLERANCE)
 
     def check(
-        self, layout: Any, allow_outside: bool = False, name: str = "obstacles"
+        self, layout: Any, allow_outside: bool = False, name: str = "obstacles", batch: int | None = None
     ) -> tuple[torch.Tensor, np.ndarray]:
-        """(the layout as a float64 (B, K, 9) tensor, bool (B,) rows outside the distribution).
+        """(the layout as a float64 (B, K, 9) tensor, bool (B,) rows outside the distribution);
+        ``batch`` as in :meth:`as_tensor`.
 
         A row outside the declared ranges is an error naming the rows and the first bad value,
         unless ``allow_outside`` (planning outside the trained distribution), when it is flagged.
         """
-        t = self.as_tensor(layout, name)
+        t = self.as_tensor(layout, name, batch=batch)
         out = self.outside(t)
         rows = out.reshape(len(t), -1).any(-1)
         if bool(rows.any()) and not allow_outside:

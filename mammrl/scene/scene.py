@@ -330,7 +330,7 @@ class Scene:
             generator = torch.Generator().manual_seed(int(seed))
         out = space.sample(n, generator)
         for _ in range(1000):
-            bad = torch.from_numpy(self.layout_blocked(out.cpu().numpy())).to(out.device)
+            bad = self._layout_geometry(out.to(self.device)).blocked.to(out.device)
             if not bool(bad.any()):
                 return out.cpu().numpy()
             out[bad] = space.sample(int(bad.sum()), generator)
@@ -364,11 +364,7 @@ class Scene:
         obstacles)."""
         if obstacles is None:
             return None
-        t = self._layouts_or_fail().as_tensor(obstacles, name, dtype=self.dtype, device=self.device)
-        if len(t) == 1 and batch != 1:
-            t = t.expand(batch, -1, -1)
-        if len(t) != batch:
-            raise LayoutError(f"{name}: expected one layout or {batch} (one per row), got {len(t)}")
+        t = self._layouts_or_fail().as_tensor(obstacles, name, self.dtype, self.device, batch)
         return self._layout_geometry(t)
 
     def _layout_geometry(self, layout: torch.Tensor) -> _Layout:
@@ -479,10 +475,7 @@ class Scene:
         every row; None stays None."""
         if obstacles is None:
             return None
-        t = self._layouts_or_fail().as_tensor(obstacles).cpu().numpy()
-        if len(t) not in (1, q.shape[0]):
-            raise LayoutError(f"obstacles: expected one layout or {q.shape[0]} (one per row), got {len(t)}")
-        return t
+        return self._layouts_or_fail().as_tensor(obstacles, batch=q.shape[0]).numpy()
 
     def colliding_pairs(self, q: Any, obstacles: Any = None) -> list[list[tuple[str, str]]]:
         """For each configuration, the names of the checked box pairs that intersect

@@ -354,18 +354,10 @@ def test_evaluate_command_sweeps_layouts(tmp_path):
     from mammrl.evaluate import run_evaluation
     from mammrl.paths import conf_dir
     from mammrl.training.loop import train
+    from tests.planners.test_layouts import train_tiny_layout_run
     from tests.training.test_train import config
 
-    layouts, fixed = tmp_path / "layouts", tmp_path / "fixed"
-    train(
-        config(
-            "scene=dual_arm_layouts",
-            "train.max_frames=128",
-            "eval.every_frames=1000000",
-            "eval.queries_per_layout=4",
-        ),
-        layouts,
-    )
+    layouts, fixed = train_tiny_layout_run(tmp_path / "layouts"), tmp_path / "fixed"
     train(config("train.max_frames=128", "eval.every_frames=1000000"), fixed)
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(

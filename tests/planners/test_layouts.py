@@ -153,23 +153,20 @@ def test_workers_give_the_same_answers(scene, queries):
         PerLayoutPlanner(scene, make, workers=0)
 
 
-@pytest.fixture(scope="module")
-def tiny_layout_run(tmp_path_factory):
-    """A (tiny) trained run on the layout scene, for the plan command."""
+def train_tiny_layout_run(run):
+    """Train a (tiny) run on the layout scene into ``run``; returns ``run``."""
     from mammrl.training.loop import train
     from tests.training.test_train import config
 
-    run = tmp_path_factory.mktemp("layouts") / "run"
-    train(
-        config(
-            "scene=dual_arm_layouts",
-            "train.max_frames=128",
-            "eval.every_frames=1000000",
-            "eval.queries_per_layout=4",
-        ),
-        run,
-    )
+    overrides = ("scene=dual_arm_layouts", "train.max_frames=128", "eval.every_frames=1000000")
+    train(config(*overrides, "eval.queries_per_layout=4"), run)
     return run
+
+
+@pytest.fixture(scope="module")
+def tiny_layout_run(tmp_path_factory):
+    """A (tiny) trained run on the layout scene, for the plan command."""
+    return train_tiny_layout_run(tmp_path_factory.mktemp("layouts") / "run")
 
 
 def test_plan_command_plans_each_query_in_its_layout(tmp_path, tiny_layout_run, capsys):
