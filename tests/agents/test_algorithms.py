@@ -88,9 +88,9 @@ def test_beta_zero_removes_the_entropy_terms():
     torch.testing.assert_close(loss_actor_sac, (0.2 * meta_sac["log_prob"] - q).mean(), rtol=1e-4, atol=1e-5)
 
 
-def _q(lm, i, batch, action):
+def _q(lm, i, batch, action, params=None):
     td = batch.select("observation", "desired_goal").clone().set("action", action)
-    params = lm.qvalue_network_params[i]
+    params = (lm.qvalue_network_params if params is None else params)[i]
     with params.to_module(lm.qvalue_network):
         return lm.qvalue_network(td)["state_action_value"].squeeze(-1)
 
@@ -106,9 +106,10 @@ def test_beta_zero_value_target_is_min_q():
     torch.testing.assert_close(loss_value, ((v - q) ** 2).mean(), rtol=1e-4, atol=1e-6)  # l2: no 1/2
 
 
-def _value_loss_by_hand(lm, batch, seed=7):
+def _value_loss_by_hand(lm, batch, seed=7, qvalue_params=None):
     """The loss module's value loss and, from the same seed, V(s), min_i Q_i(s, a) and
-    log pi(a|s) for the action a it samples from the (target) actor."""
+    log pi(a|s) for the action a it samples from the online actor (Algorithm 1, line 27);
+    Q is the online critics' unless ``qvalue_params`` are given."""
     torch.manual_seed(seed)
     loss, _ = lm.value_loss(batch.clone())
     torch.manual_seed(seed)
@@ -117,12 +118,12 @@ def _value_loss_by_hand(lm, batch, seed=7):
         v = lm.value_network(td.clone())["state_value"].squeeze(-1)
     with (
         set_exploration_type(ExplorationType.RANDOM),
-        lm.target_actor_network_params.to_module(lm.actor_network),
+        lm.actor_network_params.to_module(lm.actor_network),
     ):
         dist = lm.actor_network.get_dist(td.clone())
         action = dist.rsample()
         log_pi = dist.log_prob(action)
-    q = torch.stack([_q(lm, i, batch, action) for i in range(2)]).min(0).values
+    q = torch.stack([_q(lm, i, batch, action, qvalue_params) for i in range(2)]).min(0).values
     return loss, v, q, log_pi
 
 
@@ -140,13 +141,7 @@ def test_sac_targets_with_a_fixed_temperature_by_hand():
     batch["next", "terminated"][0] = batch["next", "done"][0] = True
     batch["next", "reward"][0] = 0.0
     lm.target_value_network_params.apply(lambda p: p.data.add_(0.05))  # V_target != V
-    for a, b in zip(
-        lm.target_qvalue_network_params.values(True, True),
-        lm.qvalue_network_params.values(True, True),
-        strict=True,
-    ):
-        assert torch.equal(a, b)  # the V target's Q networks are the current ones
-
+    # (which Q networks and actor the V target uses only shows after updates: the next test)
     loss_v, v, q, log_pi = _value_loss_by_hand(lm, batch)
     torch.testing.assert_close(loss_v, ((v - (q - 0.2 * log_pi)) ** 2).mean(), rtol=1e-4, atol=1e-6)
 
@@ -162,6 +157,32 @@ def test_sac_targets_with_a_fixed_temperature_by_hand():
         [_q(lm, 0, batch[:half], batch["action"][:half]), _q(lm, 1, batch[half:], batch["action"][half:])]
     )
     torch.testing.assert_close(loss_q, ((pred - y) ** 2).mean(), rtol=1e-4, atol=1e-6)
+
+
+def test_sac_value_target_uses_the_online_critics_and_actor_after_updates():
+    """Algorithm 1, line 27, after training: V's target is min_i Q_i(s, a) - beta log pi(a|s)
+    with the *current* Q networks and policy, not soft-updated copies (TorchRL's default
+    delay_qvalue=True would keep copies that lag at tau = 0.005). Ten updates at lr = 0.01 move
+    the online networks far from where such copies would still be."""
+    torch.manual_seed(8)
+    env = make_env("dual_arm", num_envs=16, seed=8)
+    spec = env.action_spec_unbatched
+    algo = make_algorithm(
+        "sac", env.scene, env.config.alpha, spec, SMALL, beta=0.2, target_entropy=None, lr=1e-2
+    )
+    lm, batch = algo.loss_module, _batch(env)
+    initial_q = lm.qvalue_network_params.detach().clone()
+    initial_actor = _params(algo.actor)
+    for _ in range(10):
+        algo.update(batch.clone())
+    assert not all(torch.equal(initial_actor[k], v) for k, v in _params(algo.actor).items())
+    loss_v, v, q, log_pi = _value_loss_by_hand(lm, batch)
+    torch.testing.assert_close(loss_v, ((v - (q - 0.2 * log_pi)) ** 2).mean(), rtol=1e-4, atol=1e-6)
+    # the same target from the critics as they started (where a copy soft-updated at tau = 0.005
+    # would nearly still be) gives another loss: the check above tells the two apart
+    _, _, q_lagging, _ = _value_loss_by_hand(lm, batch, qvalue_params=initial_q)
+    lagging = ((v - (q_lagging - 0.2 * log_pi)) ** 2).mean()
+    assert abs(lagging - loss_v) > 0.05 * loss_v
 
 
 def test_td3_critics_change_every_update_and_targets_on_delay_steps():
