@@ -118,3 +118,22 @@ def test_transferred_weights_act_like_the_network_rebound_to_the_new_arms():
     mlp = NetworkConfig(actor=[32], critic=[32])
     with pytest.raises(CheckpointError, match=r"two.pt do not fit .*shape .*only network.arch=arms"):
         transfer_weights(algo(triple, mlp), {"algorithm": algo(dual, mlp).state_dict()}, "two.pt")
+
+
+def test_the_output_depends_on_each_arms_base_pose():
+    """Two arms with the same joints and the same goal differ only in where they stand: the
+    base-pose token must tell them apart (without it, attention over identical tokens gives
+    both arms the same action, and the critic does not notice the arms being moved)."""
+    scene = load_scene("dual_arm")
+    actor, critic = _net(scene, per_arm=2), _net(scene, action_in=True, pooled_out=1)
+    assert not torch.equal(actor.base[0], actor.base[1])  # the two bases differ
+    q, g = scene.sample_uniform(4), scene.sample_uniform(4)
+    q[:, 3:], g[:, 3:] = q[:, :3], g[:, :3]  # arm 2 is given arm 1's joints and goal
+    a = torch.rand(4, 3) * 2 - 1
+    a = torch.cat([a, a], dim=1)
+    with torch.no_grad():
+        loc = actor(q, g)[:, :6]
+        assert (loc[:, :3] - loc[:, 3:]).abs().max() > 1e-3
+        value = critic(q, g, a)
+        critic.base = critic.base + torch.tensor([0.0, 0.0, 0.2, 0, 0, 0, 0, 0, 0])  # both arms raised
+        assert (critic(q, g, a) - value).abs().max() > 1e-4
