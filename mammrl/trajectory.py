@@ -13,11 +13,14 @@ the executed motion as safe as the path:
   again, ``max_repairs`` times at most, then it falls back to ``"segments"``.
 - ``method="segments"``: the segments exactly, at rest at every waypoint, each one the
   time-optimal rest-to-rest straight move (trapezoidal in the path parameter) under the
-  per-joint limits. Slower to execute, never off the validated path.
+  per-joint limits, sampled at every waypoint as well as every ``dt``: the straight motion
+  between samples stays on the segments whatever ``dt``. Slower to execute, never off the
+  validated path.
 
 Limits hold at every sample (the trajectory is slowed uniformly where TOPP-RA's piecewise
 constant acceleration overshoots between its grid points) and the trajectory starts and
-ends at rest, exactly at the path's start and goal. :class:`Trajectory` writes ROS 2
+ends at rest, exactly at the path's start and goal (a path without motion, start = goal, is
+one sample at rest). :class:`Trajectory` writes ROS 2
 ``trajectory_msgs/JointTrajectory`` data (:meth:`Trajectory.to_ros`) and CSV.
 """
 
@@ -26,6 +29,8 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import numbers
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,10 +48,12 @@ __all__ = [
     "retime",
     "ros_joint_names",
     "trajectory_file",
+    "write_trajectories_csv",
 ]
 
 METHODS = ("spline", "segments")
 _SAME = 1e-9  # rad: consecutive waypoints closer than this are one waypoint
+_SAME_TIME = 1e-9  # s: a grid sample this close to a waypoint's instant gives way to it
 
 
 class TrajectoryError(ValueError):
@@ -55,8 +62,10 @@ class TrajectoryError(ValueError):
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Samples every ``dt`` s (the last one at ``duration``), float64: ``times`` (T,),
-    ``positions``, ``velocities``, ``accelerations`` (T, dof) in the scene's joint order."""
+    """Samples every ``dt`` s (the last one at ``duration``; ``"segments"`` also at every
+    waypoint), float64: ``times`` (T,), ``positions``, ``velocities``, ``accelerations``
+    (T, dof) in the scene's joint order. A path without motion (start = goal) is one sample
+    at rest, duration 0."""
 
     times: np.ndarray
     positions: np.ndarray
@@ -87,9 +96,7 @@ class Trajectory:
     ) -> Path:
         """One row per sample: ``time``, then ``<joint>_pos``, ``_vel``, ``_acc`` per joint
         (``query`` first when given, to hold several trajectories in one file)."""
-        path, names = Path(path), ros_joint_names(scene)
-        header = ["time"] + [f"{n}_{k}" for k in ("pos", "vel", "acc") for n in names]
-        header = (["query"] if query is not None else []) + header
+        path, header = Path(path), _csv_header(scene, query is not None)
         rows = np.column_stack([self.times, self.positions, self.velocities, self.accelerations])
         with open(path, "a" if append else "w", newline="") as f:
             w = csv.writer(f)
@@ -111,6 +118,31 @@ class Trajectory:
             for k in ("positions", "velocities", "accelerations")
         ]
         return cls(times, *arrays, method=method)
+
+
+def _csv_header(scene: Scene, query: bool) -> list[str]:
+    names = ros_joint_names(scene)
+    return (
+        (["query"] if query else []) + ["time"] + [f"{n}_{k}" for k in ("pos", "vel", "acc") for n in names]
+    )
+
+
+def write_trajectories_csv(path: str | Path, scene: Scene, trajs: list[Trajectory | None]) -> Path:
+    """Every trajectory of ``trajs`` in one CSV, its index in the ``query`` column (``None``:
+    no rows). The header is always written, so a file where nothing was timed is still a valid
+    (empty) table; the file is written beside ``path`` and renamed, never left half-written."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerow(_csv_header(scene, True))
+        for i, t in enumerate(trajs):
+            if t is not None:
+                t.write_csv(tmp, scene, query=i, append=True)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def ros_joint_names(scene: Scene) -> list[str]:
@@ -149,16 +181,32 @@ def retime(
     max_repairs: int = 4,
 ) -> Trajectory:
     """Time ``path`` (L, dof), L ≥ 2, within ``scene.velocity_limits`` and
-    ``scene.acceleration_limits``; see the module docstring for the two methods. Raises
+    ``scene.acceleration_limits``; see the module docstring for the two methods. Any ``dt``
+    works: ``"segments"`` also samples every waypoint, so the straight motion between samples
+    stays on the path's segments however far apart they are (a spline sampled too sparsely to
+    pass the check between samples falls back to it). A path without motion (all waypoints
+    one configuration: start = goal) is the trivial trajectory, one sample at rest. Raises
     :class:`TrajectoryError` (a ``ValueError``) on a bad path or one that cannot be timed."""
     if method not in METHODS:
         raise ValueError(f"method {method!r} is unknown; expected one of {list(METHODS)}")
-    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt={dt!r} must be a positive number of seconds")
+    dt = _positive("dt", dt, "seconds")
+    validate_step = _positive("validate_step", validate_step, "radians")
+    if (
+        isinstance(max_repairs, bool | np.bool_)
+        or not isinstance(max_repairs, numbers.Integral)
+        or max_repairs < 0
+    ):
+        raise ValueError(f"max_repairs={max_repairs!r} must be an integer >= 0")
     way = _dedupe(_check_path(scene, path))
     vmax, amax = _limits(scene)
-    if len(way) == 1:
-        raise TrajectoryError("the path has no motion: all its waypoints are the same configuration")
+    if len(way) == 1:  # start = goal: nothing to time, but the robot must be somewhere valid
+        q = torch.as_tensor(way, dtype=scene.dtype, device=scene.device)
+        if not bool(scene.is_valid(q).all()):
+            raise TrajectoryError(
+                f"the path's one configuration {np.round(way[0], 4).tolist()} is in collision"
+            )
+        zero = np.zeros_like(way)
+        return Trajectory(np.zeros(1), way.copy(), zero, zero.copy(), method, 0)
     if method == "spline":
         points = way
         for repairs in range(max_repairs + 1):
@@ -178,6 +226,18 @@ def retime(
             f"{np.round(q, 4).tolist()} (t = {traj.times[bad[0]]:.3f} s) is in collision"
         )
     return traj
+
+
+def _positive(name: str, value: object, unit: str) -> float:
+    """``value`` as a float if it is a finite real number > 0 (numpy scalars included; a bool
+    is not a number here: ``dt=True`` would silently be 1 s); else a ValueError naming it."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValueError(
+            f"{name}={value!r} must be a positive number of {unit}, got a {type(value).__name__}"
+        )
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r} must be a positive number of {unit}")
+    return float(value)
 
 
 def _limits(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -272,18 +332,21 @@ def _segments(way: np.ndarray, vmax: np.ndarray, amax: np.ndarray, dt: float) ->
         udd = np.where(tau < ta, a, np.where(tau < ta + tc, 0.0, -a))
         return way[k] + u[:, None] * d[k], ud[:, None] * d[k], udd[:, None] * d[k]
 
-    return _finish(way, sample, float(start_t[-1]), vmax, amax, dt, "segments", 0)
+    # every waypoint's instant is a sample too: the chord between two samples then never
+    # leaves a segment, whatever dt (at dt = 100 s the samples are the waypoints)
+    return _finish(way, sample, float(start_t[-1]), vmax, amax, dt, "segments", 0, keep=start_t)
 
 
-def _finish(way, sample, duration, vmax, amax, dt, method, repairs) -> Trajectory:
-    """Sample every dt (and at the end), slowed uniformly until every sample is within the
-    limits, and so are the velocities and accelerations the positions imply between samples
-    (divided differences): time x c divides velocities by c and accelerations by c² (the
-    samples move with c, so the factor is checked again on them)."""
+def _finish(way, sample, duration, vmax, amax, dt, method, repairs, keep=None) -> Trajectory:
+    """Sample every dt (and at the end, and at the path times ``keep``), slowed uniformly
+    until every sample is within the limits, and so are the velocities and accelerations the
+    positions imply between samples (divided differences): time x c divides velocities by c
+    and accelerations by c² (the samples move with c, so the factor is checked again on
+    them)."""
     c = 1.0
     for attempt in range(8):
-        times = _grid(duration * c, dt)
-        q, qd, qdd = (np.asarray(x, dtype=np.float64) for x in sample(times / c))
+        times, at = _sample_times(duration, dt, c, keep)
+        q, qd, qdd = (np.asarray(x, dtype=np.float64) for x in sample(at))
         qd, qdd = qd / c, qdd / c**2
         slope, second = _divided_differences(q, times)  # what the positions imply in between
         over = max(
@@ -314,6 +377,22 @@ def _divided_differences(q: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.n
     return slope, 2 * np.diff(slope, axis=0) / (h[1:] + h[:-1])
 
 
+def _sample_times(
+    duration: float, dt: float, c: float, keep: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(sample times, the path times they sample) of a trajectory slowed by ``c``: every dt
+    and the end, and the path times ``keep`` exactly (a grid time within _SAME_TIME of one
+    gives way to it)."""
+    times = _grid(duration * c, dt)
+    if keep is None:
+        return times, times / c
+    kept = np.asarray(keep, dtype=np.float64) * c
+    near = np.abs(times[:, None] - kept[None, :]).min(axis=1) <= _SAME_TIME
+    grid = times[~near]
+    order = np.argsort(np.concatenate([grid, kept]), kind="stable")
+    return np.concatenate([grid, kept])[order], np.concatenate([grid / c, keep])[order]
+
+
 def _grid(duration: float, dt: float) -> np.ndarray:
     n = int(math.floor(duration / dt + 1e-9))
     times = np.arange(n + 1, dtype=np.float64) * dt
@@ -327,7 +406,8 @@ def _unsafe_samples(scene: Scene, q: np.ndarray, step: float) -> np.ndarray:
     where a certificate at ``step`` itself would refuse some that are free."""
     qt = torch.as_tensor(q, dtype=scene.dtype, device=scene.device)
     ok = scene.is_valid(qt).cpu().numpy()
-    ok[:-1] &= scene.segment_valid(qt[:-1], qt[1:], step / 10).cpu().numpy()
+    if len(q) > 1:  # a trivial trajectory (one sample) has no motion to check
+        ok[:-1] &= scene.segment_valid(qt[:-1], qt[1:], step / 10).cpu().numpy()
     return np.nonzero(~ok)[0]
 
 
@@ -355,6 +435,7 @@ def check_trajectory(scene: Scene, traj: Trajectory, validate_step: float = 0.01
     acceleration: they bound the motion without trusting the reported values), samples or
     motions between samples in collision, and ends not at rest. ``mammrl.bench trajectory``
     prints these."""
+    validate_step = _positive("validate_step", validate_step, "radians")
     vmax, amax = (x * (1 + tol) for x in _limits(scene))
     slope, second = _divided_differences(traj.positions, traj.times)
     return {

@@ -11,7 +11,16 @@ from omegaconf import OmegaConf
 from mammrl.envs import EnvConfig, make_query_set
 from mammrl.planners import make_prm
 from mammrl.scene import load_scene
-from mammrl.trajectory import Trajectory, TrajectoryError, check_trajectory, retime, ros_joint_names
+from mammrl.trajectory import (
+    METHODS,
+    Trajectory,
+    TrajectoryError,
+    check_trajectory,
+    load_trajectory,
+    retime,
+    ros_joint_names,
+    trajectory_file,
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,27 +34,27 @@ def prm_paths(tmp_path_factory):
     return scene, [p for p in res.paths if p is not None]
 
 
-def _assert_executable(scene, path, traj):
+def _assert_executable(scene, path, traj, dt=0.01):
     """The issue's rules, checked here without the module's own checker."""
     v, a = scene.velocity_limits.double().numpy(), scene.acceleration_limits.double().numpy()
     assert (np.abs(traj.velocities) <= v * 1.01).all() and (np.abs(traj.accelerations) <= a * 1.01).all()
     assert np.array_equal(traj.positions[0], path[0]) and np.array_equal(traj.positions[-1], path[-1])
     assert not traj.velocities[0].any() and not traj.velocities[-1].any()
-    dt = np.diff(traj.times)
-    assert (dt > 0).all() and (dt <= 0.01 + 1e-12).all() and traj.times[0] == 0
+    h = np.diff(traj.times)  # at most dt apart (closer where a waypoint is a sample)
+    assert (h > 0).all() and (h <= dt + 1e-12).all() and traj.times[0] == 0
     q = torch.as_tensor(traj.positions, dtype=scene.dtype)
     assert scene.is_valid(q).all() and scene.segment_valid(q[:-1], q[1:], 0.001, certified=False).all()
     # what the positions imply: the mean velocity over an interval and twice the second
     # divided difference (a weighted mean acceleration) stay within the limits too
-    slope = np.diff(traj.positions, axis=0) / dt[:, None]
-    second = 2 * np.diff(slope, axis=0) / (dt[1:] + dt[:-1])[:, None]
+    slope = np.diff(traj.positions, axis=0) / h[:, None]
+    second = 2 * np.diff(slope, axis=0) / (h[1:] + h[:-1])[:, None]
     assert (np.abs(slope) <= v * 1.01).all() and (np.abs(second) <= a * 1.01).all()
-    # the positions follow the velocities: finite differences agree to first order
-    np.testing.assert_allclose(
-        np.diff(traj.positions, axis=0),
-        0.5 * (traj.velocities[1:] + traj.velocities[:-1]) * dt[:, None],
-        atol=2e-3,
-    )
+    if dt <= 0.01:  # the positions follow the velocities: finite differences agree to first order
+        np.testing.assert_allclose(
+            np.diff(traj.positions, axis=0),
+            0.5 * (traj.velocities[1:] + traj.velocities[:-1]) * h[:, None],
+            atol=2e-3,
+        )
 
 
 @pytest.mark.parametrize("method", ["spline", "segments"])
@@ -132,7 +141,6 @@ def test_a_straight_move_is_time_optimal():
             np.array([[0.0, -1.6, 1.6, 0.0, -1.6, 1.6], [0.0, -np.pi, 1.6, 0.0, -1.6, 1.6]]),
             r"waypoint 1 is outside the joint limits: arm1/F1 = -3.14159 not in \(-3.14159, -0.785398\)",
         ),
-        (np.array([[0.0, -1.6, 1.6, 0.0, -1.6, 1.6]] * 3), "no motion"),
         ([["a"] * 6] * 2, "array of numbers"),
     ],
 )
@@ -179,3 +187,181 @@ def test_ros_and_csv_export(tmp_path, prm_paths):
     rows = list(csv.DictReader(open(out)))
     assert len(rows) == len(traj.times) + len(retime(scene, paths[1]).times)
     assert float(rows[3]["arm1_joint2_vel"]) == traj.velocities[3, 1] and rows[-1]["query"] == "1"
+
+
+RAISED = [0.0, -2.0, 1.0, 0.0, -2.0, 1.0]  # arms raised, clear of the post and the bar
+
+
+def _free_path():
+    """Three waypoints of a free motion with a corner (arms raised)."""
+    q0 = np.array(RAISED)
+    return np.stack([q0, q0 + [0.6, 0, 0, -0.3, 0, 0], q0 + [0.6, 0.4, 0, -0.3, 0, 0.2]])
+
+
+def _rest_to_rest(d, v, a):
+    """The closed-form time of a rest-to-rest straight move by d (every joint with limits v
+    and a): the slowest joint's trapezoid, or triangle for a short move."""
+    x = float(np.abs(d).max())
+    return x / v + v / a if x > v * v / a else 2 * math.sqrt(x / a)
+
+
+@pytest.mark.parametrize("dt", [5.0, 100.0])
+def test_any_dt_keeps_every_waypoint_and_the_motion_on_the_path(prm_paths, dt):
+    """Issue 23, item 4: samples seconds apart. Stopping at every waypoint samples each one
+    at the instant its rest-to-rest moves (closed form, here) reach it, and every sample in
+    between lies on its segment: the chords between samples never leave the validated
+    path (before, dt = 5 s refused cornered paths as "in collision" at t = 0, and dt = 100 s
+    kept only the start and the goal). The spline gives an executable trajectory too."""
+    scene, paths = prm_paths
+    v, a = (x.double().numpy() for x in (scene.velocity_limits, scene.acceleration_limits))
+    assert (v == v[0]).all() and (a == a[0]).all()  # _rest_to_rest's one limit per kind
+    ends = [torch.as_tensor(p[[0, -1]], dtype=scene.dtype) for p in paths]
+    cornered = [p for p, e in zip(paths, ends, strict=True) if not scene.segment_valid(e[:1], e[1:], 0.01)]
+    assert len(cornered) >= 3  # their straight start-to-goal line is blocked: the corners matter
+    for path in cornered[:3]:
+        seg = retime(scene, path, dt=dt, method="segments")
+        rows = [int(np.flatnonzero((seg.positions == w).all(1))[0]) for w in path]
+        assert rows == sorted(rows) and not seg.velocities[rows].any()
+        moves = [_rest_to_rest(d, v[0], a[0]) for d in np.diff(path, axis=0)]
+        np.testing.assert_allclose(seg.times[rows], np.concatenate([[0.0], np.cumsum(moves)]), rtol=1e-9)
+        if dt > seg.duration:
+            assert len(seg.times) == len(path)  # the samples are the waypoints
+        for k in range(len(path) - 1):
+            between, d = seg.positions[rows[k] : rows[k + 1] + 1] - path[k], path[k + 1] - path[k]
+            u = between @ d / (d @ d)
+            assert (u >= -1e-12).all() and (u <= 1 + 1e-12).all()
+            np.testing.assert_allclose(between, u[:, None] * d[None], atol=1e-9)
+        _assert_executable(scene, path, seg, dt=dt)
+        _assert_executable(scene, path, retime(scene, path, dt=dt), dt=dt)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_path_without_motion_is_one_sample_at_rest(method):
+    """Issue 23, item 11: start = goal (the planner's path is the start twice) is a trivial
+    trajectory, not an error; a configuration in collision still is one."""
+    scene = load_scene("dual_arm")
+    q = np.array(RAISED)
+    traj = retime(scene, np.stack([q, q, q]), method=method)
+    assert traj.times.tolist() == [0.0] and traj.duration == 0.0 and traj.method == method
+    np.testing.assert_array_equal(traj.positions, [q])
+    assert not traj.velocities.any() and not traj.accelerations.any()
+    assert check_trajectory(scene, traj) == {
+        "velocity": 0,
+        "acceleration": 0,
+        "collision": 0,
+        "not_at_rest": 0,
+    }
+    (point,) = traj.to_ros(scene)["points"]
+    assert point["positions"] == q.tolist() and point["time_from_start"] == {"sec": 0, "nanosec": 0}
+    bar = np.array([math.atan2(0.18, 0.25), -math.pi / 2, math.pi / 2, 0.0, -math.pi / 2, math.pi / 2])
+    assert not scene.is_valid(torch.as_tensor(bar, dtype=scene.dtype))
+    with pytest.raises(TrajectoryError, match=r"one configuration \[0\.624, -1\.5708.*\] is in collision"):
+        retime(scene, np.stack([bar, bar]), method=method)
+
+
+def test_options_name_the_parameter_and_value_given():
+    """Issue 23, item 8: the user's parameter and value (not segment_valid's max_step at a
+    tenth of it), a bool is not a number of seconds, numpy floats are numbers."""
+    scene, path = load_scene("dual_arm"), _free_path()
+    cases = [
+        ({"validate_step": -1.0}, r"^validate_step=-1.0 must be a positive number of radians$"),
+        ({"validate_step": math.nan}, r"^validate_step=nan must be a positive number of radians$"),
+        ({"dt": True}, r"^dt=True must be a positive number of seconds, got a bool$"),
+        ({"dt": np.bool_(True)}, r"^dt=np.True_ must be a positive number of seconds, got a bool$"),
+        ({"dt": "0.01"}, r"^dt='0.01' must be a positive number of seconds, got a str$"),
+        ({"max_repairs": -1}, r"^max_repairs=-1 must be an integer >= 0$"),
+        ({"max_repairs": 1.5}, r"^max_repairs=1.5 must be an integer >= 0$"),
+    ]
+    for options, message in cases:
+        with pytest.raises(ValueError, match=message):
+            retime(scene, path, **options)
+    with pytest.raises(ValueError, match=r"^validate_step=0 must be a positive number of radians$"):
+        check_trajectory(scene, retime(scene, path), validate_step=0)
+    f32 = retime(scene, path, dt=np.float32(0.01), validate_step=np.float64(0.01), max_repairs=np.int64(2))
+    same = retime(scene, path, dt=float(np.float32(0.01)))
+    np.testing.assert_array_equal(f32.times, same.times)
+    np.testing.assert_array_equal(f32.positions, same.positions)
+    assert np.diff(f32.times).max() == pytest.approx(0.01, abs=1e-8)
+
+
+def test_the_spline_falls_back_to_segments_when_toppra_finds_nothing(monkeypatch):
+    """TOPP-RA returning no parameterization: one try (repairs cannot help), then the path
+    stopping at every waypoint, exactly what method="segments" gives."""
+    from toppra import algorithm
+
+    scene, path = load_scene("dual_arm"), _free_path()
+    expected = retime(scene, path, method="segments")
+    calls = []
+
+    def nothing(self, *args, **kwargs):
+        calls.append(args)
+        return None
+
+    monkeypatch.setattr(algorithm.TOPPRA, "compute_trajectory", nothing)
+    traj = retime(scene, path)
+    assert len(calls) == 1 and traj.method == "segments" and traj.repairs == 0
+    for key in ("times", "positions", "velocities", "accelerations"):
+        np.testing.assert_array_equal(getattr(traj, key), getattr(expected, key))
+
+
+def test_load_trajectory_reads_both_layouts_and_names_what_is_wrong(tmp_path):
+    """load_trajectory: the virtual arm's and the per-arm file give the same trajectory; a
+    missing, foreign or malformed file, an index out of range, a query without a trajectory,
+    another geometry and another joint count are each one ValueError naming the problem."""
+    import json
+
+    scene = load_scene("dual_arm")
+    traj = retime(scene, _free_path())
+    files = {}
+    for per_arm in (False, True):
+        data = trajectory_file(scene, [traj, None], per_arm, reasons=["", "scripted"], dt=0.01)
+        files[per_arm] = tmp_path / f"{per_arm}.json"
+        files[per_arm].write_text(json.dumps(data))
+        got_scene, got = load_trajectory(files[per_arm], 0)
+        assert got_scene.name == "dual_arm" and got.method == traj.method
+        for key in ("positions", "velocities", "accelerations"):
+            np.testing.assert_array_equal(getattr(got, key), getattr(traj, key))
+        np.testing.assert_allclose(got.times, traj.times, atol=1e-9)
+    good = json.loads(files[False].read_text())
+
+    def variant(name, change):
+        data = json.loads(json.dumps(good))
+        change(data)
+        (tmp_path / name).write_text(json.dumps(data))
+        return tmp_path / name
+
+    (tmp_path / "text.json").write_text("not json")
+    cases = [
+        (tmp_path / "none.json", 0, FileNotFoundError, "trajectory file .*none.json' does not exist"),
+        (tmp_path / "text.json", 0, ValueError, "text.json is not JSON"),
+        (
+            variant("noformat.json", lambda d: d.pop("format")),
+            0,
+            ValueError,
+            "was not written by mammrl.plan",
+        ),
+        (files[False], 2, ValueError, r"--index 2 is out of range: .* holds 2 trajectory\(ies\)"),
+        (files[False], -1, ValueError, r"--index -1 is out of range"),
+        (files[True], 1, ValueError, r"query 1 has no trajectory \(scripted\)"),
+        (
+            variant("noscene.json", lambda d: d.pop("scene")),
+            0,
+            ValueError,
+            "malformed \\(KeyError: 'scene'\\)",
+        ),
+        (
+            variant("geometry.json", lambda d: d.update(scene_fingerprint="0" * 16)),
+            0,
+            ValueError,
+            "written for another geometry of scene 'dual_arm' \\(fingerprint 0000000000000000",
+        ),
+        (
+            variant("joints.json", lambda d: (d.update(scene="triple_arm"), d.pop("scene_fingerprint"))),
+            0,
+            ValueError,
+            "query 0 has 6 joints, triple_arm 9",
+        ),
+    ]
+    for path, index, kind, message in cases:
+        with pytest.raises(kind, match=message):
+            load_trajectory(path, index)
