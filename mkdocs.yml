@@ -17,6 +17,7 @@ nav:
   - Timed trajectories for robots: trajectories.md
   - The paper's claims over seeds: results.md
   - Changing workcells (layouts): layouts.md
+  - Sweeps on Slurm and Ray: sweeps.md
   - Tutorials:
       - Reproduce Table 3: tutorials/reproduce-table3.md
       - Run the ablation sweep: tutorials/sweeps.md
