@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -35,7 +36,7 @@ from torchrl.envs import EnvBase
 
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.queries import check_queries
-from mammrl.envs.sampling import Stream, sample_queries, stream_generator
+from mammrl.envs.sampling import Stream, keyed_normal, sample_queries, stream_generator
 from mammrl.scene import Scene
 
 __all__ = ["MAMEnv", "goal_reached", "goal_reward"]
@@ -77,6 +78,8 @@ class MAMEnv(EnvBase):
             else torch.as_tensor(self.layouts.nominal, dtype=dt, device=dev).expand(n, -1, -1).clone()
         )
         self._pending: tuple[torch.Tensor, ...] | None = None
+        #: each episode's own noise stream (``reset_to(noise_keys=...)``), or None: the generator's
+        self._noise_keys: np.ndarray | None = None
         self._fractions = (
             torch.arange(1, self.config.substeps + 1, dtype=dt, device=dev) / self.config.substeps
         )
@@ -120,11 +123,19 @@ class MAMEnv(EnvBase):
     # ------------------------------------------------------------------ reset
 
     def reset_to(
-        self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False
+        self,
+        start: Any,
+        goal: Any,
+        obstacles: Any = None,
+        allow_outside: bool = False,
+        noise_keys: np.ndarray | None = None,
     ) -> TensorDictBase:
         """Reset every episode to the given queries, (N, dof) tensors or arrays each, and on a
         scene with randomised obstacles to the layouts ``obstacles``, (K, 9) for all or
-        (N, K, 9) (None: the scene's nominal layout).
+        (N, K, 9) (None: the scene's nominal layout). ``noise_keys`` (N,) uint64: each
+        episode's transition noise at its step t is draw 2 t of its own stream
+        (:func:`~mammrl.envs.sampling.keyed_normal`), whatever the other episodes are; None
+        (the default) draws from the environment's generator. A later reset drops the keys.
 
         Raises ``ValueError`` for a wrong shape, a start or goal outside the limits or in
         collision (with its layout), a goal already within eta * alpha of its start, or a
@@ -144,14 +155,24 @@ class MAMEnv(EnvBase):
         )
         if s.shape[0] != self.num_envs:
             raise ValueError(f"reset_to: expected {self.num_envs} queries (num_envs), got {s.shape[0]}")
+        if noise_keys is not None:
+            noise_keys = np.asarray(noise_keys)
+            if noise_keys.shape != (self.num_envs,) or noise_keys.dtype != np.uint64:
+                raise ValueError(
+                    f"reset_to: noise_keys must be uint64 of shape ({self.num_envs},), "
+                    f"got {noise_keys.dtype} {noise_keys.shape}"
+                )
         self._pending = (s, g, lay)
         try:
-            return self.reset()
+            td = self.reset()
         finally:
             self._pending = None
+        self._noise_keys = noise_keys
+        return td
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
+        self._noise_keys = None
         if self._pending is not None:
             idx = torch.arange(self.num_envs, device=self.device)
             start, goal, lay = self._pending
@@ -193,9 +214,13 @@ class MAMEnv(EnvBase):
         q = self._q
         q_hat = q + cfg.alpha * a
         if cfg.noise_std > 0:
-            q_hat = q_hat + cfg.noise_std * torch.randn(
-                q.shape, generator=self._generator, device=self.device, dtype=q.dtype
-            )
+            if self._noise_keys is None:
+                noise = torch.randn(q.shape, generator=self._generator, device=self.device, dtype=q.dtype)
+            else:
+                counters = 2 * self._steps.cpu().numpy()
+                noise = torch.from_numpy(keyed_normal(self._noise_keys, counters, self.dof))
+                noise = noise.to(device=self.device, dtype=q.dtype)
+            q_hat = q_hat + cfg.noise_std * noise
         move = q_hat - q
         ok = self._move_valid(q, move)
         self._q = torch.where(ok.unsqueeze(-1), q_hat, q)

@@ -4,10 +4,16 @@ random streams of a seed.
 Every consumer of randomness that must not overlap another draws from its own stream of
 the seed (:class:`Stream`, ``numpy.random.SeedSequence`` keyed by seed and stream), so for
 instance an evaluation query set never reuses anything training draws.
+
+Planning draws from one stream per query (:func:`query_keys`, :func:`keyed_normal`): a
+counter-based generator keyed by the seed and the query's own start, goal and layout, so
+that a query's noise and samples are the same whether it is planned alone, in any batch
+or in any order.
 """
 
 from __future__ import annotations
 
+import hashlib
 from enum import IntEnum
 
 import numpy as np
@@ -15,7 +21,15 @@ import torch
 
 from mammrl.scene import Scene
 
-__all__ = ["Stream", "sample_queries", "sample_valid", "stream_generator"]
+__all__ = [
+    "Stream",
+    "keyed_normal",
+    "query_keys",
+    "row_keys",
+    "sample_queries",
+    "sample_valid",
+    "stream_generator",
+]
 
 _MAX_ROUNDS = 1000
 
@@ -33,6 +47,7 @@ class Stream(IntEnum):
     PRM = 3  #: PRM roadmap samples (``PRMPlanner``; its ``seed`` parameter is the seed)
     DEMO = 4  #: the queries of the demonstrations written into the replay (``mammrl.training.demos``)
     LAYOUT = 5  #: the layouts of held-out query sets (``make_query_set``; training's come from TRAIN)
+    PLAN = 6  #: each planned query's own stream (:func:`query_keys`; ``PolicyPlanner``)
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:
@@ -41,6 +56,65 @@ def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cp
         raise ValueError(f"stream {stream!r} is unknown; expected one of {[s.name for s in Stream]}")
     state = np.random.SeedSequence([int(seed), int(stream)]).generate_state(2, dtype=np.uint32)
     return torch.Generator(device=device).manual_seed(int(state[0]) << 32 | int(state[1]))
+
+
+def query_keys(
+    seed: int, start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray | None = None
+) -> np.ndarray:
+    """uint64 (B,): each query's own key of the planning stream of ``seed``, a hash of the
+    seed and the query's float64 start, goal (B, dof) and layout (B, K, 9), if any; nothing
+    of the other queries or of the query's position in the batch enters it."""
+    start, goal = np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64)
+    if start.ndim != 2 or start.shape != goal.shape:
+        raise ValueError(
+            f"query_keys: start and goal must be (B, dof) alike, got {start.shape}, {goal.shape}"
+        )
+    lay = None if obstacles is None else np.asarray(obstacles, dtype=np.float64).reshape(len(start), -1)
+    head = np.array([int(seed), int(Stream.PLAN)], dtype=np.int64).tobytes()
+    keys = np.empty(len(start), dtype=np.uint64)
+    for i in range(len(start)):
+        h = hashlib.blake2b(head, digest_size=8)
+        h.update(np.ascontiguousarray(start[i]).tobytes())
+        h.update(np.ascontiguousarray(goal[i]).tobytes())
+        if lay is not None:
+            h.update(np.ascontiguousarray(lay[i]).tobytes())
+        keys[i] = np.frombuffer(h.digest(), dtype=np.uint64)[0]
+    return keys
+
+
+def row_keys(keys: np.ndarray, index: int | np.ndarray) -> np.ndarray:
+    """uint64: the independent sub-streams ``index`` (for instance a query's attempts) of
+    ``keys``."""
+    with np.errstate(over="ignore"):
+        idx = np.asarray(index, dtype=np.uint64)
+        return _mix64(np.asarray(keys, dtype=np.uint64) ^ _mix64(idx * _GOLDEN + _GOLDEN))
+
+
+def keyed_normal(keys: np.ndarray, counter: int | np.ndarray, dof: int) -> np.ndarray:
+    """float64 (len(keys), dof) standard normal draws: draw ``counter`` (an int, or one per
+    key) of each key's own stream. Counter-based (SplitMix64 mixing, Box-Muller): the same key
+    and counter give the same numbers whatever else is drawn, before or beside them."""
+    keys = np.asarray(keys, dtype=np.uint64).reshape(-1, 1)
+    with np.errstate(over="ignore"):
+        c = np.asarray(counter, dtype=np.uint64).reshape(-1, 1) * np.uint64(dof) + np.arange(
+            dof, dtype=np.uint64
+        )
+        base = _mix64(keys ^ _mix64(c * np.uint64(2) * _GOLDEN + _GOLDEN))
+        u1 = ((_mix64(base) >> np.uint64(11)).astype(np.float64) + 1.0) * 2.0**-53  # (0, 1]
+        u2 = (_mix64(base + _GOLDEN) >> np.uint64(11)).astype(np.float64) * 2.0**-53  # [0, 1)
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _mix64(x: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser, elementwise on uint64 (wrapping arithmetic)."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * np.uint64(0xBF58476D1CE4E5B9)
+    x = x ^ (x >> np.uint64(27))
+    x = x * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
 
 
 def sample_valid(

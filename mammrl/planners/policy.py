@@ -28,9 +28,12 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
   rather than at its ``substeps`` points, so a move that clips an obstacle between two
   points is refused during the rollout (the robot stays) instead of failing validation.
 
-Sampled rollouts draw from torch's generator seeded by ``seed`` inside ``fork_rng``, a
-sample for every row at every step (used only where the row samples): a plan is
-reproducible, and the global random state is left as it was.
+Every query draws from its own random stream (:func:`~mammrl.envs.sampling.query_keys`:
+the seed and the query's own start, goal and layout), one sub-stream per attempt, for the
+transition noise and for the samples, and the network computes every row in blocks of a
+fixed size (``ROW_BLOCK``), so that its numbers do not depend on how many rows it is given:
+a query gets the same path planned alone, in any batch and in any order, and on every call.
+The global random state is left as it was.
 
 Rollouts run on plain tensors (``rollout="fast"``, the default): the actor's network without
 TensorDicts, the MDP's step rules of :class:`~mammrl.envs.MAMEnv` with the same noise
@@ -58,7 +61,7 @@ from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, check_queries, goal_reached
-from mammrl.envs.sampling import Stream, stream_generator
+from mammrl.envs.sampling import keyed_normal, query_keys, row_keys
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
@@ -71,6 +74,9 @@ SAMPLING = ("stuck", "always")
 _INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
 ROLLOUTS = ("fast", "env")
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
+#: the network sees its rows in blocks of this many (padded): a row's numbers are then the same
+#: whatever the batch's size (BLAS picks other kernels for other sizes; measured on CPU)
+ROW_BLOCK = 8
 
 #: The paper's procedure: one deterministic rollout of the policy, nothing else.
 PAPER_PROCEDURE: dict[str, Any] = {
@@ -206,23 +212,34 @@ class PolicyPlanner:
         )
         return near
 
-    def _sample(self, obs: TensorDictBase, mean: torch.Tensor) -> torch.Tensor:
-        """Actions drawn from the policy at ``obs`` (``mean``: its mean actions)."""
+    def _sample(self, obs: TensorDictBase, mean: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """Actions drawn from the policy at ``obs`` (``mean``: its mean actions), from the
+        rows' standard normal draws ``eps``: SAC's own tanh(loc + eps * scale), or the mean plus
+        ``action_noise`` (or TD3's) times eps, clipped to the box."""
         if self.action_noise is None and isinstance(self.actor, ProbabilisticActor):
-            with set_exploration_type(ExplorationType.RANDOM):
-                return self.actor(obs)["action"]
+            dist = _blocked(self.actor.get_dist, obs)
+            return _tanh_sample(dist, eps)
         noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
-        return (mean + noise * torch.randn_like(mean)).clamp(-1.0, 1.0)
+        return (mean + noise * eps.to(mean.dtype)).clamp(-1.0, 1.0)
 
     def _rollout(
-        self, s: torch.Tensor, g: torch.Tensor, sample: bool, lay: torch.Tensor | None = None
+        self,
+        s: torch.Tensor,
+        g: torch.Tensor,
+        sample: bool,
+        keys: np.ndarray | None = None,
+        lay: torch.Tensor | None = None,
     ) -> list[np.ndarray | None]:
         """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached.
-        ``sample``: sample while stuck (or always, by ``sampling``); else the mean throughout."""
+        ``sample``: sample while stuck (or always, by ``sampling``); else the mean throughout.
+        ``keys`` (n,): each row's own random stream (noise: draw 2 t, samples: 2 t + 1); None:
+        each query's first (:func:`~mammrl.envs.sampling.query_keys`)."""
         n = s.shape[0]
+        if keys is None:
+            own = None if lay is None else lay.cpu().numpy()
+            keys = row_keys(query_keys(self.seed, s.cpu().numpy(), g.cpu().numpy(), own), 0)
         env = self._env(n)
-        env.set_seed(self.seed)  # the same noise on every call: a plan is reproducible
-        td = env.reset_to(s, g, obstacles=lay, allow_outside=True)
+        td = env.reset_to(s, g, obstacles=lay, allow_outside=True, noise_keys=keys)
         done = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=int)
         snapped = np.zeros(n, dtype=bool)  # reached by the final approach's exact step
@@ -233,14 +250,13 @@ class PolicyPlanner:
         devices = [s.device] if s.device.type == "cuda" else []
         with torch.random.fork_rng(devices=devices), set_exploration_type(ExplorationType.DETERMINISTIC):
             torch.manual_seed(self.seed)
-            for _ in range(self.env_config.max_steps):
-                # a sampled rollout draws its samples at every step (used where stuck), so that
-                # the draws do not depend on which rows are stuck (the fast rollout stops rows)
+            for t in range(self.env_config.max_steps):
                 obs = td.clone() if sample else None
-                td = self.actor(td)
+                td = _blocked(self.actor, td)
                 if obs is not None:
                     mean = td["action"]
-                    td["action"] = torch.where(stuck[:, None], self._sample(obs, mean), mean)
+                    eps = torch.from_numpy(keyed_normal(keys, 2 * t + 1, self.scene.dof)).to(mean.device)
+                    td["action"] = torch.where(stuck[:, None], self._sample(obs, mean, eps), mean)
                 near = self._approach(td) if self.final_approach else np.zeros(n, bool)
                 out = env.step(td)["next"]
                 dist = torch.linalg.vector_norm(out["observation"] - g, dim=-1)
@@ -272,13 +288,13 @@ class PolicyPlanner:
         n_mean: int,
         s64: np.ndarray,
         g64: np.ndarray,
+        keys: np.ndarray,
         lay: torch.Tensor | None = None,
     ) -> tuple[list[np.ndarray | None], dict[int, bool]]:
         """:meth:`_rollout` on plain tensors, the mean's rollout and the sampled ones in one
         batch: rows [0, n_mean) follow the mean, the others sample (row r samples for query
         r % n_mean). The same steps, noise and paths as two :meth:`_rollout` calls, without
-        TensorDicts: each group draws the environment's noise from its own stream, as a fresh
-        environment would, and the sampled rows draw their samples as one batch.
+        TensorDicts: each row draws its noise and its samples from its own stream ``keys``.
 
         The step is the MDP's (:class:`~mammrl.envs.MAMEnv`): the action projected on the unit
         ball, q + alpha * a + noise, the move refused (the robot stays) unless its points (or,
@@ -292,8 +308,6 @@ class PolicyPlanner:
         n, dof = s.shape
         dev, dt = s.device, scene.dtype
         sampled = np.arange(n) >= n_mean
-        groups = [grp for grp in (~sampled, sampled) if grp.any()]
-        generators = [stream_generator(self.seed, Stream.TRAIN, dev) for _ in groups]  # MAMEnv.set_seed
         fractions = (torch.arange(1, cfg.substeps + 1, dtype=dt, device=dev) / cfg.substeps).view(1, -1, 1)
         exact = None
         if self.exact_moves:
@@ -315,19 +329,17 @@ class PolicyPlanner:
         devices = [dev] if dev.type == "cuda" else []
         with torch.random.fork_rng(devices=devices), set_exploration_type(ExplorationType.DETERMINISTIC):
             torch.manual_seed(self.seed)
-            for _ in range(cfg.max_steps):
+            for t in range(cfg.max_steps):
                 # the network sees the running rows only (any actor that is not SAC's or TD3's: all)
                 rows = np.nonzero(running)[0] if self._policy.row_wise else np.arange(n)
                 idx = torch.from_numpy(rows).to(dev)
                 mean, sampler = self._policy.mean(q[idx], goal[idx], None if lay is None else lay[idx])
-                if n > n_mean and (running & sampled).any():  # drawn at every step, as _rollout draws
-                    srows = np.nonzero(sampled[rows])[0]
-                    share = torch.from_numpy(rows[srows] - n_mean).to(dev)
+                srows = np.nonzero(sampled[rows] & stuck[rows])[0]
+                if len(srows):  # the stuck sampled rows' draws 2 t + 1 of their own streams
                     at = torch.from_numpy(srows).to(dev)
-                    drawn = self._policy_sample(sampler, mean, n - n_mean, share, at)
-                    where = torch.from_numpy(stuck[rows[srows]]).to(dev).unsqueeze(-1)
+                    eps = torch.from_numpy(keyed_normal(keys[rows[srows]], 2 * t + 1, dof)).to(dev)
                     mean = mean.clone()
-                    mean[at] = torch.where(where, drawn, mean[at])
+                    mean[at] = self._policy_sample(sampler, mean, eps, at)
                 action = torch.zeros((n, dof), dtype=mean.dtype, device=dev)
                 action[idx] = mean
                 near = np.zeros(n, dtype=bool)
@@ -336,14 +348,13 @@ class PolicyPlanner:
                 a = action.to(dt)
                 a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
                 q_hat = q + cfg.alpha * a
-                if cfg.noise_std > 0:
-                    noise = torch.zeros_like(q_hat)
-                    for group, generator in zip(groups, generators, strict=True):
-                        if (running & group).any():  # a rollout whose rows are all done stops drawing
-                            at = torch.from_numpy(np.nonzero(group)[0]).to(dev)
-                            noise[at] = torch.randn((len(at), dof), generator=generator, device=dev, dtype=dt)
-                    q_hat = q_hat + cfg.noise_std * noise
                 rows = np.nonzero(running)[0]
+                if cfg.noise_std > 0:  # the running rows' draws 2 t, as MAMEnv draws them
+                    noise = torch.zeros_like(q_hat)
+                    noise[torch.from_numpy(rows).to(dev)] = torch.from_numpy(
+                        keyed_normal(keys[rows], 2 * t, dof)
+                    ).to(device=dev, dtype=dt)
+                    q_hat = q_hat + cfg.noise_std * noise
                 ok = np.zeros(n, dtype=bool)
                 own = None if lay is None else lay[rows]
                 if exact is not None:  # the whole segment, certified: its points are valid too
@@ -386,17 +397,15 @@ class PolicyPlanner:
         return [_points(traj, i, steps, snapped) if done[i] else None for i in range(n)], known
 
     def _policy_sample(
-        self, sampler, mean: torch.Tensor, n: int, share: torch.Tensor, at: torch.Tensor
+        self, sampler, mean: torch.Tensor, eps: torch.Tensor, at: torch.Tensor
     ) -> torch.Tensor:
         """:meth:`_sample` on plain tensors for the network batch's rows ``at`` (``mean``: the
-        batch's mean actions; ``sampler``: draws the policy's own sample, if any), which are
-        rows ``share`` of the n sampled rollouts. The draws are those of all n, as the
-        environment's rollout makes them, so that both give the same paths."""
+        batch's mean actions; ``sampler``: draws the policy's own sample, if any) from their
+        standard normal draws ``eps``: the numbers the environment's rollout computes."""
         if self.action_noise is None and sampler is not None:
-            return sampler(n, share, at)
+            return sampler(eps, at)
         noise = DETERMINISTIC_NOISE if self.action_noise is None else self.action_noise
-        eps = torch.randn((n, mean.shape[-1]), dtype=mean.dtype, device=mean.device)[share]
-        return (mean[at] + noise * eps).clamp(-1.0, 1.0)
+        return (mean[at] + noise * eps.to(mean.dtype)).clamp(-1.0, 1.0)
 
     def _approach_plain(
         self,
@@ -503,17 +512,23 @@ class PolicyPlanner:
             return candidates, known
         idx = torch.as_tensor(todo, device=s.device)
         rep = idx.repeat(self.attempts)  # the mean's rollout, then attempts - 1 sampled ones
+        rows = rep.cpu().numpy()
+        own_lay = None if lay is None else lay[todo].cpu().numpy()
+        keys = row_keys(
+            np.tile(query_keys(self.seed, s64[todo], g64[todo], own_lay), self.attempts),
+            np.repeat(np.arange(self.attempts), len(todo)),  # attempt a of each query: sub-stream a
+        )
         if self.rollout == "fast":
-            rows = rep.cpu().numpy()
             own = None if lay is None else lay[rep]
-            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows], own)
+            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows], keys, own)
             known = {int(todo[r]): v for r, v in done.items()}
         else:
-            rollouts = self._rollout(s[idx], g[idx], sample=False, lay=None if lay is None else lay[idx])
+            first = keys[: len(todo)]
+            rollouts = self._rollout(s[idx], g[idx], False, first, None if lay is None else lay[idx])
             if self.attempts > 1:
                 more = rep[len(todo) :]
                 rollouts += self._rollout(
-                    s[more], g[more], sample=True, lay=None if lay is None else lay[more]
+                    s[more], g[more], True, keys[len(todo) :], None if lay is None else lay[more]
                 )
         for j, pts in enumerate(rollouts):
             if pts is not None:
@@ -616,15 +631,19 @@ class _PlainPolicy:
         self.row_wise = self.kind != "module"  # a row's actions do not depend on the other rows
 
     def _forward(self, q: torch.Tensor, goal: torch.Tensor, lay: torch.Tensor | None):
-        """The network's output, layer by layer where it is a goal-conditioned MLP."""
+        """The network's output, layer by layer where it is a goal-conditioned MLP, computed in
+        blocks of ``ROW_BLOCK`` rows (:func:`_blocked`)."""
         extra = [lay] if self.takes_layout else []
         if self._layers is None:
-            return self.net(q, goal, *extra), None
+            return _blocked(self.net, q, goal, *extra), None
+        return None, _blocked(self._mlp, q, goal, *extra)
+
+    def _mlp(self, q: torch.Tensor, goal: torch.Tensor, *extra: torch.Tensor) -> torch.Tensor:
         x = self.net.inputs(q, goal, *extra)
         for weight, bias in self._layers[:-1]:
             x = torch.relu(torch.nn.functional.linear(x, weight, bias))
         weight, bias = self._layers[-1]
-        return None, torch.nn.functional.linear(x, weight, bias)
+        return torch.nn.functional.linear(x, weight, bias)
 
     def mean(self, q: torch.Tensor, goal: torch.Tensor, lay: torch.Tensor | None = None):
         """(the mean action (n, dof), a callable drawing the policy's own sample, or None);
@@ -639,12 +658,11 @@ class _PlainPolicy:
                 self._lim = 1.0 - torch.finfo(loc.dtype).resolution
             mean = loc.tanh().clamp(-self._lim, self._lim)  # torchrl's safetanh_noeps, without autograd
 
-            def sample(n: int, share: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+            def sample(eps: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
                 """TanhNormal(loc, scale).rsample() of the batch's rows ``at``: tanh(loc +
-                eps * scale), eps their ``share`` of n x dof standard normal draws."""
+                eps * scale), from their standard normal draws ``eps``."""
                 loc, scale = params if params[1] is not None else self._head(raw)
-                eps = torch.randn((n, loc.shape[-1]), dtype=loc.dtype, device=loc.device)[share]
-                return (loc[at] + eps * scale[at]).tanh().clamp(-self._lim, self._lim)
+                return (loc[at] + eps.to(loc.dtype) * scale[at]).tanh().clamp(-self._lim, self._lim)
 
             return mean, sample
         if self.kind == "td3":
@@ -655,17 +673,59 @@ class _PlainPolicy:
         if self.takes_layout:
             fields["obstacles"] = lay
         td = TensorDict(fields, batch_size=q.shape[:1])
-        mean = self.actor(td.clone())["action"]
+        mean = _blocked(self.actor, td.clone())["action"]
         if not isinstance(self.actor, ProbabilisticActor):
             return mean, None
 
-        def sample(n: int, share: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
-            """The actor's own samples, drawn for the last n rows of the batch (every row is
-            computed: see row_wise), as the sampled rollout draws them."""
-            with set_exploration_type(ExplorationType.RANDOM):
-                return self.actor(td[len(td) - n :])["action"][share]
+        def sample(eps: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+            """The actor's own samples for the batch's rows ``at`` from their draws ``eps``
+            (every row is computed: see row_wise), as the environment's rollout draws them."""
+            return _tanh_sample(_blocked(self.actor.get_dist, td[at]), eps)
 
         return mean, sample
+
+
+def _blocked(fn, *inputs):
+    """``fn`` of tensors or TensorDicts whose first dimension is the rows, computed on the rows
+    padded (with copies of the last row) to a multiple of ``ROW_BLOCK``, the padding dropped:
+    each row's output then does not depend on the number of rows (a distribution's
+    parameters are sliced likewise)."""
+    n = inputs[0].shape[0]
+    pad = (-n) % ROW_BLOCK
+    if pad and n:
+        inputs = tuple(torch.cat([x, x[-1:].expand(pad, *x.shape[1:])]) for x in inputs)
+    out = fn(*inputs)
+    if not pad or not n:
+        return out
+    if isinstance(out, torch.distributions.Distribution):
+        if not _plain_tanh_normal(out):
+            raise ValueError(
+                f"PolicyPlanner samples a stochastic actor's own TanhNormal on [-1, 1]; its actor "
+                f"gives {type(out).__name__}: set action_noise to sample a fixed noise instead"
+            )
+        return TanhNormal(out.loc[:n], out.scale[:n])
+    if isinstance(out, tuple):
+        return tuple(x[:n] for x in out)
+    return out[:n]
+
+
+def _tanh_sample(dist: Any, eps: torch.Tensor) -> torch.Tensor:
+    """A TanhNormal's rsample from the standard normal draws ``eps``: tanh(loc + eps * scale)."""
+    if not _plain_tanh_normal(dist):
+        raise ValueError(
+            f"PolicyPlanner samples a stochastic actor's own TanhNormal on [-1, 1]; its actor "
+            f"gives {type(dist).__name__}: set action_noise to sample a fixed noise instead"
+        )
+    lim = 1.0 - torch.finfo(dist.loc.dtype).resolution
+    return (dist.loc + eps.to(dist.loc.dtype) * dist.scale).tanh().clamp(-lim, lim)
+
+
+def _plain_tanh_normal(dist: Any) -> bool:
+    """Whether ``dist`` is TanhNormal(loc, scale) on [-1, 1] with loc used as given, so that a
+    sample is exactly tanh(loc + eps * scale)."""
+    if not isinstance(dist, TanhNormal) or dist.tanh_loc:
+        return False
+    return not (bool(dist.non_trivial_max) or bool(dist.non_trivial_min))
 
 
 def _mlp_layers(net: torch.nn.Module):

@@ -264,3 +264,55 @@ def test_bad_reset_to_queries():
 def test_bad_make_env_arguments(kwargs, message):
     with pytest.raises(ValueError, match=message):
         make_env("dual_arm", **kwargs)
+
+
+def test_noise_keys_give_each_episode_its_own_stream():
+    """reset_to(noise_keys=...): episode i's noise at its step t is draw 2 t of key i's stream
+    (checked by hand), the same whatever the other episodes' keys are; a reset drops them."""
+    from mammrl.envs.sampling import keyed_normal
+
+    std, alpha = 0.01, 0.3813
+    start = torch.cat([q([-0.5, -1.2, 1.2]), q([-0.6, -1.2, 1.2]), q([-0.7, -1.2, 1.2])])
+    goal = start.clone()
+    goal[:, 0] -= 1.0
+    keys = np.array([7, 2**63 + 5, 11], dtype=np.uint64)
+    action = torch.zeros(3, 6, dtype=torch.float64)
+    action[:, 0] = -0.1
+    env = make_env("dual_arm", num_envs=3, noise_std=std, dtype=torch.float64)
+    env.reset_to(start, goal, noise_keys=keys)
+    x = start.clone()
+    for t in range(3):
+        x = x + alpha * action + std * torch.from_numpy(keyed_normal(keys, 2 * t, 6))
+        out = step(env, action)
+        assert not out["blocked"].any()
+        torch.testing.assert_close(out["observation"], x, rtol=0, atol=1e-12)
+    alone = make_env("dual_arm", num_envs=1, noise_std=std, dtype=torch.float64)
+    alone.reset_to(start[1:2], goal[1:2], noise_keys=keys[1:2])
+    for _ in range(3):
+        one = step(alone, action[1:2])
+    torch.testing.assert_close(one["observation"], x[1:2], rtol=0, atol=0)
+    env.reset()
+    assert env._noise_keys is None  # training's resets draw from the generator again
+    with pytest.raises(ValueError, match=r"noise_keys must be uint64 of shape \(3,\), got int64 \(3,\)"):
+        env.reset_to(start, goal, noise_keys=np.arange(3))
+
+
+def test_keyed_normal_draws_are_standard_normal_and_independent_of_the_batch():
+    """Counter-based draws: the same key and counter give the same numbers alone or among
+    others; over many keys and counters they are standard normal and uncorrelated."""
+    from scipy import stats
+
+    from mammrl.envs.sampling import keyed_normal, query_keys, row_keys
+
+    keys = row_keys(np.full(4000, 123, dtype=np.uint64), np.arange(4000))
+    draws = keyed_normal(keys, 5, 6)
+    np.testing.assert_array_equal(keyed_normal(keys[17:18], 5, 6), draws[17:18])
+    np.testing.assert_array_equal(keyed_normal(keys, np.full(4000, 5), 6), draws)
+    later = keyed_normal(keys, 6, 6)
+    assert stats.kstest(draws.ravel(), "norm").pvalue > 1e-3
+    assert abs(np.corrcoef(draws.ravel(), later.ravel())[0, 1]) < 0.03
+    assert abs(np.corrcoef(draws[:, 0], draws[:, 1])[0, 1]) < 0.05
+    s, g = np.zeros((2, 6)), np.ones((2, 6))
+    g[1, 0] = np.nextafter(1.0, 2.0)  # one ulp of one goal: another query, another stream
+    k = query_keys(0, s, g)
+    assert k[0] != k[1] and query_keys(0, s[:1], g[:1])[0] == k[0] and query_keys(1, s, g)[0] != k[0]

@@ -430,7 +430,9 @@ def test_sampling_only_while_stuck(scene, monkeypatch):
     ]
     assert any(differ)
     p.sampling = "stuck"
-    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, obs, mean: torch.full_like(mean, float("nan")))
+    monkeypatch.setattr(
+        PolicyPlanner, "_sample", lambda self, obs, mean, eps: torch.full_like(mean, float("nan"))
+    )
     for a, b in zip(mean_paths, p._rollout(s, g, sample=True), strict=True):
         np.testing.assert_array_equal(a, b)  # drawn, never used
     blocked = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[1.6] + HOME[1:] + HOME])
@@ -460,7 +462,9 @@ def test_patience_steps_without_progress_start_the_sampling(scene, monkeypatch, 
     away = AwayFromGoal()
     actor = TensorDictModule(away, in_keys=["observation", "desired_goal"], out_keys=["action"])
     p = PolicyPlanner(actor, scene, EnvConfig.from_file(noise_std=0.0), patience=patience)
-    monkeypatch.setattr(PolicyPlanner, "_sample", lambda self, obs, mean: torch.full_like(mean, float("nan")))
+    monkeypatch.setattr(
+        PolicyPlanner, "_sample", lambda self, obs, mean, eps: torch.full_like(mean, float("nan"))
+    )
     s, g = torch.tensor([[-0.5] + HOME[1:] + HOME]), torch.tensor([[-1.5] + HOME[1:] + HOME])
     with pytest.raises(ValueError, match="action contains NaN"):
         p._rollout(s, g, sample=True)
@@ -476,16 +480,15 @@ def test_action_noise_replaces_the_policys_own_samples(scene):
     n = 4000
     obs = TensorDict({"observation": torch.zeros(n, 6), "desired_goal": torch.full((n, 6), 0.1)}, [n])
     mean = torch.full((n, 6), 0.1 / 0.3813).tanh()
-    own = PolicyPlanner(noisy_straight_actor(1e-3), scene, cfg)._sample(obs.clone(), mean)
+    eps = torch.randn(n, 6, generator=torch.Generator().manual_seed(0))
+    own = PolicyPlanner(noisy_straight_actor(1e-3), scene, cfg)._sample(obs.clone(), mean, eps)
     assert (own - mean).abs().max() < 0.01  # its own, nearly deterministic, distribution
     for actor in (noisy_straight_actor(1e-3), planner(scene).actor):
-        torch.manual_seed(0)
-        sampled = PolicyPlanner(actor, scene, cfg, action_noise=0.1)._sample(obs.clone(), mean)
+        sampled = PolicyPlanner(actor, scene, cfg, action_noise=0.1)._sample(obs.clone(), mean, eps)
         assert (sampled - mean).std().item() == pytest.approx(0.1, rel=0.05)  # 7 std from the box
-        wide = PolicyPlanner(actor, scene, cfg, action_noise=5.0)._sample(obs.clone(), mean)
+        wide = PolicyPlanner(actor, scene, cfg, action_noise=5.0)._sample(obs.clone(), mean, eps)
         assert wide.abs().max() <= 1 and (wide.abs() == 1).float().mean() > 0.5  # clipped
-    torch.manual_seed(0)
-    default = PolicyPlanner(planner(scene).actor, scene, cfg)._sample(obs.clone(), mean)
+    default = PolicyPlanner(planner(scene).actor, scene, cfg)._sample(obs.clone(), mean, eps)
     assert (default - mean).std().item() == pytest.approx(0.2, rel=0.1)  # TD3's exploration noise
 
 
@@ -578,18 +581,22 @@ def test_plain_policy_gives_the_actors_deterministic_action(scene, kind):
 
 
 @pytest.mark.parametrize("noise_std", [0.0, 0.002])
-@pytest.mark.parametrize("actor", ["sac", "td3"])
+@pytest.mark.parametrize("actor", ["sac", "td3", "mlp"])
 @pytest.mark.parametrize("procedure", ["paper", "evaluation"])
 def test_fast_rollout_plans_the_env_rollouts_paths(scene, noise_std, actor, procedure):
     """The plain-tensor rollout and the TorchRL environment's give the same paths: the same
-    moves refused, the same noise, the same samples while stuck."""
+    moves refused, the same noise, the same samples while stuck (``mlp``: SAC's network,
+    sampling its own distribution)."""
     cfg = EnvConfig.from_file(noise_std=noise_std)
-    module = noisy_straight_actor(0.5) if actor == "sac" else straight_td3_actor()
+    actors = {"sac": lambda: noisy_straight_actor(0.5), "td3": straight_td3_actor}
+    module = straight_mlp_actor(scene) if actor == "mlp" else actors[actor]()
     options = (
         {"attempts": 1}
         if procedure == "paper"
-        else {"attempts": 4, "final_approach": True, "exact_moves": True, "action_noise": 0.3}
+        else {"attempts": 4, "final_approach": True, "exact_moves": True}
     )
+    if actor != "mlp" and procedure != "paper":
+        options["action_noise"] = 0.3
     qs = make_query_set(scene, 40, seed=5, min_distance=cfg.goal_tolerance)
     fast = PolicyPlanner(module, scene, cfg, rollout="fast", **options).plan(qs.start, qs.goal)
     env = PolicyPlanner(module, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal)
@@ -599,3 +606,70 @@ def test_fast_rollout_plans_the_env_rollouts_paths(scene, noise_std, actor, proc
         assert (a is None) == (b is None)
         if a is not None:
             assert a.shape == b.shape and np.allclose(a, b, atol=1e-6)
+
+
+def straight_mlp_actor(scene, seed=0):
+    """SAC's actor (an MLP) with weights that head for the goal, loc ~ (goal - q) / alpha
+    through ReLU pairs, plus small random weights everywhere: every output is a full dot
+    product, as a trained network's is, so that its numbers depend on how BLAS sums them."""
+    from mammrl.agents.networks import NetworkConfig, make_stochastic_actor
+    from mammrl.envs import MAMEnv
+
+    actor = make_stochastic_actor(scene, 0.3813, NetworkConfig(), MAMEnv(scene, 1).action_spec)
+    d = scene.dof
+    linear = [m for m in actor.modules() if isinstance(m, nn.Linear)]
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for m in linear:
+            m.weight.copy_(0.02 * torch.randn(m.weight.shape, generator=g) / m.weight.shape[1] ** 0.5)
+            m.bias.zero_()
+        eye = torch.eye(d)
+        first, second, last = linear
+        first.weight[:d, 2 * d : 3 * d] += eye  # + delta, then - delta ("delta" is the third feature)
+        first.weight[d : 2 * d, 2 * d : 3 * d] -= eye
+        second.weight[: 2 * d, : 2 * d] += torch.eye(2 * d)
+        last.weight[:d, :d] += eye
+        last.weight[:d, d : 2 * d] -= eye
+        last.bias[d:] = -1.0  # the scale's pre-activation
+    return actor
+
+
+def test_a_query_gets_the_same_answer_alone_in_any_batch_and_order(scene):
+    """Each query draws its noise and samples from its own stream and the network computes
+    every row in fixed blocks: planned alone, in a batch, in another batch or reversed, a
+    query gets the same path, bit for bit, and the same success (the evaluation's procedure,
+    transition noise on, an MLP whose outputs are full dot products)."""
+    cfg = EnvConfig.from_file()
+    options = {"attempts": 4, "final_approach": True, "exact_moves": True, "action_noise": 0.5}
+    p = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, **options)
+    qs = make_query_set(scene, 21, seed=11, min_distance=cfg.goal_tolerance)
+    batch = p.plan(qs.start, qs.goal)
+    assert 0 < batch.success.mean() < 1  # the bar blocks some, sampling saves some
+    order = np.arange(21)[::-1].copy()
+    reversed_ = p.plan(qs.start[order], qs.goal[order])
+    other = make_query_set(scene, 13, seed=12, min_distance=cfg.goal_tolerance)
+    mixed = p.plan(torch.cat([other.start, qs.start[:5]]), torch.cat([other.goal, qs.goal[:5]]))
+    answers = {
+        "reversed": [(j, reversed_, k) for k, j in enumerate(order)],
+        "mixed": [(j, mixed, 13 + j) for j in range(5)],
+        "alone": [(j, p.plan(qs.start[j], qs.goal[j]), 0) for j in range(0, 21, 4)],
+    }
+    for name, rows in answers.items():
+        for j, result, k in rows:
+            assert result.success[k] == batch.success[j], (name, j)
+            a, b = result.paths[k], batch.paths[j]
+            assert (a is None and b is None) or np.array_equal(a, b), (name, j)
+
+
+def test_blocked_rows_do_not_depend_on_the_batch_size(scene):
+    """The network's rows computed in blocks give the same numbers for any number of rows
+    (unblocked BLAS sums rows of batches of other sizes in other orders)."""
+    from mammrl.planners.policy import _PlainPolicy
+
+    plain = _PlainPolicy(straight_mlp_actor(scene, seed=1))
+    g = torch.Generator().manual_seed(0)
+    q, goal = scene.sample_uniform(200, g), scene.sample_uniform(200, g)
+    full = plain.mean(q, goal)[0]
+    for n in (1, 3, 7, 9, 50):
+        for i in (0, 17, 150):
+            assert torch.equal(plain.mean(q[i : i + n], goal[i : i + n])[0], full[i : i + n]), (n, i)
