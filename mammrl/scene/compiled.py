@@ -27,6 +27,12 @@ from mammrl.validation import check_segments
 
 __all__ = ["CompiledChecker"]
 
+#: Intervals the certified bisection keeps pending: one more for every halving whose left half
+#: it enters first. Elsewhere float64 ends a descent within ~60 halvings (the interval's ends
+#: meet), so only one towards t = 0 (a segment that starts in contact, or within rounding of
+#: one) can fill it; a segment that would need more is refused.
+STACK_DEPTH = 128
+
 
 @numba.njit(cache=True, fastmath=False)
 def _boxes(q, geo, pos, rot, bc, br):
@@ -209,7 +215,9 @@ def _point_at(a, b, t, q):
 
 
 @numba.njit(cache=True)
-def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, lay, out):
+def _segments(
+    q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, lay, depth, out
+):
     """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
     or the evenly spaced points coarse to fine; each stops at its first failure."""
     b_static = geo[7]
@@ -217,7 +225,7 @@ def _segments(q0, q1, max_step, certified, cap, rounding, lever, low, high, geo,
     work = _workspace(geo, dof)
     q = work[6]
     margin, sweep = np.zeros(nb), np.zeros(nb)  # margin stays 0 for the points alone
-    stack = np.empty((128, 2))
+    stack = np.empty((depth, 2))
     for s in range(q0.shape[0]):
         a, b = q0[s], q1[s]
         if lay[0].shape[0]:
@@ -406,6 +414,6 @@ class CompiledChecker:
         geo, half, lay = self._tables(obstacles, len(a))
         _segments(
             a, b, float(max_step), bool(certified), MAX_SWEEP_MARGIN, ROUNDING_MARGIN, self._lever,
-            self._low, self._high, geo, half, *pairs, self._eps, lay, out,
+            self._low, self._high, geo, half, *pairs, self._eps, lay, STACK_DEPTH, out,
         )  # fmt: skip
         return out if batched else bool(out[0])

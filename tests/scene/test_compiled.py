@@ -74,3 +74,21 @@ def test_the_compiled_checker_needs_a_cpu_scene():
 
     with pytest.raises(ValueError, match="compiled=True needs a CPU scene"):
         Scene(load_scene_spec("dual_arm"), device="cuda", compiled=True)
+
+
+def test_certified_segments_refuse_at_the_stack_limit(dual_arm, monkeypatch):
+    """The certified bisection's interval stack is finite: an interval that would need a
+    slot past it is refused, never accepted unchecked. With room for 2 intervals only the
+    whole segment may be halved: the line through the bar and a long free line, whose halves
+    both need halving again, are refused by the limit alone; a short free move, certified
+    without halving, stays valid. With the normal depth the long free line is valid."""
+    import mammrl.scene.compiled as compiled
+    from tests.planners.test_prm import GOAL, HOME, START  # the straight line crosses the bar
+
+    fast = CompiledChecker(dual_arm)
+    start = np.array(START)
+    ends = np.array([GOAL, [-1.0] + HOME[1:] + [0.3] + HOME[1:], [-0.45] + HOME[1:] + HOME])
+    starts = np.repeat(start[None], 3, 0)
+    assert fast.segment_valid(starts, ends, 1e-3).tolist() == [False, True, True]
+    monkeypatch.setattr(compiled, "STACK_DEPTH", 2)
+    assert fast.segment_valid(starts, ends, 1e-3).tolist() == [False, False, True]
