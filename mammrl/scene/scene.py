@@ -302,7 +302,7 @@ class Scene:
         zero = torch.zeros(self.dof, 1, dtype=self.dtype, device=self.device)
         hit = self._pair_test(*self._world_boxes_t(zero), [a for a, _ in static], [b for _, b in static])
         if bool(hit.any()):
-            bad = [self.pair_names[self.pairs.index(static[i])] for i in torch.nonzero(hit).flatten()]
+            bad = [self.pair_names[self.pairs.index(static[i])] for i in torch.nonzero(hit[:, 0]).flatten()]
             raise SceneError(f"scene {self.name!r} is in collision for every q: static boxes {bad} intersect")
 
     # ------------------------------------------------------------------ public API

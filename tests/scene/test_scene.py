@@ -383,3 +383,31 @@ def test_certified_segments_are_never_valid_where_a_dense_check_finds_a_collisio
     )
     coarse, cert = dual_arm.segment_valid(a, b, 0.01, certified=False), dual_arm.segment_valid(a, b, 0.01)
     assert not (cert & ~coarse).any() and int((coarse & ~cert).sum()) <= 0.1 * int(coarse.sum())
+
+
+@pytest.mark.parametrize(
+    "post, expected",
+    [
+        ({"center": [0.0, 0.0, 0.05], "size": [0.02, 0.02, 0.05]}, [("arm1/base", "post")]),
+        (
+            {"center": [0.0, 0.175, 0.01], "size": [0.02, 0.36, 0.01]},  # a beam from base to base
+            [("arm1/base", "post"), ("arm2/base", "post")],
+        ),
+    ],
+)
+def test_static_collision_error_names_exactly_the_touching_pairs(post, expected):
+    """A scene whose fixed boxes intersect is refused, naming those pairs and no other (the
+    two bases, 0.35 m apart, never touch)."""
+    import re
+
+    import yaml
+
+    from mammrl.paths import conf_dir
+    from mammrl.scene import SceneError, parse_scene_spec
+
+    spec = yaml.safe_load((conf_dir() / "scene" / "dual_arm.yaml").read_text())
+    spec["obstacles"] = [{"name": "post", **post}]
+    with pytest.raises(SceneError, match="in collision for every q") as e:
+        load_scene(parse_scene_spec(spec, "post"))
+    named = re.search(r"static boxes (\[.*\]) intersect", str(e.value)).group(1)
+    assert sorted(eval(named)) == expected  # noqa: S307 (the message's own list literal)
