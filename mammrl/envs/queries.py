@@ -47,6 +47,10 @@ def check_queries(
         raise ValueError(
             f"{source}: start and goal must have the same shape, got {tuple(s.shape)} and {tuple(g.shape)}"
         )
+    if s.shape[0] == 0:
+        raise ValueError(
+            f"{source}: no queries (start and goal of shape {tuple(s.shape)}); expected at least one"
+        )
     for name, q in (("start", s), ("goal", g)):
         outside = ~scene.within_limits(q)
         if outside.any():
@@ -107,6 +111,8 @@ class QuerySet:
         obstacles its ``obstacles`` must lie inside the scene's distribution unless
         ``allow_outside``."""
         path = Path(path)
+        if path.is_dir():
+            raise ValueError(f"query file {str(path)!r} is a directory; expected an .npz file")
         if not path.is_file():
             raise FileNotFoundError(f"query file {str(path)!r} does not exist")
         expected = f"arrays 'start' and 'goal' of shape (B, {scene.dof})"
@@ -155,9 +161,10 @@ class QuerySet:
                     f"query file {path}: 'obstacles' must have one layout per query, shape "
                     f"({len(start)}, {scene.layouts.shape[0]}, 9), got {np.shape(arrays['obstacles'])}"
                 )
-        s, g = check_queries(
-            scene, start, goal, min_distance, source=f"query file {path}", obstacles=obstacles
-        )
+        check_queries(scene, start, goal, min_distance, source=f"query file {path}", obstacles=obstacles)
+        # the file's own float64 numbers: a plan starts and ends exactly where the file says
+        s = torch.as_tensor(start, dtype=torch.float64, device=scene.device)
+        g = torch.as_tensor(goal, dtype=torch.float64, device=scene.device)
         return cls(s, g, seed, name, obstacles)
 
 

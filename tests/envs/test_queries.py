@@ -45,7 +45,7 @@ def test_save_load_round_trip(tmp_path, scene):
         assert sorted(data.files) == ["goal", "scene", "seed", "start"]
         assert data["start"].shape == (50, 6) and data["start"].dtype == np.float64
     back = QuerySet.load(path, scene)
-    torch.testing.assert_close(back.start, qs.start)
+    assert torch.equal(back.start, qs.start.double()) and torch.equal(back.goal, qs.goal.double())
     assert back.seed == 1 and back.scene == "dual_arm" and len(back) == 50
     assert not list(tmp_path.glob("sub/*.tmp*"))
 
@@ -124,3 +124,39 @@ def test_unreadable_and_missing_query_files(tmp_path, scene):
         QuerySet.load(broken, scene)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         QuerySet.load(tmp_path / "none.npz", scene)
+
+
+def test_a_query_file_keeps_its_float64_numbers(tmp_path, scene):
+    """The file's float64 starts and goals come back bit for bit (not rounded to the scene's
+    float32), so a plan from a query file starts and ends exactly where the file says."""
+    from mammrl.envs import EnvConfig
+    from mammrl.planners import PolicyPlanner
+    from tests.planners.test_policy import planner
+
+    qs = make_query_set(scene, 4, seed=7, min_distance=TOL)
+    start = qs.start.double().numpy() + 1.234567891e-8  # off every float32
+    goal = qs.goal.double().numpy() - 9.87654321e-9
+    assert not np.array_equal(start.astype(np.float32).astype(np.float64), start)
+    back = QuerySet.load(_write(tmp_path / "q.npz", start=start, goal=goal), scene)
+    assert back.start.dtype == torch.float64
+    np.testing.assert_array_equal(back.start.numpy(), start)
+    np.testing.assert_array_equal(back.goal.numpy(), goal)
+    p = planner(scene)
+    assert (
+        isinstance(p, PolicyPlanner) and p.env_config.noise_std == EnvConfig.from_file(noise_std=0).noise_std
+    )
+    result = p.plan(back.start, back.goal)
+    for i, path in enumerate(result.paths):
+        if path is not None:
+            np.testing.assert_array_equal(path[0], start[i])
+            np.testing.assert_array_equal(path[-1], goal[i])
+    assert result.success.any()
+
+
+def test_an_empty_query_file_or_a_directory_is_a_clear_error(tmp_path, scene):
+    with pytest.raises(
+        ValueError, match=r"no queries \(start and goal of shape \(0, 6\)\); expected at least one"
+    ):
+        QuerySet.load(_write(tmp_path / "e.npz", start=np.zeros((0, 6)), goal=np.zeros((0, 6))), scene)
+    with pytest.raises(ValueError, match="is a directory; expected an .npz file"):
+        QuerySet.load(tmp_path, scene)
