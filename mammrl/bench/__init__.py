@@ -24,4 +24,4 @@ def main(argv: list[str] | None = None) -> int:
     from mammrl.runtime import tune_malloc
 
     tune_malloc()
-    return dispatch("mammrl bench", BENCHMARKS, sys.argv[1:] if argv is None else argv)
+    return dispatch("python -m mammrl.bench", BENCHMARKS, sys.argv[1:] if argv is None else argv)

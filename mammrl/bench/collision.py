@@ -72,7 +72,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench collision", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench collision", description=__doc__)
     p.add_argument("--scene", default="dual_arm")
     p.add_argument("--device", default="cpu")
     p.add_argument("--batches", default="1,1024,65536", help="comma-separated batch sizes")

@@ -11,7 +11,29 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["machine_line", "median_time", "print_table"]
+__all__ = ["check_counts", "int_list", "machine_line", "median_time", "print_table"]
+
+
+def check_counts(low: int = 1, **counts: int) -> None:
+    """Raise ``ValueError`` naming the first count that is not an integer >= ``low``; each
+    keyword is an option's name with ``_`` for ``-`` (``sizes=...`` is ``--sizes``)."""
+    for name, value in counts.items():
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"--{name.replace('_', '-')} {value!r} is invalid; expected an integer >= {low}")
+
+
+def int_list(option: str, text: str, low: int = 1) -> tuple[int, ...]:
+    """A comma-separated option value (``--sizes 1,256,4096``) as integers >= ``low``; a
+    ``ValueError`` naming the option and the value otherwise."""
+    try:
+        values = tuple(int(s) for s in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or any(v < low for v in values):
+        raise ValueError(
+            f"{option} {text!r} is invalid; expected comma-separated integers >= {low} (e.g. 1,256,4096)"
+        )
+    return values
 
 
 def _cpu_model() -> str:

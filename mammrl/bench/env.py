@@ -12,7 +12,7 @@ import argparse
 
 import torch
 
-from mammrl.bench.common import median_time, print_table
+from mammrl.bench.common import check_counts, int_list, median_time, print_table
 from mammrl.envs import make_env
 
 TARGET_RATIO, TARGET_RATE = 100.0, 1e5
@@ -68,10 +68,12 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench env", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench env", description=__doc__)
     p.add_argument("--scene", default="dual_arm")
     p.add_argument("--device", default="cpu")
     p.add_argument("--sizes", default="1,256,4096", help="comma-separated num_envs")
     p.add_argument("--repeats", type=int, default=7)
     a = p.parse_args(argv)
-    run(a.scene, a.device, tuple(int(s) for s in a.sizes.split(",")), a.repeats)
+    sizes = int_list("--sizes", a.sizes)
+    check_counts(repeats=a.repeats)
+    run(a.scene, a.device, sizes, a.repeats)

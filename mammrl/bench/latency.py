@@ -188,7 +188,7 @@ def _verdicts(f: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench latency", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench latency", description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="a training run directory (or checkpoint)")
     p.add_argument("--queries", type=int, default=1000)
     p.add_argument("--single", type=int, default=1000, help="queries timed one at a time")

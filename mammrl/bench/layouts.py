@@ -16,7 +16,7 @@ import time
 import numpy as np
 import torch
 
-from mammrl.bench.common import median_time, print_table
+from mammrl.bench.common import check_counts, median_time, print_table
 from mammrl.envs import EnvConfig
 from mammrl.envs.sampling import sample_queries
 from mammrl.scene import load_scene
@@ -58,7 +58,13 @@ def run(
     repeats: int = 5,
     seed: int = 0,
 ) -> dict[str, float]:
-    """Print both tables; return the headline figures."""
+    """Print both tables; return the headline figures. Every count must be an integer >= 1
+    (``ValueError`` naming it), checked before anything is loaded."""
+    for name, value in dict(
+        layouts=layouts, configs=configs, queries=queries, batch=batch, repeats=repeats
+    ).items():
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name}={value!r} is invalid; expected an integer >= 1")
     scene, fixed = load_scene(scene_name), load_scene(fixed_name)
     cpu = torch.device("cpu")
     gen = torch.Generator().manual_seed(seed)
@@ -83,7 +89,7 @@ def run(
     per_row = torch.from_numpy(scene.sample_layouts(batch, seed=seed + 1))
     t_rows = median_time(lambda: scene.in_collision(q, per_row), repeats, cpu)
     t_nominal = median_time(lambda: scene.in_collision(q), repeats, cpu)
-    loop_n = 32  # the loop's rate from a few layouts: it grows linearly
+    loop_n = min(32, batch)  # the loop's rate from a few layouts: it grows linearly
     t0 = time.perf_counter()
     for i in range(loop_n):
         scene.with_obstacles(per_row[i]).in_collision(q[i : i + 1])
@@ -115,7 +121,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench layouts", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench layouts", description=__doc__)
     p.add_argument("--scene", default="dual_arm_layouts")
     p.add_argument("--fixed", default="dual_arm", help="a fixed scene to compare with")
     p.add_argument("--layouts", type=int, default=200)
@@ -124,4 +130,5 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--batch", type=int, default=8192)
     p.add_argument("--repeats", type=int, default=5)
     a = p.parse_args(argv)
+    check_counts(layouts=a.layouts, configs=a.configs, queries=a.queries, batch=a.batch, repeats=a.repeats)
     run(a.scene, a.fixed, a.layouts, a.configs, a.queries, batch=a.batch, repeats=a.repeats)

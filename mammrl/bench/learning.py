@@ -146,7 +146,7 @@ def run(algos: list[str], budget_s: float, out: Path, preset: str = "fast", extr
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench learning", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench learning", description=__doc__)
     p.add_argument("--algos", default="sac,sac_no_entropy,td3")
     p.add_argument("--budget", type=float, default=1800.0, help="wall-clock seconds per algorithm")
     p.add_argument("--preset", default="fast")

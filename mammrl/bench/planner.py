@@ -96,7 +96,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench planner", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench planner", description=__doc__)
     p.add_argument("--run", required=True, help="a training run directory (or checkpoint)")
     p.add_argument("--queries", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)

@@ -64,7 +64,7 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench prm", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench prm", description=__doc__)
     p.add_argument("--scene", default="dual_arm")
     p.add_argument("--samples", type=int, default=35_000)
     p.add_argument("--k", type=int, default=10)

@@ -97,6 +97,7 @@ def row(eval_dir: Path, learned: str = "sac") -> dict[str, float | str]:
         # the run's own procedure when that is the paper's (it then logs no separate figure)
         "success_paper": _last(run, "eval/success_rate_deterministic", "eval/success_rate"),
         "cost_ratio": ratio,
+        "has_reference": "reference" in table,
         "plan_ms": float(table[learned]["time_ms_median"]),
         "prm_samples": prm.get("samples", math.nan),
         "prm_k": prm.get("k", math.nan),
@@ -116,6 +117,28 @@ def _f(x: float | str, spec: str) -> str:
 
 def _seconds(x: float) -> str:
     return "not reached" if math.isnan(x) else f"{x:.0f} s"
+
+
+def _verdict(r: dict, target: float) -> str:
+    """The targets line of one scene; without a cost against the reference (none in the
+    evaluation, or no query both solved) the cost target is reported as not checked."""
+    success = f"{r['scene']}: success {r['success']:.3f} (target >= {target})"
+    if math.isnan(r["cost_ratio"]):
+        why = (
+            "no query solved by both it and the reference"
+            if r.get("has_reference", True)
+            else "no reference in the evaluation (reference.enabled=false)"
+        )
+        verdict = "meets the success target" if r["success"] >= target else "MISSES the success target"
+        return (
+            f"{success}, cost against the reference: - ({why}) on {r['queries']} queries: "
+            f"{verdict}; the cost target (<= {COST_TARGET}) is not checked"
+        )
+    ok = r["success"] >= target and r["cost_ratio"] <= COST_TARGET
+    return (
+        f"{success}, cost {r['cost_ratio']:.3f}x the reference (target <= {COST_TARGET}) on "
+        f"{r['queries']} queries: {'meets' if ok else 'MISSES'} the targets"
+    )
 
 
 def run(eval_dirs: list[Path], learned: str = "sac") -> list[dict]:
@@ -150,17 +173,12 @@ def run(eval_dirs: list[Path], learned: str = "sac") -> list[dict]:
         target = TARGETS.get(r["scene"])
         if target is None:
             continue
-        ok = r["success"] >= target and r["cost_ratio"] <= COST_TARGET
-        print(
-            f"{r['scene']}: success {r['success']:.3f} (target >= {target}), cost {r['cost_ratio']:.3f}x "
-            f"the reference (target <= {COST_TARGET}) on {r['queries']} queries: "
-            f"{'meets' if ok else 'MISSES'} the targets"
-        )
+        print(_verdict(r, target))
     return rows
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench scaling", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench scaling", description=__doc__.split("\n\n")[0])
     p.add_argument(
         "evals", nargs="+", type=Path, help="evaluation directories of mammrl.evaluate, one per scene"
     )

@@ -135,7 +135,7 @@ def _figure(scene, ev, out: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="mammrl bench trajectory", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench trajectory", description=__doc__)
     p.add_argument("--scene", default="dual_arm", help="without --run: the scene of PRM and the reference")
     p.add_argument("--run", help="a training run directory: its learned planner too (on its scene)")
     p.add_argument("--queries", type=int, default=100)

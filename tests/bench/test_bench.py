@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -55,8 +56,20 @@ def test_unknown_benchmark():
     from mammrl.bench import BENCHMARKS
 
     names = ",".join(BENCHMARKS)
-    with pytest.raises(ValueError, match=rf"unknown command 'nope'; usage: mammrl bench \{{{names}\}}"):
+    with pytest.raises(
+        ValueError, match=rf"unknown command 'nope'; usage: python -m mammrl.bench \{{{names}\}}"
+    ):
         bench_main(["nope"])
+
+
+def test_bench_usage_lines_name_the_real_command(capsys):
+    """``python -m mammrl.bench`` is the documented command (the README, the tables' command
+    line): its usage and every benchmark's --help say so."""
+    assert bench_main(["--help"]) == 0
+    assert capsys.readouterr().out.startswith("usage: python -m mammrl.bench {collision,")
+    with pytest.raises(SystemExit):
+        bench_main(["layouts", "--help"])
+    assert capsys.readouterr().out.startswith("usage: python -m mammrl.bench layouts [-h]")
 
 
 def test_a_missing_run_is_an_error_line_and_status_2(tmp_path):
@@ -236,3 +249,32 @@ def test_latency_benchmark_times_every_planner(tmp_path, capsys):
     assert figures["checker_us"]["compiled (numba)"] > 0
     assert "validate a reference path at 0.01 rad, certified" in out
     assert "- one query, median <= 3 ms:" in out and "- checker <= 20 us at batch 1:" in out
+
+
+@pytest.mark.parametrize("has_reference", [False, True])
+def test_scaling_targets_line_without_a_cost_against_the_reference(capsys, monkeypatch, has_reference):
+    """An evaluation without the reference (or with no query both solved) has no cost ratio:
+    the line says so and checks the success target alone, with no 'nan'."""
+    import math
+
+    from mammrl.bench import scaling
+
+    row = {
+        "scene": "triple_arm", "dof": 9, "arms": 3, "blocked": 0.4, "t95": math.nan, "t99": math.nan,
+        "success": 0.995, "success_paper": 0.9, "cost_ratio": math.nan, "has_reference": has_reference,
+        "plan_ms": 2.0, "prm_samples": 400, "prm_k": 10, "prm_build_s": 1.0, "prm_ms": 3.0,
+        "prm_success": 1.0, "ref_ms": math.nan, "queries": 6,
+    }  # fmt: skip
+    monkeypatch.setattr(scaling, "row", lambda d, learned="sac": dict(row))
+    scaling.run([Path("eval")])
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("triple_arm: success"))
+    why = (
+        "no query solved by both it and the reference" if has_reference else "no reference in the evaluation"
+    )
+    assert line.startswith("triple_arm: success 0.995 (target >= 0.99), cost against the reference: - (")
+    assert why in line and "meets the success target; the cost target (<= 1.05) is not checked" in line
+    assert "nan" not in out
+    row["success"] = 0.5
+    scaling.run([Path("eval")])
+    assert "MISSES the success target" in capsys.readouterr().out
