@@ -27,13 +27,56 @@ import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from mammrl.cli import error_status  # noqa: E402
+from mammrl.cli import error_status, hydra_command  # noqa: E402
 from mammrl.paths import hydra_config_path  # noqa: E402
 
-__all__ = ["run_evaluation"]
+__all__ = ["check_inputs", "run_evaluation"]
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def check_inputs(cfg: DictConfig) -> dict[str, Path]:
+    """Check what the evaluation reads before anything is planned or written, and return its
+    runs (name -> path: ``runs.<name>`` and a sweep's finished jobs).
+
+    ``queries.num`` and ``queries.per_layout`` are integers >= 1 (a count of 0 would make a
+    Table 3 of nothing), ``workers`` >= 1, ``figures.paths`` >= 0, ``validate_step`` a positive
+    number; every run exists, and a run directory holds the ``metrics.csv`` its training
+    figures are drawn from (a checkpoint file has none and draws none). Raises ``ValueError``
+    or ``FileNotFoundError`` naming the key and the value."""
+    import math
+
+    counts = {"queries.num": (cfg.queries.num, 1), "queries.per_layout": (cfg.queries.per_layout, 1)}
+    counts |= {"queries.seed": (cfg.queries.seed, None), "workers": (cfg.workers, 1)}
+    counts["figures.paths"] = (cfg.figures.paths, 0)
+    for key, (value, low) in counts.items():
+        if not _is_int(value) or (low is not None and value < low):
+            expected = "an integer" if low is None else f"an integer >= {low}"
+            raise ValueError(f"{key}={value!r} is invalid; expected {expected}")
+    step = cfg.validate_step
+    if isinstance(step, bool) or not isinstance(step, int | float) or not (math.isfinite(step) and step > 0):
+        raise ValueError(f"validate_step={step!r} is invalid; expected a positive number (rad)")
+    runs = {str(name): Path(str(run)) for name, run in (cfg.runs or {}).items() if run}
+    for name, run in runs.items():
+        if not run.exists():
+            raise FileNotFoundError(f"runs.{name}={str(run)!r} does not exist; expected a run directory")
+        if run.is_dir() and not (run / "metrics.csv").is_file():
+            raise FileNotFoundError(
+                f"runs.{name}={str(run)!r} has no metrics.csv (the training figures read it); "
+                "expected the directory of a training run"
+            )
+    if cfg.get("sweep"):
+        runs.update(sweep_runs(Path(cfg.sweep)))
+    return runs
 
 
 def run_evaluation(cfg: DictConfig, out_dir: Path):
+    """Plan ``cfg``'s queries with every planner, write Table 3 and the figures into ``out_dir``;
+    returns the :class:`~mammrl.evaluation.core.Evaluation` and the files written. Every input
+    is checked first (:func:`check_inputs`): bad input writes nothing."""
+    runs = check_inputs(cfg)  # before the imports below, and anything planned or written
     from mammrl.agents.checkpoint import given_planner_options
     from mammrl.envs import EnvConfig, QuerySet, make_query_set
     from mammrl.evaluation.core import evaluate_planners
@@ -41,11 +84,10 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.planners import PolicyPlanner, make_ompl, make_prm, make_reference
     from mammrl.planners.layouts import LayoutScenes, PerLayoutPlanner
     from mammrl.runtime import tune_malloc
-    from mammrl.scene import load_scene, parse_scene_spec
+    from mammrl.scene import load_scene, load_scene_spec, parse_scene_spec
 
     tune_malloc()
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     scene = load_scene(parse_scene_spec(cfg.scene, source="the evaluation's scene"))
     tol = EnvConfig.from_file().goal_tolerance
     if cfg.queries.file:
@@ -68,9 +110,6 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
 
     fixed: dict[str, PolicyPlanner] = {}  # runs of one fixed layout, planning in a sweep's layouts
     planners = {}
-    runs = {name: run for name, run in (cfg.runs or {}).items() if run}
-    if cfg.get("sweep"):
-        runs.update(sweep_runs(Path(cfg.sweep)))
     for name, run in runs.items():
         other_scene = cfg.scene if cfg.get("transfer") else None
         planner = PolicyPlanner.from_run(run, scene=other_scene, **given_planner_options(cfg))
@@ -78,10 +117,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
             fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
             planner = planner.variant(scene)
         if planner.scene.spec != scene.spec:
-            raise ValueError(
-                f"run {name} ({run}) was trained on scene {planner.scene.name!r}, not {scene.name!r} "
-                "(transfer=true plans with its weights on this scene, for network.arch=arms)"
-            )
+            raise ValueError(_scene_mismatch(name, run, planner.scene.spec, scene.spec))
         planners[name] = planner
         if cfg.get("shortcut"):
             planners[f"{name}+shortcut"] = planner.variant(shortcut=True)  # the same actor, paths shortcut
@@ -98,6 +134,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
         )
+    out_dir.mkdir(parents=True, exist_ok=True)
     ev = evaluate_planners(
         planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched), scenes=scenes
     )
@@ -106,7 +143,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         for name, p in planners.items()
         if isinstance(p, PolicyPlanner)
     ]
-    files = ev.write(out_dir, ["Learned planners' procedures (mammrl.planners.policy):", "", *procedures])
+    paper = scene.spec == load_scene_spec("dual_arm")  # the paper's figures, on its scene only
+    notes = ["Learned planners' procedures (mammrl.planners.policy):", "", *procedures]
+    files = ev.write(out_dir, notes, paper=paper)
     arms = list(scene.spec.arm_slices().values())
     common = [int(i) for i in ev.common.nonzero()[0][: int(cfg.figures.paths)]]
     files["fig11"] = path_figure(ev.records, arms, out_dir / "fig11_paths.png", common)
@@ -114,7 +153,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         files[p.stem] = p
     if sweep:
         files.update(_layout_outputs(cfg, ev, fixed, out_dir, procedures))
-    runs = {name: Path(run) for name, run in runs.items() if Path(run).is_dir()}
+    runs = {name: run for name, run in runs.items() if run.is_dir()}
     if runs:
         first = next(iter(runs.values()))
         files["fig6_7"] = training_figure(first, out_dir / "fig6_7_training.png")
@@ -124,6 +163,22 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     _log_to_tracker(cfg, out_dir, ev, files)
     print(files["markdown"].read_text())
     return ev, files
+
+
+def _scene_mismatch(name: str, run: Path, trained, wanted) -> str:
+    """Why run ``name`` cannot plan on the evaluation's scene: another scene, or the same name
+    with other geometry, and then what differs (the first few values, the run's first)."""
+    from mammrl.agents.checkpoint import scene_differences
+
+    hint = "(transfer=true plans with its weights on this scene, for network.arch=arms)"
+    if trained.name != wanted.name:
+        return f"run {name} ({run}) was trained on scene {trained.name!r}, not {wanted.name!r} {hint}"
+    diff = scene_differences(trained, wanted, ("the run's", "the evaluation's"))
+    more = f"; and {len(diff) - 3} more" if len(diff) > 3 else ""
+    return (
+        f"run {name} ({run}) was trained on another geometry of scene {wanted.name!r} "
+        f"(the run's vs the evaluation's: {'; '.join(diff[:3])}{more}) {hint}"
+    )
 
 
 def _same_arms(a, b) -> bool:
@@ -199,7 +254,8 @@ def _log_to_tracker(cfg: DictConfig, out_dir: Path, ev, files: dict[str, Path]) 
 
 
 @hydra.main(config_path=hydra_config_path(), config_name="evaluate", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def app(cfg: DictConfig) -> None:
+    """The Hydra app: one evaluation into Hydra's run directory."""
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         run_evaluation(cfg, out_dir)
@@ -207,5 +263,10 @@ def main(cfg: DictConfig) -> None:
         sys.exit(error_status(e, out_dir))
 
 
+#: ``python -m mammrl.evaluate``: the app, with Hydra's errors about the command line (an
+#: unknown ``scene=``) reported as bad input
+main = hydra_command(app)
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -130,6 +130,11 @@ def group_jobs(jobs: list[Job]) -> dict[str, list[Job]]:
 def find_jobs(sweep_dir: Path) -> list[Job]:
     """Every job below ``sweep_dir``, grouped (:func:`group_jobs`), sorted by path."""
     sweep_dir = Path(sweep_dir)
+    if sweep_dir.exists() and not sweep_dir.is_dir():
+        raise NotADirectoryError(
+            f"sweep directory {str(sweep_dir)!r} is a file, not a directory; expected the "
+            "directory of a sweep (a --multirun's hydra.sweep.dir, holding its jobs)"
+        )
     if not sweep_dir.is_dir():
         raise FileNotFoundError(f"sweep directory {str(sweep_dir)!r} does not exist")
     candidates = {
