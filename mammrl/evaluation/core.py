@@ -142,25 +142,27 @@ class Evaluation:
         self.summary = out
         return out
 
-    def write(self, out_dir: Path, notes: list[str] = ()) -> dict[str, Path]:
-        """table3.md (``notes`` as lines under it), table3.csv and planner_<name>.json."""
+    def write(self, out_dir: Path, notes: list[str] = (), paper: bool = True) -> dict[str, Path]:
+        """table3.md (``notes`` as lines under it), table3.csv and planner_<name>.json.
+        ``paper``: the queries are on the paper's scene, so the paper's Table 3 figures go
+        beside ours (otherwise the markdown drops those columns and the csv leaves them empty)."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         summary = self.summary or self.summarize()
         files = {"markdown": out_dir / "table3.md", "csv": out_dir / "table3.csv"}
-        files["markdown"].write_text(table3_markdown(summary, len(self.queries), notes))
+        files["markdown"].write_text(table3_markdown(summary, len(self.queries), notes, paper))
         cols = ["planner", "success", "path_cost", "cost_percent_of_prm", "roughness", "execution_s"]
         cols += ["untimed", "time_ms_median", "gap_to_reference_percent", "common_queries", "timed_queries"]
         cols += ["paper_path_cost", "paper_cost_percent", "paper_roughness"]
         lines = [cols]
         for name, row in summary.items():
-            paper = PAPER_TABLE3.get(name, (None, None, None))
+            theirs = PAPER_TABLE3.get(name, (None, None, None)) if paper else (None, None, None)
             values = {
                 **row,
                 "planner": name,
-                "paper_path_cost": paper[0],
-                "paper_cost_percent": paper[1],
-                "paper_roughness": paper[2],
+                "paper_path_cost": theirs[0],
+                "paper_cost_percent": theirs[1],
+                "paper_roughness": theirs[2],
             }
             lines.append(["" if values.get(c) is None else str(values.get(c)) for c in cols])
         with open(files["csv"], "w", newline="") as f:  # quoted: a sweep group's name has commas
@@ -171,28 +173,37 @@ class Evaluation:
         return files
 
 
-def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int, notes: list[str] = ()) -> str:
+def table3_markdown(
+    summary: dict[str, dict[str, float]], n_queries: int, notes: list[str] = (), paper: bool = True
+) -> str:
+    """Table 3 in Markdown; ``paper``: with the paper's figures beside ours (only on its scene:
+    they are no benchmark for another scene's queries)."""
+
     def fmt(x, spec):
         return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, spec)
 
     head = (
         "| method | success | average path cost (rad) | cost % of PRM | roughness | execution time (s) "
-        "| planning time (ms, median) | gap to reference | paper: cost | paper: % | paper: roughness |"
+        "| planning time (ms, median) | gap to reference |"
     )
+    if paper:
+        head += " paper: cost | paper: % | paper: roughness |"
     common = next(iter(summary.values()))["common_queries"] if summary else 0
     title = f"Table 3 on {n_queries} queries (cost, % and roughness: the {common} queries all planners solved"
     timed = next(iter(summary.values())).get("timed_queries", common) if summary else 0
     title += ")" if timed == common else f"; execution time: the {timed} of them whose paths all have one)"
-    lines = [title, "", head, "|" + "---|" * 11]
+    lines = [title, "", head, "|" + "---|" * (11 if paper else 8)]
     for name, r in summary.items():
-        paper = PAPER_TABLE3.get(name, (None, None, None))
-        lines.append(
+        line = (
             f"| {name} | {fmt(r['success'], '.3f')} | {fmt(r['path_cost'], '.4f')} | "
             f"{fmt(r.get('cost_percent_of_prm'), '.1f')} | {fmt(r['roughness'], '.4f')} | "
             f"{fmt(r.get('execution_s'), '.3f')} | "
-            f"{fmt(r['time_ms_median'], '.1f')} | {fmt(r.get('gap_to_reference_percent'), '+.1f')}% | "
-            f"{fmt(paper[0], '.4f')} | {fmt(paper[1], '.1f')} | {fmt(paper[2], '.4f')} |"
+            f"{fmt(r['time_ms_median'], '.1f')} | {fmt(r.get('gap_to_reference_percent'), '+.1f')}% |"
         )
+        if paper:
+            theirs = PAPER_TABLE3.get(name, (None, None, None))
+            line += f" {fmt(theirs[0], '.4f')} | {fmt(theirs[1], '.1f')} | {fmt(theirs[2], '.4f')} |"
+        lines.append(line)
     lines += [
         "",
         "Roughness: the paper's mean squared second derivative, on the path resampled at 101 points of "
@@ -200,6 +211,11 @@ def table3_markdown(summary: dict[str, dict[str, float]], n_queries: int, notes:
         "Execution time: the duration of the path timed within the joints' velocity and "
         "acceleration limits (mammrl.trajectory.retime, docs/trajectories.md), over the common "
         "queries whose paths all have one.",
+        *(
+            []
+            if paper
+            else ["", "The paper's Table 3 is not shown: these queries are not on the paper's scene."]
+        ),
         *(["", *notes] if notes else []),
     ]
     untimed = {name: r["untimed"] for name, r in summary.items() if r.get("untimed")}

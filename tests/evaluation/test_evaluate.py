@@ -182,6 +182,27 @@ def test_files_are_written(setup, tmp_path):
     assert q0["success"] and q0["path"][0] == q0["start"] and q0["path"][-1] == q0["goal"]
 
 
+def test_the_papers_figures_only_beside_its_scene(setup, tmp_path):
+    """Off the paper's scene (paper=False) neither table3.md nor table3.csv carries the
+    paper's Table 3 figures; ours are the same."""
+    import csv
+
+    scene, qs = setup
+    planners = {"prm": Scripted("detour", np.array([0, 0, 0, 0, 0, 0.1])), "sac": Scripted("straight")}
+    ev = evaluate_planners(planners, scene, qs)
+    ours, other = ev.write(tmp_path / "paper"), ev.write(tmp_path / "other", paper=False)
+    with_paper, without = ours["markdown"].read_text(), other["markdown"].read_text()
+    assert "paper: cost" in with_paper and "3.0862" in with_paper and "3.4162" in with_paper
+    assert "paper:" not in without and "3.0862" not in without and "3.4162" not in without
+    assert "not on the paper's scene" in without
+    row = next(line for line in without.splitlines() if line.startswith("| sac |"))
+    assert row.count("|") == 9 and row in with_paper.replace(" 3.0862 | 90.3 | 0.0206 |", "")
+    with open(other["csv"]) as f:
+        rows = {r["planner"]: r for r in csv.DictReader(f)}
+    assert rows["sac"]["paper_path_cost"] == rows["prm"]["paper_cost_percent"] == ""
+    assert float(rows["sac"]["path_cost"]) == pytest.approx(ev.summary["sac"]["path_cost"])
+
+
 def test_evaluate_command_writes_table_and_figures(tmp_path):
     from mammrl.evaluate import run_evaluation
     from mammrl.paths import conf_dir
@@ -377,6 +398,8 @@ def test_evaluate_command_sweeps_layouts(tmp_path):
         )
     ev, files = run_evaluation(cfg, tmp_path / "eval")
     assert set(ev.records) == {"sac", "fixed", "prm", "reference"}
+    table3 = files["markdown"].read_text()  # not the paper's scene: no paper's figures beside
+    assert "paper:" not in table3 and "3.0862" not in table3 and "| sac | " in table3
     assert ev.queries.obstacles.shape == (6, 2, 9)
     table = files["layouts_md"].read_text()
     assert table.startswith("Layout sweep: 6 queries over 2 layouts (3 each)")
