@@ -230,13 +230,20 @@ _ARM_TYPE_ENTRY = re.compile(r"/arm_type@arm_types\.(\w+)")
 
 
 class _Ctx:
-    """Carries the file name so that every error says where the bad field is."""
+    """Carries the file name so that every error says where the bad field is; ``notes``: per
+    field prefix (``arm_types.omx3.frames``), which file that field was read from, the note of
+    the longest prefix of the bad field being added to its error (else ``note``)."""
 
-    def __init__(self, source: str, note: str = ""):
-        self.source, self.note = source, note
+    def __init__(self, source: str, note: str = "", notes: dict[str, str] | None = None):
+        self.source, self.note, self.notes = source, note, notes or {}
+
+    def _note(self, where: str) -> str:
+        hits = [p for p in self.notes if where == p or where.startswith((f"{p}.", f"{p}["))]
+        return self.notes[max(hits, key=len)] if hits else self.note
 
     def fail(self, where: str, msg: str) -> SceneError:
-        note = f" ({self.note})" if self.note else ""
+        note = self._note(where)
+        note = f" ({note})" if note else ""
         return SceneError(f"scene file {self.source}: {where}: {msg}{note}")
 
     def mapping(self, d: Any, where: str, level: str, extra: tuple[str, ...] = ()) -> dict:
@@ -500,12 +507,13 @@ def _merge(base: dict, update: dict) -> dict:
     return out
 
 
-def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path]]:
+def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path], dict[str, dict[str, Path | None]]]:
     """Resolve the scene's defaults list as Hydra does, for the subset scene files use:
     ``/arm_type@arm_types.<name>: <file>`` puts ``conf/arm_type/<file>.yaml`` at
     ``arm_types.<name>``, ``_self_`` the file's own content (implicitly last, as in Hydra);
-    later entries merge over earlier ones. Returns the composed mapping and, per arm type
-    read from a file, that file."""
+    later entries merge over earlier ones. Returns the composed mapping, per arm type read
+    from a file that file, and per arm type and key (``frames``, ...) where the composed
+    value came from: its arm-type file, or None for the scene file itself (an override)."""
     entries = data[_DEFAULTS]
     if not isinstance(entries, list):
         raise ctx.fail(_DEFAULTS, f"expected a list, got {entries!r}")
@@ -514,12 +522,17 @@ def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path]]:
         entries = [*entries, _SELF]
     composed: dict = {}
     origins: dict[str, Path] = {}
+    set_by: dict[str, dict[str, Path | None]] = {}
     for i, entry in enumerate(entries):
         where = f"{_DEFAULTS}[{i}]"
         if entry == _SELF:
             if entries.index(_SELF) != i:
                 raise ctx.fail(where, f"{_SELF!r} is listed twice")
             composed = _merge(composed, own)
+            types = own.get("arm_types")
+            for name, content in types.items() if isinstance(types, dict) else ():
+                for key in content if isinstance(content, dict) else ():
+                    set_by.setdefault(name, {})[key] = None
             continue
         key, file = next(iter(entry.items())) if isinstance(entry, dict) and len(entry) == 1 else (None, None)
         match = _ARM_TYPE_ENTRY.fullmatch(key) if isinstance(key, str) else None
@@ -544,10 +557,31 @@ def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path]]:
             raise SceneError(f"arm type file {path}: not valid YAML: {e}") from None
         composed = _merge(composed, {"arm_types": {name: content}})
         origins[name] = path
-    return composed, origins
+        for key in content if isinstance(content, dict) else ():
+            set_by.setdefault(name, {})[key] = path
+    return composed, origins, set_by
 
 
 # --------------------------------------------------------------------------- entry points
+
+
+def _arm_type_ctx(
+    source: str, name: str, origins: dict[str, Path], set_by: dict[str, dict[str, Path | None]]
+) -> _Ctx:
+    """The error context of arm type ``name``: an error in a field its arm-type file gave is
+    blamed on that file, one in a field the scene file set over it on the scene file."""
+    if name not in origins:
+        return _Ctx(source)
+    file = origins[name]
+    notes = {
+        f"arm_types.{name}.{key}": (
+            f"arm_types.{name} is read from {path}"
+            if path is not None
+            else f"arm_types.{name}.{key} is set in this scene file, over {file}"
+        )
+        for key, path in set_by.get(name, {}).items()
+    }
+    return _Ctx(source, f"arm_types.{name} is read from {file}", notes)
 
 
 def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
@@ -558,17 +592,15 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
         data = OmegaConf.to_container(data, resolve=True)
     data = ctx.mapping(data, "top level", "scene", extra=(_DEFAULTS,))
     origins: dict[str, Path] = {}
+    set_by: dict[str, dict[str, Path | None]] = {}
     if _DEFAULTS in data:
-        data, origins = _compose(ctx, data)
+        data, origins, set_by = _compose(ctx, data)
     name = ctx.get(data, "name", "top level")
     types_raw = ctx.get(data, "arm_types", "top level")
     if not isinstance(types_raw, dict) or not types_raw:
         raise ctx.fail("arm_types", "expected a non-empty mapping of arm type name -> definition")
     arm_types = {
-        k: _parse_arm_type(
-            _Ctx(source, f"arm_types.{k} is read from {origins[k]}") if k in origins else ctx, k, v
-        )
-        for k, v in types_raw.items()
+        k: _parse_arm_type(_arm_type_ctx(source, k, origins, set_by), k, v) for k, v in types_raw.items()
     }
 
     arms_raw = ctx.nonempty_list(data, "arms", "top level", "arms")

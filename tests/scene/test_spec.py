@@ -2,6 +2,7 @@
 clearly; arm types come from conf/arm_type exactly as Hydra composes them."""
 
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -366,6 +367,39 @@ def test_error_in_an_arm_type_file_names_that_file(tmp_path: Path, monkeypatch):
     assert f"arm_types.omx3 is read from {arm_type}" in str(err.value)
 
 
+def test_a_bad_joint_range_set_in_the_scene_file_is_blamed_on_it(tmp_path: Path):
+    """A scene file that takes omx3 from conf/arm_type and replaces its frames with a bad
+    range: the error names the scene file's field, not the untouched arm-type file."""
+    data = _raw("dual_arm")
+    omx3 = yaml.safe_load((conf_dir() / "arm_type" / "omx3.yaml").read_text())
+    frames = omx3["frames"]
+    frames[1]["joint"]["range"] = [1.0, -1.0]
+    data["arm_types"] = {"omx3": {"frames": frames}}
+    path = _write(tmp_path, data)
+    with pytest.raises(SceneError) as err:
+        load_scene_spec(path)
+    message = str(err.value)
+    arm_type = conf_dir() / "arm_type" / "omx3.yaml"
+    assert message.startswith(f"scene file {path}: arm_types.omx3.frames[1].joint.range: expected low < high")
+    assert f"arm_types.omx3 is read from {arm_type}" not in message
+    assert f"(arm_types.omx3.frames is set in this scene file, over {arm_type})" in message
+
+
+def test_an_arm_type_files_bad_field_under_a_scene_override_names_that_file(tmp_path: Path, monkeypatch):
+    """The scene file replaces the frames only: a bad box is the arm-type file's."""
+    conf = _conf_copy(tmp_path, monkeypatch)
+    arm_type = conf / "arm_type" / "omx3.yaml"
+    content = yaml.safe_load(arm_type.read_text())
+    content["boxes"][0]["size"] = [1, -2, 1]
+    arm_type.write_text(yaml.safe_dump(content))
+    data = _raw("dual_arm")
+    data["arm_types"] = {"omx3": {"frames": content["frames"]}}  # the scene sets the frames only
+    path = _write(tmp_path, data)
+    with pytest.raises(SceneError, match=r"boxes\[0\]\.size: sizes must be > 0") as err:
+        load_scene_spec(path)
+    assert f"(arm_types.omx3 is read from {arm_type})" in str(err.value)
+
+
 def _hydra_scene(name: str):
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         return compose("config", overrides=[f"scene={name}"]).scene
@@ -446,3 +480,11 @@ def test_joint_limits_come_from_the_arm_type_in_joint_order_and_are_not_geometry
     assert torch.allclose(other.velocity_limits, torch.tensor(per_arm * 2))
     assert torch.allclose(other.acceleration_limits, torch.tensor([5.0, 3.0, 1.0] * 2))
     assert spec == scene.spec and spec.fingerprint() == scene.spec.fingerprint()
+
+
+def test_the_configuration_page_lists_every_shipped_scene():
+    """docs/configuration.md's ``scene`` row names exactly the scenes under conf/scene."""
+    page = (Path(__file__).resolve().parents[2] / "docs" / "configuration.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith("| `scene` |"))
+    options = row.split("|")[2]
+    assert sorted(re.findall(r"`(\w+)`", options)) == available_scenes()
