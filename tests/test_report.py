@@ -172,3 +172,34 @@ def test_report_bad_input(tmp_path, capsys):
     assert err.startswith("error: sweep directory") and "does not exist" in err
     assert main([str(tmp_path)]) == 2  # exists but holds no jobs
     assert capsys.readouterr().err.startswith("error: no job directories")
+
+
+def test_same_queries_columns_are_over_the_queries_every_planner_solved(tmp_path, capsys):
+    """'% of PRM, same queries' and 'roughness, same queries': over the queries that every
+    planner of the evaluation solved (here only query 1), not those any of them solved."""
+    from mammrl.report import report
+
+    _job(tmp_path, "sac", 0, 0.9, 3.0)
+    _job(tmp_path, "sac", 1, 0.9, 3.0)
+    planners = {
+        "prm": ([1, 1, 1], [2.0, 4.0, 6.0], [3.0, 5.0, 7.0]),
+        "reference": ([1, 1, 1], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0]),
+        "sac-seed0": ([1, 1, 0], [1.0, 2.0, 0.0], [0.5, 1.0, 0.0]),
+        "sac-seed1": ([0, 1, 1], [0.0, 3.0, 3.0], [0.0, 2.0, 4.0]),
+    }
+    _evaluation(tmp_path, "evaluate", 8, planners)
+    result = report(tmp_path)
+    ev = result["groups"]["sac"]["evaluations"]["evaluate"]
+    # query 1: sac-seed0 2.0 and sac-seed1 3.0 against PRM's 4.0; roughness 1.0 and 2.0
+    assert ev["common_prm"] == pytest.approx([50.0, 75.0])
+    assert ev["common_roughness"] == pytest.approx([1.0, 2.0])
+    # over each seed's own queries with PRM and the reference instead: 3/6 and 6/10
+    assert ev["prm"] == pytest.approx([50.0, 60.0])
+    fixed = result["evaluations"]["evaluate"]
+    assert fixed["common"].tolist() == [False, True, False]
+    assert fixed["fixed"]["reference"]["common_prm"] == pytest.approx(50.0)
+    assert fixed["fixed"]["prm"]["common_roughness"] == pytest.approx(5.0)
+    assert main([str(tmp_path)]) == 0
+    assert (
+        "'same queries': over the 1 queries every planner of the evaluation solved" in capsys.readouterr().out
+    )
