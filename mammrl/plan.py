@@ -5,20 +5,27 @@ Plans with a trained run's actor and prints (or writes) the result as JSON:
 "path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians. The exit
 status is 0 when every query was solved and 1 when some was not (the JSON is written either
 way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
-query file, a missing or corrupted run) is one line ``error: <message>`` and status 2.
+query file, a missing or corrupted run, an output path that cannot be written, an option
+that does not apply) is one line ``error: <message>`` and status 2, found before anything is
+planned, and nothing is written.
 
 On a scene with randomised obstacles (``dual_arm_layouts``) each query plans in a layout:
 the query file's ``obstacles`` array, or ``--obstacles`` (K x 9 numbers: per randomised
-obstacle centre xyz, size xyz, rpy) for all; without either, the nominal layout. A layout
-outside the trained distribution is an error unless ``--allow-outside`` (then flagged as
-``"outside": true``). Each query's JSON then has its ``obstacles``.
+obstacle centre xyz, size xyz, rpy), which sets the layout for ``--start``/``--goal`` and for
+every query of a file without an ``obstacles`` array (a file with one and ``--obstacles``
+is an error: two layouts for one query); ``--start``/``--goal`` without ``--obstacles`` plan
+in the nominal layout. A layout outside the trained distribution is an error unless
+``--allow-outside`` (then flagged as ``"outside": true``; on a scene without randomised
+obstacles the option is an error). Each query's JSON then has its ``obstacles``.
 
 ``--trajectory T.json`` also times every path (``mammrl.trajectory.retime``, ``--dt``,
 ``--method``) and writes ROS 2 ``trajectory_msgs/JointTrajectory`` data: one for the
 virtual arm (joints ``<arm>_joint<k>``), or with ``--per-arm`` one per arm (joints
-``joint1`` ...); ``--trajectory-csv T.csv`` writes the same samples as CSV. A path that
-cannot be timed (its motion touches an obstacle between the validation's check points) is
-``null`` with its reason there, and the exit status is 1.
+``joint1`` ...; only with ``--trajectory``); ``--trajectory-csv T.csv`` writes the same
+samples as CSV (always with its header, so a file where nothing was timed is an empty
+table). A query whose start is its goal is solved at cost 0 and its trajectory is one
+sample at rest. A path that cannot be timed (its motion touches an obstacle between the
+validation's check points) is ``null`` with its reason there, and the exit status is 1.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import json
 import math
 import os
 import sys
+import zipfile
 from pathlib import Path
 
 from mammrl.cli import EXIT_FAILED, command, vector
@@ -50,12 +58,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--obstacles",
         type=vector,
-        help="a layout for every query: K x 9 numbers (scenes with randomised obstacles)",
+        help="a layout for --start/--goal, or for every query of a query file without an "
+        "'obstacles' array: K x 9 numbers (scenes with randomised obstacles)",
     )
     p.add_argument(
         "--allow-outside",
         action="store_true",
-        help="plan in a layout outside the trained distribution (flagged)",
+        help="plan in a layout outside the trained distribution (flagged; scenes with randomised obstacles)",
     )
     p.add_argument("--out", type=Path, help="write the JSON here instead of printing it")
     p.add_argument(
@@ -65,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         "--trajectory-csv", type=Path, help="also write timed trajectories as CSV (a query column)"
     )
     p.add_argument(
-        "--per-arm", action="store_true", help="one JointTrajectory per arm instead of the virtual arm"
+        "--per-arm",
+        action="store_true",
+        help="--trajectory: one JointTrajectory per arm instead of the virtual arm",
     )
     p.add_argument("--dt", type=float, default=0.01, help="trajectory sample period, s (default 0.01)")
     p.add_argument(
@@ -77,26 +88,53 @@ def main(argv: list[str] | None = None) -> int:
         p.error("give either --start and --goal, or --queries")
     if not (math.isfinite(a.dt) and a.dt > 0):
         raise ValueError(f"--dt {a.dt} must be a positive number of seconds")
+    if a.per_arm and not a.trajectory:
+        raise ValueError(
+            "--per-arm splits the --trajectory JSON by arm, and no --trajectory was given "
+            "(--trajectory-csv always has the virtual arm's joints)"
+        )
+    _check_paths(a)  # before the run is read: nothing is planned for an output that cannot be written
 
     planner = PolicyPlanner.from_run(a.run, device=a.device)
-    obstacles = None
-    if a.queries is not None:
-        qs = QuerySet.load(a.queries, planner.scene, allow_outside=a.allow_outside)
-        start, goal, obstacles = qs.start, qs.goal, qs.obstacles
-        if obstacles is not None and a.obstacles is not None:
-            raise ValueError(f"--obstacles: the query file {a.queries} gives each query's layout already")
-    else:
-        start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
+    space = planner.scene.layouts
+    if space is None and (a.obstacles is not None or a.allow_outside):
+        option = "--obstacles" if a.obstacles is not None else "--allow-outside"
+        raise ValueError(
+            f"{option}: scene {planner.scene.name!r} has no randomised obstacles (it plans in its "
+            "one fixed layout)"
+        )
+    layout = None  # --obstacles: one layout for every query, (K, 9)
     if a.obstacles is not None:
-        space = planner.scene.layouts
-        if space is None:
-            raise ValueError(f"--obstacles: scene {planner.scene.name!r} has no randomised obstacles")
         if len(a.obstacles) != 9 * space.shape[0]:
             raise ValueError(
                 f"--obstacles must be {9 * space.shape[0]} numbers (9 per randomised obstacle "
                 f"{space.names}: centre xyz, size xyz, rpy), got {len(a.obstacles)}"
             )
-        obstacles = torch.tensor(a.obstacles, dtype=torch.float64).reshape(space.shape)
+        layout = torch.tensor(a.obstacles, dtype=torch.float64).reshape(space.shape)
+        space.check(layout, a.allow_outside, name="--obstacles")
+    obstacles = layout
+    if a.queries is not None:
+        members = _npz_members(a.queries)  # None: not an .npz, which QuerySet.load reports
+        has_layouts = members is not None and "obstacles.npy" in members
+        if space is not None and layout is None and members is not None and not has_layouts:
+            raise ValueError(
+                f"query file {a.queries} has no 'obstacles' array, and scene {planner.scene.name!r} "
+                "plans each query in a layout: give one per query in the file, or one for all "
+                "with --obstacles"
+            )
+        if layout is None:
+            qs = QuerySet.load(a.queries, planner.scene, allow_outside=a.allow_outside)
+            obstacles = qs.obstacles
+        elif has_layouts:
+            raise ValueError(
+                f"--obstacles: the query file {a.queries} gives each query's layout already (its "
+                "'obstacles' array); give one or the other"
+            )
+        else:  # the file's queries are checked in the --obstacles layout, as they are planned
+            qs = QuerySet.load(a.queries, planner.scene.with_obstacles(layout.numpy()))
+        start, goal = qs.start, qs.goal
+    else:
+        start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
     result = planner.plan(start, goal, obstacles=obstacles, allow_outside=a.allow_outside)
     starts, goals = (
         torch.as_tensor(x, dtype=torch.float64).reshape(len(result.success), -1).tolist()
@@ -114,36 +152,92 @@ def main(argv: list[str] | None = None) -> int:
         for i in range(len(result.success))
     ]
     if result.outside is not None:  # each query's layout, as planned
-        layouts, _ = planner.scene.layouts.check(
-            planner.scene.layouts.nominal if obstacles is None else obstacles, allow_outside=True
-        )
+        layouts, _ = space.check(space.nominal if obstacles is None else obstacles, allow_outside=True)
         for i, row in enumerate(rows):
             row["obstacles"] = layouts[i if len(layouts) > 1 else 0].tolist()
             row["outside"] = bool(result.outside[i])
     text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
-    if a.out:
-        a.out.write_text(text)
-    else:
-        print(text)
     scenes = [planner.scene] * len(rows)  # where each path is timed: its own layout's scene
     if result.outside is not None:
         from mammrl.planners.layouts import LayoutScenes
 
         fixed = LayoutScenes(planner.scene)
         scenes = [fixed[row["obstacles"]] for row in rows]
-    timed = (
-        _write_trajectories(planner.scene, result.paths, a, scenes)
-        if a.trajectory or a.trajectory_csv
-        else True
-    )
+    timed = True
+    writes = []  # every file is written once everything is computed, each atomically
+    if a.trajectory or a.trajectory_csv:
+        timed, writes = _trajectories(planner.scene, result.paths, a, scenes)
+    if a.out:
+        writes.insert(0, (a.out, lambda tmp: tmp.write_text(text)))
+    _write_all(writes)
+    if not a.out:
+        print(text)
     return 0 if result.success.all() and timed else EXIT_FAILED
 
 
-def _write_trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> bool:
+def _check_paths(a: argparse.Namespace) -> None:
+    """Refuse, before any work, an output that cannot be written (a directory, a missing or
+    read-only directory), two outputs on one file, an output over an input, and a --queries
+    that is a directory (QuerySet.load would say it does not exist)."""
+    if a.queries is not None and a.queries.is_dir():
+        raise IsADirectoryError(
+            f"--queries {a.queries} is a directory; expected a query file (.npz with arrays start and goal)"
+        )
+    outputs = {"--out": a.out, "--trajectory": a.trajectory, "--trajectory-csv": a.trajectory_csv}
+    seen: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        parent = path.parent
+        if path.is_dir():
+            raise IsADirectoryError(f"{option} {path} is a directory; expected a file to write")
+        if not parent.exists():
+            raise FileNotFoundError(f"{option} {path}: directory {parent} does not exist")
+        if not parent.is_dir():
+            raise NotADirectoryError(f"{option} {path}: {parent} is not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+            raise PermissionError(f"{option} {path} cannot be written (permission denied)")
+        key = path.resolve()
+        if key in seen:
+            raise ValueError(f"{seen[key]} and {option} name the same file {path}; give each its own")
+        seen[key] = option
+    for option, path in (("--queries", a.queries), ("the run", Path(a.run))):
+        if path is not None and path.resolve() in seen:
+            raise ValueError(f"{seen[path.resolve()]} {path} would overwrite {option}; write elsewhere")
+
+
+def _npz_members(path: Path) -> list[str] | None:
+    """The member names of an .npz (``obstacles.npy`` for an ``obstacles`` array), or None
+    when it is not one: QuerySet.load then says what is wrong with the file."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            return z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return None
+
+
+def _write_all(writes: list) -> None:
+    """(path, write(tmp)) pairs: each written beside its path, then all renamed into place,
+    so that a failure leaves no output half-written."""
+    tmps = []
+    try:
+        for path, write in writes:
+            tmp = path.with_name(f".{path.name}.tmp")
+            tmps.append((tmp, path))
+            write(tmp)
+        for tmp, path in tmps:
+            os.replace(tmp, path)
+    finally:
+        for tmp, _ in tmps:
+            tmp.unlink(missing_ok=True)
+
+
+def _trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> tuple[bool, list]:
     """Time every found path (mammrl.trajectory) in its own query's scene (``scenes``: its
-    layout's, on a scene with randomised obstacles) and write the files the flags asked for; a
-    path that cannot be timed gets ``null`` and its reason. True when every path was timed."""
-    from mammrl.trajectory import TrajectoryError, retime, trajectory_file
+    layout's, on a scene with randomised obstacles); a path that cannot be timed gets ``null``
+    and its reason. (True when every path was timed, the (path, write) pairs of the files the
+    flags asked for.)"""
+    from mammrl.trajectory import TrajectoryError, retime, trajectory_file, write_trajectories_csv
 
     trajs, reasons = [], []
     for p, own in zip(paths, scenes, strict=True):
@@ -154,15 +248,14 @@ def _write_trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> bo
             trajs.append(None)
             reasons.append(str(e))
             print(f"warning: a path could not be timed: {e}", file=sys.stderr)
+    writes = []
     if a.trajectory:
         data = trajectory_file(scene, trajs, a.per_arm, reasons=reasons, dt=a.dt, method=a.method)
-        a.trajectory.write_text(json.dumps(data, indent=1))
+        text = json.dumps(data, indent=1)
+        writes.append((a.trajectory, lambda tmp: tmp.write_text(text)))
     if a.trajectory_csv:
-        a.trajectory_csv.unlink(missing_ok=True)
-        for i, t in enumerate(trajs):
-            if t is not None:
-                t.write_csv(a.trajectory_csv, scene, query=i, append=True)
-    return all(t is not None for t, p in zip(trajs, paths, strict=True) if p is not None)
+        writes.append((a.trajectory_csv, lambda tmp: write_trajectories_csv(tmp, scene, trajs)))
+    return all(t is not None for t, p in zip(trajs, paths, strict=True) if p is not None), writes
 
 
 if __name__ == "__main__":

@@ -1,0 +1,189 @@
+"""``python -m mammrl.plan``: inputs and outputs checked before any work, options that do not
+apply refused, start = goal timed, and --obstacles for a query file without layouts (issue 23).
+The command's main paths are tested in tests/planners/test_policy.py and test_layouts.py."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mammrl.envs import EnvConfig, QuerySet, make_query_set
+from mammrl.scene import load_scene
+from mammrl.trajectory import load_trajectory, ros_joint_names
+from tests.planners.test_layouts import train_tiny_layout_run
+
+HOME = [0.0, -math.pi / 2, math.pi / 2]
+Q = " ".join(map(str, HOME + HOME))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A (tiny) trained dual_arm run directory, as in tests/planners/test_policy.py."""
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path_factory.mktemp("plan") / "run"
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    return run
+
+
+@pytest.fixture(scope="module")
+def tiny_layout_run(tmp_path_factory):
+    return train_tiny_layout_run(tmp_path_factory.mktemp("layouts") / "run")
+
+
+def _refused(argv, capsys, message):
+    """main(argv) is one ``error:`` line holding ``message``, status 2."""
+    from mammrl.plan import main
+
+    capsys.readouterr()
+    assert main(argv) == 2, argv
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and len(err.splitlines()) == 1 and message in err, err
+
+
+def test_inputs_and_outputs_are_checked_before_planning(tmp_path, tiny_run, capsys, monkeypatch):
+    """Item 6: an output that cannot be written is refused before the planner runs (planning
+    here would fail the test), and nothing is written, not even the outputs that could be;
+    item 10: a --queries directory is named as a directory, not as missing."""
+    from mammrl.planners import PolicyPlanner
+
+    QuerySet(torch.tensor([HOME + HOME]), torch.tensor([[0.3] + HOME[1:] + HOME])).save(tmp_path / "q.npz")
+    (tmp_path / "file").write_text("")
+    before = {p: p.read_bytes() for p in tmp_path.iterdir()}
+
+    def planned(*args, **kwargs):
+        raise AssertionError("planned before the paths were checked")
+
+    monkeypatch.setattr(PolicyPlanner, "plan", planned)
+    ok, run = str(tmp_path / "ok.json"), str(tiny_run)
+    one = [run, "--start", Q, "--goal", Q]
+    cases = [
+        (
+            [*one, "--out", ok, "--trajectory", str(tmp_path / "nodir" / "t.json")],
+            f"--trajectory {tmp_path}/nodir/t.json: directory {tmp_path}/nodir does not exist",
+        ),
+        ([*one, "--trajectory", ok, "--out", str(tmp_path)], f"--out {tmp_path} is a directory"),
+        (
+            [*one, "--out", ok, "--trajectory-csv", str(tmp_path / "file" / "t.csv")],
+            f"--trajectory-csv {tmp_path}/file/t.csv: {tmp_path}/file is not a directory",
+        ),
+        ([*one, "--out", ok, "--trajectory", ok], f"--out and --trajectory name the same file {ok}"),
+        (
+            [run, "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "q.npz")],
+            f"--out {tmp_path}/q.npz would overwrite --queries",
+        ),
+        (
+            [run, "--queries", str(tmp_path), "--out", ok],
+            f"--queries {tmp_path} is a directory; expected a query file (.npz",
+        ),
+    ]
+    for argv, message in cases:
+        _refused(argv, capsys, message)
+        assert {p: p.read_bytes() for p in tmp_path.iterdir()} == before, argv
+
+
+def test_options_that_do_not_apply_are_refused(tmp_path, tiny_run, capsys):
+    """Item 13: --allow-outside on a scene without randomised obstacles, --per-arm without
+    --trajectory (the CSV has no per-arm form): errors that say why, nothing written."""
+    one = [str(tiny_run), "--start", Q, "--goal", Q, "--out", str(tmp_path / "p.json")]
+    _refused(
+        [*one, "--allow-outside"],
+        capsys,
+        "--allow-outside: scene 'dual_arm' has no randomised obstacles",
+    )
+    _refused(
+        [*one, "--per-arm", "--trajectory-csv", str(tmp_path / "t.csv")],
+        capsys,
+        "--per-arm splits the --trajectory JSON by arm, and no --trajectory was given",
+    )
+    assert not list(tmp_path.iterdir())
+
+
+def test_start_equal_to_goal_is_a_trivial_trajectory(tmp_path, tiny_run):
+    """Item 11: solved at cost 0, timed as one sample at rest at t = 0 in the JSON and the
+    CSV (which replaces the file that was there), status 0."""
+    from mammrl.plan import main
+
+    (tmp_path / "t.csv").write_text("an older file\n")
+    files = [str(tmp_path / n) for n in ("p.json", "t.json", "t.csv")]
+    argv = [str(tiny_run), "--start", Q, "--goal", Q, "--out", files[0], "--trajectory", files[1]]
+    assert main([*argv, "--trajectory-csv", files[2]]) == 0
+    (row,) = json.loads((tmp_path / "p.json").read_text())["queries"]
+    assert row["success"] and row["cost"] == 0.0
+    _, traj = load_trajectory(files[1], 0)
+    assert traj.times.tolist() == [0.0] and traj.positions.tolist() == [HOME + HOME]
+    assert not traj.velocities.any() and not traj.accelerations.any()
+    (line,) = list(csv.DictReader(open(files[2])))
+    names = ros_joint_names(load_scene("dual_arm"))
+    assert line["query"] == "0" and float(line["time"]) == 0.0
+    assert [float(line[f"{n}_pos"]) for n in names] == HOME + HOME
+    assert all(float(line[f"{n}_{k}"]) == 0.0 for n in names for k in ("vel", "acc"))
+
+
+def test_nothing_timed_leaves_an_empty_table_not_a_deleted_file(tmp_path, tiny_run):
+    """Item 11: a query that is not solved (its goal is beyond the run's 20 steps of at most
+    alpha each) has no trajectory: the CSV is its header alone, not deleted; status 1."""
+    from mammrl.plan import main
+
+    corner = [math.radians(140) - 0.02, math.radians(-45) - 0.02, math.radians(45) + 0.02] * 2
+    far = [math.radians(-140) + 0.02, math.radians(-180) + 0.02, math.radians(150) - 0.02] * 2
+    (tmp_path / "t.csv").write_text("an older file\n")
+    argv = [str(tiny_run), "--start", " ".join(map(str, corner)), "--goal", " ".join(map(str, far))]
+    assert main([*argv, "--out", str(tmp_path / "p.json"), "--trajectory-csv", str(tmp_path / "t.csv")]) == 1
+    names = ros_joint_names(load_scene("dual_arm"))
+    header = ["query", "time"] + [f"{n}_{k}" for k in ("pos", "vel", "acc") for n in names]
+    assert list(csv.reader(open(tmp_path / "t.csv"))) == [header]
+
+
+def test_obstacles_apply_to_every_query_of_a_file_without_layouts(tmp_path, tiny_layout_run, capsys):
+    """Item 12: a query file without an 'obstacles' array plans every query in the --obstacles
+    layout (the same paths as the planner given that layout) and is checked in it: a start
+    free in the nominal layout but in collision in that one is refused, naming the file. A
+    file with layouts and --obstacles, or neither on a layout scene, is refused."""
+    from mammrl.plan import main
+    from mammrl.planners import PolicyPlanner
+
+    scene = load_scene("dual_arm_layouts")
+    qs = make_query_set(scene, 4, seed=1, min_distance=EnvConfig.from_file().goal_tolerance, per_layout=2)
+    layout = qs.obstacles[0]
+    flat = " ".join(map(str, layout.flatten().tolist()))
+    QuerySet(qs.start[:2], qs.goal[:2]).save(tmp_path / "bare.npz")
+    qs.save(tmp_path / "layouts.npz")
+    run, out = str(tiny_layout_run), str(tmp_path / "p.json")
+    direct = PolicyPlanner.from_run(tiny_layout_run).plan(qs.start[:2], qs.goal[:2], obstacles=layout)
+    status = main([run, "--queries", str(tmp_path / "bare.npz"), "--obstacles", flat, "--out", out])
+    assert status == (0 if direct.success.all() else 1)  # planned, not refused (2)
+    rows = json.loads((tmp_path / "p.json").read_text())["queries"]
+    assert [r["obstacles"] for r in rows] == [layout.tolist()] * 2 and not any(r["outside"] for r in rows)
+    assert [r["success"] for r in rows] == direct.success.tolist()
+    for r, p in zip(rows, direct.paths, strict=True):
+        assert (r["path"] is None) == (p is None) and (p is None or np.allclose(r["path"], p))
+
+    # a start that is free nominally and in collision in the layout: checked in the layout
+    nominal, there = (scene.with_obstacles(x) for x in (scene.layouts.nominal, layout.numpy()))
+    g = torch.Generator().manual_seed(0)
+    q = scene.joint_low + (scene.joint_high - scene.joint_low) * torch.rand(2000, 6, generator=g)
+    blocked = q[nominal.is_valid(q) & ~there.is_valid(q)]
+    assert len(blocked)
+    QuerySet(blocked[:1], qs.goal[:1]).save(tmp_path / "blocked.npz")
+    assert there.is_valid(qs.goal[:1]).all()
+    _refused(
+        [run, "--queries", str(tmp_path / "blocked.npz"), "--obstacles", flat],
+        capsys,
+        f"query file {tmp_path}/blocked.npz: start rows [0] are in collision",
+    )
+    _refused(
+        [run, "--queries", str(tmp_path / "layouts.npz"), "--obstacles", flat],
+        capsys,
+        f"--obstacles: the query file {tmp_path}/layouts.npz gives each query's layout already",
+    )
+    _refused(
+        [run, "--queries", str(tmp_path / "bare.npz")],
+        capsys,
+        f"query file {tmp_path}/bare.npz has no 'obstacles' array, and scene 'dual_arm_layouts' "
+        "plans each query in a layout: give one per query in the file, or one for all with --obstacles",
+    )
