@@ -88,11 +88,14 @@ def test_installed_package_loads_trains_and_plans_outside_the_repository(install
     proc = _run(python, "-m", "mammrl.train", *TINY, "hydra.run.dir=run", cwd=work)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (work / "run" / "done.json").is_file()
-    start, goal = "2.24 -1.67 2.14 1.72 -2.78 2.42", "-1.27 -1.63 1.90 -1.24 -1.63 2.11"  # both valid
+    # 0.1 rad apart with a free straight line: the final approach's one step solves it, whatever
+    # this tiny policy learned, so the command must exit 0 with one solved query
+    start, goal = "2.24 -1.67 2.14 1.72 -2.78 2.42", "2.34 -1.67 2.14 1.72 -2.78 2.42"
     proc = _run(python, "-m", "mammrl.plan", "run", "--start", start, "--goal", goal, cwd=work)
-    assert proc.returncode in (0, 1), proc.stderr[-2000:]  # 1: this tiny policy did not solve it
+    assert proc.returncode == 0, proc.stderr[-2000:]
     (query,) = json.loads(proc.stdout)["queries"]
-    assert query["success"] == (proc.returncode == 0) and len(query["start"]) == 6
+    assert query["success"] and query["start"] == [float(x) for x in start.split()]
+    assert query["path"][-1] == [float(x) for x in goal.split()]
 
 
 def test_conf_dir_environment_variable_reaches_the_scene_loader_and_hydra(installed, tmp_path):
@@ -116,4 +119,4 @@ def test_conf_dir_environment_variable_reaches_the_scene_loader_and_hydra(instal
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "name: my_cell" in (tmp_path / "run" / "config.yaml").read_text()
     proc = _run(python, "-m", "mammrl.train", "scene=my_cell", *TINY, cwd=tmp_path)  # without it: unknown
-    assert proc.returncode != 0 and "Could not find 'scene/my_cell'" in proc.stderr
+    assert proc.returncode == 2 and "Could not find 'scene/my_cell'" in proc.stderr  # bad input: 2
