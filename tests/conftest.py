@@ -39,3 +39,15 @@ def dual_arm():
 @pytest.fixture(scope="session")
 def dual_arm64():
     return load_scene("dual_arm", dtype=torch.float64)
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """One tiny trained dual_arm run directory (128 frames), shared by every test module that
+    needs a run to plan or evaluate with: read it, and copy it to change it."""
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path_factory.mktemp("tiny") / "run"
+    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    return run

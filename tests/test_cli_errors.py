@@ -98,17 +98,6 @@ def test_evaluate_command_with_no_queries_is_one_line_and_leaves_no_directory(tm
         assert not (tmp_path / "out").exists()
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory) -> Path:
-    """One tiny dual_arm run (128 frames), shared; tests that change it take a copy."""
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
-
-    run = tmp_path_factory.mktemp("cli_errors") / "run"
-    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
-    return run
-
-
 def test_evaluate_checks_a_run_for_metrics_before_planning(tmp_path, tiny_run, monkeypatch):
     """A run directory without metrics.csv (the training figures read it) is refused before any
     planner runs, not after Table 3 is written."""

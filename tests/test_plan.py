@@ -20,17 +20,6 @@ Q = " ".join(map(str, HOME + HOME))
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    """A (tiny) trained dual_arm run directory, as in tests/planners/test_policy.py."""
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
-
-    run = tmp_path_factory.mktemp("plan") / "run"
-    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
-    return run
-
-
-@pytest.fixture(scope="module")
 def tiny_layout_run(tmp_path_factory):
     return train_tiny_layout_run(tmp_path_factory.mktemp("layouts") / "run")
 

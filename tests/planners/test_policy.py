@@ -120,17 +120,6 @@ def test_query_in_collision_or_outside_limits_is_an_error(scene):
         planner(scene).plan([[0.0] * 5], [HOME + HOME])
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    """A (tiny) trained run directory for the plan command."""
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
-
-    run = tmp_path_factory.mktemp("plan") / "run"
-    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
-    return run
-
-
 def test_plan_command_writes_json(tmp_path, tiny_run):
     """python -m mammrl.plan on a (tiny) trained run, with a query file and --out."""
     from mammrl.plan import main
