@@ -8,8 +8,10 @@ The planner runs until it has a solution (RRT-Connect) or until ``time_limit`` s
 (the asymptotically optimal ones, which keep improving); OMPL's path simplification then
 shortens the path. A query without an exact solution in the time limit is a failure with
 its reason, never an error; a start or goal outside the limits or in collision is an error,
-as for every planner. OMPL's random generator takes one seed per process, before its
-first use (``seed``, the first planner's): a process's plans are reproducible.
+as for every planner. OMPL's seed generator is set to ``seed`` before every query, so that
+a query's random draws do not depend on the queries, planners or tests before it in the
+process: RRT-Connect gives a query the same path on every call; the planners that run to
+their time limit (and PRM*'s solution-checking thread) still depend on the clock.
 """
 
 from __future__ import annotations
@@ -28,8 +30,6 @@ from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
 __all__ = ["OMPL_PLANNERS", "OMPLParams", "OMPLPlanner"]
-
-_SEEDED = False  # OMPL's generator is seeded once per process
 
 #: name in configs -> (OMPL class, time limit per query in seconds by default)
 OMPL_PLANNERS: dict[str, tuple[str, float]] = {
@@ -82,12 +82,20 @@ class OMPLPlanner:
     def __init__(self, scene: Scene, **params: Any):
         self.params = OMPLParams(**params)
         self.scene = scene
-        self._base, self._geometric, util = _import_ompl()
-        util.setLogLevel(util.LogLevel.LOG_WARN)
-        global _SEEDED
-        if not _SEEDED:
+        self._base, self._geometric, self._util = _import_ompl()
+        self._util.setLogLevel(self._util.LogLevel.LOG_WARN)
+
+    def _seed(self) -> None:
+        """Reset OMPL's seed generator, so that the generators a query makes after this (its
+        planner's, its samplers', the simplifier's) get the same seeds on every query. OMPL
+        logs an error when its seed is set after its first draw (generators made before keep
+        their streams); a query uses none of those, so it is silenced."""
+        util = self._util
+        util.setLogLevel(util.LogLevel.LOG_NONE)
+        try:
             util.RNG.setSeed(self.params.seed + 1)  # OMPL refuses 0
-            _SEEDED = True
+        finally:
+            util.setLogLevel(util.LogLevel.LOG_WARN)
 
     def _setup(self):
         ob, og = self._base, self._geometric
@@ -126,6 +134,7 @@ class OMPLPlanner:
         paths: list[np.ndarray | None] = []
         reason: list[str] = []
         for a, b in zip(s64, g64, strict=True):
+            self._seed()  # before anything of the query draws
             setup, space, state, motion = self._setup()  # a fresh problem: no state kept between queries
             st, gl = space.allocState(), space.allocState()
             for j in range(self.scene.dof):
