@@ -232,3 +232,26 @@ def test_lazy_prm_finds_the_checked_roadmaps_paths(k):
     kept = eager.roadmap.graph
     for (i, j), st in zip(pairs[checked], lazy.roadmap.status[checked], strict=True):
         assert (kept[i, j] > 0) == (st == 1)
+
+
+def test_lazy_prm_with_a_cache_dir_neither_reads_nor_writes_it(scene, prm):
+    """A lazy roadmap is built, never cached (its build checks no edge): with the cache that
+    holds the checked roadmap of the same parameters it takes the same nodes, but its edges
+    start unchecked and are checked as its queries need them; it finds the checked roadmap's
+    path and leaves the cache as it was. A second lazy planner starts unchecked again."""
+    cache = prm.cache_dir
+    prm.roadmap  # noqa: B018 - the checked roadmap, built (or loaded) into the cache
+    before = {p.name: p.stat().st_mtime_ns for p in cache.iterdir()}
+    assert len(before) == 1
+    lazy = PRMPlanner(scene, cache_dir=cache, n_samples=1500, k=10, lazy=True)
+    assert lazy.key != prm.key
+    rm = lazy.roadmap
+    np.testing.assert_array_equal(rm.nodes, prm.roadmap.nodes)
+    assert rm.pairs is not None and len(rm.pairs) >= prm.roadmap.num_edges and not rm.status.any()
+    ours, theirs = lazy.plan([START], [GOAL]), prm.plan([START], [GOAL])
+    assert ours.success.tolist() == theirs.success.tolist() == [True]
+    assert ours.cost[0] == pytest.approx(theirs.cost[0], rel=1e-9)
+    assert 0 < np.count_nonzero(rm.status) < 0.5 * len(rm.status)
+    assert {p.name: p.stat().st_mtime_ns for p in cache.iterdir()} == before
+    again = PRMPlanner(scene, cache_dir=cache, n_samples=1500, k=10, lazy=True)
+    assert not again.roadmap.status.any()
