@@ -141,23 +141,80 @@ def test_other_algorithms_share_the_loop(tmp_path, algo):
     assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["config"]["algo"]["name"] == algo
 
 
-def test_resume_continues_with_the_same_counters(tmp_path):
-    train(config("train.max_frames=256"), tmp_path)
-    first = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
-    assert first["counters"]["frames"] == 256
+def _untimed(rows: list[dict]) -> list[tuple]:
+    """Metric rows without what depends on the clock (time_s, time/*, eval/time_s)."""
+    return [
+        (r["frames"], r["episodes"], r["updates"], r["metric"], r["value"])
+        for r in rows
+        if not (r["metric"].startswith("time/") or r["metric"] == "eval/time_s")
+    ]
+
+
+def test_a_run_split_by_a_resume_follows_the_straight_run(tmp_path, monkeypatch):
+    """The same run to 512 frames straight, and stopped at 192 and resumed to 512. What the
+    loop promises: up to the stop the two are the same run (every logged value and, bitwise,
+    the weights, optimisers, counters and random states at 192 frames); after it the resumed
+    run keeps the straight run's schedule (the same log, eval and checkpoint rows, the same
+    update count, the same counters' next points). It does not promise the same numbers
+    after the stop: the episodes in progress there are not saved, and the resumed run starts
+    fresh ones (test_resume_restores_weights_optimisers_replay_counters_and_random_states).
+    The stop is a point of the run's schedule (it logs, evaluates and checkpoints at 192), so
+    a lost counter shows as a row the straight run does not have."""
+    import copy
+
+    import mammrl.training.loop as loop
+
+    saved, save = {}, loop.save_checkpoint
+
+    def record(path, config, algorithm, counters, rng):
+        saved[counters["frames"]] = copy.deepcopy({"algorithm": algorithm, "counters": counters, "rng": rng})
+        return save(path, config, algorithm, counters, rng)
+
+    monkeypatch.setattr(loop, "save_checkpoint", record)
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    every = ["eval.every_frames=128", "checkpoint.every_frames=64"]
+    train(config(*every, "train.max_frames=512"), straight)
+    assert sorted(saved) == list(range(64, 513, 64))
+    train(config(*every, "train.max_frames=192"), split)
+    first = load_checkpoint(split / "checkpoints" / "last.pt")
+    halfway = saved[192]
+    for k, v in halfway["algorithm"]["loss_module"].items():
+        assert torch.equal(first["algorithm"]["loss_module"][k], v), k
+    for name, opt in halfway["algorithm"]["optimizers"].items():
+        for key, value in opt["state"].items():
+            for field, t in value.items():
+                assert torch.equal(first["algorithm"]["optimizers"][name]["state"][key][field], t), name
+    assert first["counters"] | {"elapsed_s": 0} == halfway["counters"] | {"elapsed_s": 0}
+    for key in ("torch", "env", "her"):
+        assert torch.equal(first["rng"][key], halfway["rng"][key]), key
+    assert _untimed(read_metrics(split)) == [r for r in _untimed(read_metrics(straight)) if int(r[0]) <= 192]
+
     train(
-        config(f"resume={tmp_path}"),
-        tmp_path / "ignored",
-        overrides=[f"resume={tmp_path}", "train.max_frames=512"],
+        config(f"resume={split}"), tmp_path / "ignored", overrides=[f"resume={split}", "train.max_frames=512"]
     )
-    second = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
-    assert second["counters"]["frames"] == 512
-    assert second["counters"]["updates"] == 128
-    assert second["counters"]["episodes"] > first["counters"]["episodes"]
-    assert second["algorithm"]["num_updates"] == 128
-    frames = [int(r["frames"]) for r in read_metrics(tmp_path)]
-    assert frames == sorted(frames) and max(frames) == 512 and min(frames) < 256  # one appended CSV
     assert not (tmp_path / "ignored").exists()
+    end, straight_end = load_checkpoint(split / "checkpoints" / "last.pt"), saved[512]
+    keep = ("frames", "updates", "next_log", "next_eval", "next_checkpoint")
+    assert {k: end["counters"][k] for k in keep} == {k: straight_end["counters"][k] for k in keep}
+    assert end["counters"]["frames"] == 512 and end["algorithm"]["num_updates"] == 128
+    assert end["counters"]["episodes"] > first["counters"]["episodes"]
+    rows, straight_rows = read_metrics(split), read_metrics(straight)
+    frames = [int(r["frames"]) for r in rows]
+    assert frames == sorted(frames) and min(frames) < 192  # one CSV, appended to
+
+    # a log window's episodes: the resumed run's fresh episodes end at other log points
+    window = {"success_ratio", "episode_reward", "episode_length", "path_length", "episodes_in_window"}
+
+    def schedule(rows, episodes: bool):
+        return [
+            (r["frames"], r["updates"], r["metric"])
+            for r in rows
+            if (r["metric"].removeprefix("train/") in window) == episodes
+        ]
+
+    assert schedule(rows, False) == schedule(straight_rows, False)
+    assert any(int(frames) > 192 for frames, _, _ in schedule(rows, True))
+    assert json.loads((split / "done.json").read_text())["reason"] == "max_frames=512"
 
 
 def test_resume_restores_weights_optimisers_replay_counters_and_random_states(tmp_path, monkeypatch):
@@ -351,12 +408,53 @@ def test_readme_resume_command_extends_a_run_that_stopped_on_its_wall_time(tmp_p
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no stray outputs/ directory
 
 
+class _Clock:
+    """The loop's ``time`` module with a clock the test moves: ``perf_counter`` reads ``now``."""
+
+    def __init__(self):
+        import time
+
+        self.now, self._time = 0.0, time
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def __getattr__(self, name):
+        return getattr(self._time, name)
+
+
+def _ticking(monkeypatch, seconds_per_batch: float) -> None:
+    """The training loop's clock advances ``seconds_per_batch`` with every collected batch and
+    never otherwise, so a wall-time limit binds at the same batch on any machine."""
+    import mammrl.training.loop as loop
+
+    clock, make = _Clock(), loop.make_collector
+
+    class Ticking:
+        def __init__(self, collector):
+            self._collector = collector
+
+        def __iter__(self):
+            for batch in self._collector:
+                clock.now += seconds_per_batch
+                yield batch
+
+        def __getattr__(self, name):
+            return getattr(self._collector, name)
+
+    monkeypatch.setattr(loop, "time", clock)
+    monkeypatch.setattr(loop, "make_collector", lambda *a: Ticking(make(*a)))
+
+
 @pytest.mark.parametrize(
     "limit,column",
     [("train.max_wall_time_s=0.5", "time/elapsed_s"), ("train.max_episodes=20", "episodes")],
 )
-def test_a_run_stops_at_the_first_batch_past_its_limit(tmp_path, limit, column):
-    """With a log row per batch: the last row is past the limit, the one before is not."""
+def test_a_run_stops_at_the_first_batch_past_its_limit(tmp_path, monkeypatch, limit, column):
+    """With a log row per batch: the last row is past the limit, the one before is not. The
+    wall time is the loop's clock moved 0.125 s per batch: the limit is reached, exactly, by
+    the fourth batch."""
+    _ticking(monkeypatch, 0.125)
     train(config("train.max_frames=null", limit, "train.log_every_frames=64"), tmp_path)
     name, value = limit.removeprefix("train.").split("=")
     assert json.loads((tmp_path / "done.json").read_text())["reason"] == f"{name}={value}"
@@ -366,6 +464,8 @@ def test_a_run_stops_at_the_first_batch_past_its_limit(tmp_path, limit, column):
     counters = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["counters"]
     key = {"time/elapsed_s": "elapsed_s", "episodes": "episodes"}[column]
     assert counters[key] >= float(value) and counters["frames"] == int(rows[-1]["frames"])
+    if column == "time/elapsed_s":  # the clock's own readings, batch by batch
+        assert seen == [0.125, 0.25, 0.375, 0.5] and counters["frames"] == 4 * 64
 
 
 def test_reached_limits_names_each_limit_reached():
