@@ -636,6 +636,43 @@ def test_init_from_starts_a_three_arm_run_from_two_arm_weights(tmp_path):
         train(config(f"resume={two}", f"init_from={two}"), tmp_path / "x")
 
 
+def test_init_from_takes_the_weights_but_not_the_temperature(finished_run, tmp_path):
+    """init_from carries the networks' weights, not the entropy temperature: the source runs
+    with beta = 0.2 fixed, the new run starts its learned temperature at its own beta = 0.3
+    (no update yet at 64 frames), towards its own target entropy."""
+    import math
+
+    run = tmp_path / "run"
+    own = ["algo.beta=0.3", "algo.target_entropy=-1.0", "train.max_frames=64", "train.utd_ratio=0.001"]
+    train(config(f"init_from={finished_run}", *own), run)
+    source, started = (load_checkpoint(r / "checkpoints" / "last.pt") for r in (finished_run, run))
+    theirs, ours = (s["algorithm"]["loss_module"] for s in (source, started))
+    assert float(theirs["log_alpha"]) == pytest.approx(math.log(0.2))
+    assert float(ours["log_alpha"]) == pytest.approx(math.log(0.3))
+    assert started["algorithm"]["num_updates"] == 0 and "alpha" in started["algorithm"]["optimizers"]
+    assert float(ours["_target_entropy"]) == -6.0
+    weights = [k for k in ours if "_network_params." in k]
+    assert weights and all(torch.equal(ours[k], theirs[k]) for k in weights)
+
+
+def test_init_from_a_missing_run_is_a_clear_error(tmp_path):
+    """A path that does not exist, or a directory without a checkpoint: one error naming it,
+    before anything of the new run is written; from the command line, one line and status 2."""
+    run, empty = tmp_path / "run", tmp_path / "empty"
+    with pytest.raises(CheckpointError, match=rf"^no run directory or checkpoint file '{tmp_path}/typo'$"):
+        train(config(f"init_from={tmp_path / 'typo'}"), run)
+    empty.mkdir()
+    with pytest.raises(CheckpointError, match=rf"^run directory '{empty}' has no checkpoint \(expected "):
+        train(config(f"init_from={empty}"), run)
+    assert not run.exists()
+    proc = _train_cli(tmp_path, f"init_from={tmp_path / 'typo'}", "hydra.run.dir=run")
+    assert (
+        proc.returncode == 2
+        and proc.stderr == f"error: no run directory or checkpoint file '{tmp_path}/typo'\n"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
+
+
 def test_a_run_saved_without_joint_limits_plans_with_the_shipped_ones(finished_run, tmp_path):
     """A checkpoint whose scene config predates joint limits gets the shipped scene's (the
     geometry is the same); one that gives its own keeps them."""
