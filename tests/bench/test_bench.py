@@ -165,15 +165,17 @@ def test_scaling_benchmark_reads_an_evaluation(tmp_path, capsys):
     from mammrl.scene import load_scene
     from mammrl.training.logger import read_metric
     from mammrl.training.loop import train
-    from tests.training.test_train import config
+    from tests.training.test_train import _mixed_queries, config
 
     run = tmp_path / "sac"
     train(config("train.max_frames=256", "eval.attempts=1"), run)
+    queries = _mixed_queries(tmp_path / "mixed.npz")  # 8 the final approach solves: both solve some
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(
             "evaluate",
-            overrides=[f"runs.sac={run}", "queries.num=6", "queries.batched=true", "prm.n_samples=400"]
-            + ["reference.n_samples=400", "logger.backend=none", f"cache_dir={tmp_path / 'cache'}"],
+            overrides=[f"runs.sac={run}", f"queries.file={queries}", "queries.batched=true"]
+            + ["prm.n_samples=400", "reference.n_samples=400", "logger.backend=none"]
+            + [f"cache_dir={tmp_path / 'cache'}"],
         )
     run_evaluation(cfg, tmp_path / "eval")
     (r,) = scaling.run([tmp_path / "eval"])
@@ -182,20 +184,26 @@ def test_scaling_benchmark_reads_an_evaluation(tmp_path, capsys):
     ours = json.loads((tmp_path / "eval" / "planner_sac.json").read_text())["queries"]
     ref = json.loads((tmp_path / "eval" / "planner_reference.json").read_text())["queries"]
     both = [(a["cost"], b["cost"]) for a, b in zip(ours, ref, strict=True) if a["success"] and b["success"]]
-    if both:
-        assert r["cost_ratio"] == pytest.approx(np.mean([a / b for a, b in both]))
-    # the blocked fraction, by dense sampling of each straight line (not segment_valid)
+    assert len(both) >= 8
+    assert r["cost_ratio"] == pytest.approx(np.mean([a / b for a, b in both]))
+    # the blocked fraction against dense sampling of each straight line (not segment_valid):
+    # at least the lines dense sampling finds blocked, at most those and the ones passing
+    # within 2 mm of contact (MuJoCo's distance), where the certified check may refuse
+    from mammrl.scene.reference import MujocoChecker
+
     scene = load_scene("dual_arm", dtype=torch.float64)
     s, g = torch.tensor([q["start"] for q in ref]), torch.tensor([q["goal"] for q in ref])
     t = torch.linspace(0, 1, 2001, dtype=torch.float64)[:, None, None]
-    points = (s + t * (g - s)).reshape(-1, 6)
-    blocked = (~scene.is_valid(points).reshape(2001, -1).all(0)).double().mean().item()
-    assert r["blocked"] == pytest.approx(blocked)
+    points = s + t * (g - s)
+    dense = ~scene.is_valid(points.reshape(-1, 6)).reshape(2001, -1).all(0).numpy()
+    clearance = MujocoChecker(scene.spec).min_distance(points[::10].reshape(-1, 6)).reshape(201, -1).min(0)
+    near = dense | (clearance < 2e-3)
+    assert dense.mean() <= r["blocked"] <= near.mean()
     assert r["prm_samples"] == 400 and r["prm_k"] == 10 and r["prm_build_s"] > 0
     assert r["success_paper"] == read_metric(run, "eval/success_rate_deterministic")[-1]["value"]
 
 
-def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys):
+def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys, tiny_run):
     """Rows per planner and method; the figures match retime() on the same planner's paths
     (their count, and the segments' execution time, computed here again)."""
     import numpy as np
@@ -204,15 +212,11 @@ def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys):
     from mammrl.envs import EnvConfig, make_query_set
     from mammrl.planners import make_prm
     from mammrl.scene import load_scene
-    from mammrl.training.loop import train
     from mammrl.trajectory import METHODS, retime
-    from tests.training.test_train import config
 
-    run = tmp_path / "run"
-    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
     fig = tmp_path / "traj.png"
     out = trajectory.run(
-        run_dir=str(run), queries=6, n_samples=600, cache_dir=str(tmp_path / "cache"), figure=str(fig)
+        run_dir=str(tiny_run), queries=6, n_samples=600, cache_dir=str(tmp_path / "cache"), figure=str(fig)
     )
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = capsys.readouterr().out
@@ -229,22 +233,38 @@ def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys):
     assert out["prm", "segments"]["execution_s"] == pytest.approx(np.mean(durations))
 
 
-def test_latency_benchmark_times_every_planner(tmp_path, capsys):
-    from mammrl.bench import latency
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
+def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, tiny_run):
+    """Every planner's row; the medians and p95s are those of the per-query times that the
+    one-at-a-time loop measured (the environment rollouts and the reference on fewer)."""
+    import numpy as np
 
-    run = tmp_path / "run"
-    train(config("train.max_frames=128", "eval.every_frames=1000000"), run)
+    from mammrl.bench import latency
+
+    measured = []
+    real = latency.plan_one_at_a_time
+
+    def spy(planner, start, goal):
+        out = real(planner, start, goal)
+        measured.append(np.array(out[2]) * 1e3)
+        return out
+
+    monkeypatch.setattr(latency, "plan_one_at_a_time", spy)
     figures = latency.run(
-        str(run), queries=4, single=3, baseline_single=2, n_samples=600,
+        str(tiny_run), queries=4, single=3, baseline_single=2, n_samples=600,
         cache_dir=str(tmp_path / "cache"), ompl_time_limit=0.05,
     )  # fmt: skip
     out = capsys.readouterr().out
     rows = [f"learned, {p}, {r}" for p in ("paper", "evaluation") for r in ("fast", "env")]
     rows += ["prm", "reference", "ompl rrt_connect", "ompl prm_star", "ompl bit_star"]
     for name in rows:
-        assert f"| {name} |" in out and figures[name]["median_ms"] > 0
+        assert f"| {name} |" in out and np.isfinite(figures[name]["median_ms"])
+    looped = [name for name in figures if name in rows and not name.startswith("ompl")]
+    assert len(looped) == len(measured) == 6
+    for name, times in zip(looped, measured, strict=True):
+        assert len(times) == (2 if name.endswith(", env") or name == "reference" else 3), name
+        assert figures[name]["median_ms"] == pytest.approx(np.median(times))
+        assert figures[name]["p95_ms"] == pytest.approx(np.percentile(times, 95))
+        assert f"| {np.median(times):.2f} | {np.percentile(times, 95):.2f} | {len(times)} |" in out
     assert figures["prm"]["success"] == 1.0 and figures["ompl rrt_connect"]["batched_ms"] is None
     assert figures["checker_us"]["compiled (numba)"] > 0
     assert "validate a reference path at 0.01 rad, certified" in out

@@ -45,11 +45,11 @@ def test_each_query_plans_in_its_own_layout(scene, queries):
         if res.success[i]:
             np.testing.assert_allclose(res.paths[i], own.paths[0], atol=1e-6)
             assert validate_paths(fixed, [res.paths[i]], 0.01)[0]
-    # the same queries in the nominal layout: other answers (the layouts matter)
-    nominal_ok = [bool(scene.is_valid(q)) for q in queries.start]
-    if all(nominal_ok):
-        nominal = straight(scene).plan(queries.start, queries.goal)
-        assert nominal.success.tolist() != res.success.tolist()
+    # the queries also valid in the nominal layout, planned there: other answers (the layouts matter)
+    ok = (scene.is_valid(queries.start) & scene.is_valid(queries.goal)).numpy()
+    assert ok.sum() >= len(ok) // 2
+    nominal = straight(scene).plan(queries.start[ok], queries.goal[ok])
+    assert nominal.success.tolist() != res.success[ok].tolist()
 
 
 def test_bad_layouts_are_errors_and_outside_is_flagged(scene, queries):

@@ -166,11 +166,18 @@ def test_segment_valid_matches_dense_sampling(dual_arm):
 
 
 def test_segment_valid_chunks_long_batches():
-    scene = load_scene("dual_arm", chunk_size=256)
+    """The torch checker split into chunks of 256 points answers as the one-chunk torch
+    checker and the compiled one (on a CPU a scene checks segments with the compiled kernel,
+    so both torch scenes are asked for explicitly)."""
+    scene = load_scene("dual_arm", chunk_size=256, compiled=False)
     g = torch.Generator().manual_seed(4)
     q0, q1 = scene.sample_uniform(200, g), scene.sample_uniform(200, g)
-    big = load_scene("dual_arm")
-    assert torch.equal(scene.segment_valid(q0, q1, 0.05), big.segment_valid(q0, q1, 0.05))
+    big = load_scene("dual_arm", chunk_size=10**9, compiled=False)
+    assert not scene.use_compiled and not big.use_compiled
+    chunked = scene.segment_valid(q0, q1, 0.05)
+    assert torch.equal(chunked, big.segment_valid(q0, q1, 0.05))
+    assert torch.equal(chunked, load_scene("dual_arm").segment_valid(q0, q1, 0.05))
+    assert 0 < chunked.float().mean() < 1
 
 
 def test_unbatched_inputs(dual_arm):
