@@ -333,7 +333,7 @@ def test_command_line_error_lists_the_algorithms():
     proc = subprocess.run(
         [sys.executable, "-m", "mammrl.train", "algo=ppo"], capture_output=True, text=True, timeout=120
     )
-    assert proc.returncode != 0
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ") and len(proc.stderr.splitlines()) == 1
     assert "Could not find 'algo/ppo'" in proc.stderr
     for name in ("sac", "sac_no_entropy", "td3"):
         assert name in proc.stderr
