@@ -22,6 +22,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from mammrl.errors import UserError
+
 __all__ = [
     "COMMANDS",
     "EXIT_FAILED",
@@ -52,17 +54,16 @@ def user_errors() -> tuple[type[Exception], ...]:
 
     The project raises these, with a message naming the file, field or value, for what a user
     gave it: ``ValueError`` (a wrong shape, NaN, a configuration outside the limits or in
-    collision, a bad query or JSON file; ``SceneError`` is one), ``TypeError`` (non-numeric
-    input), ``CheckpointError`` (a missing, corrupted or mismatched run) and the ``OSError``
-    kinds that mean a path the user named is wrong. Everything else (a ``RuntimeError`` from
-    torch, a ``KeyError``, ...) is a bug and keeps its traceback.
+    collision, a bad query or JSON file), its subclass :class:`~mammrl.errors.UserError` (the
+    base of the project's own kinds: ``SceneError``, ``ConfigError``, ``CheckpointError`` for a
+    missing, corrupted or mismatched run, ...), ``TypeError`` (non-numeric input) and the
+    ``OSError`` kinds that mean a path the user named is wrong. Everything else (a
+    ``RuntimeError`` from torch, a ``KeyError``, ...) is a bug and keeps its traceback.
     """
-    from mammrl.agents.checkpoint import CheckpointError  # lazily: torch is not needed to parse argv
-
-    return (*_PLAIN_USER_ERRORS, CheckpointError)
+    return (*_PLAIN_USER_ERRORS, UserError)
 
 
-# the user errors of :func:`user_errors` that need no import of the project's modules
+# the user errors of :func:`user_errors` besides the project's own (:class:`UserError`)
 _PLAIN_USER_ERRORS = (
     ValueError,
     TypeError,
@@ -74,12 +75,9 @@ _PLAIN_USER_ERRORS = (
 
 
 def _is_user_error(e: Exception) -> bool:
-    """``isinstance(e, user_errors())`` without importing torch for a command refused before it
-    loaded anything: a ``CheckpointError`` can only come from its module once it is loaded."""
-    if isinstance(e, _PLAIN_USER_ERRORS):
-        return True
-    checkpoint = sys.modules.get("mammrl.agents.checkpoint")
-    return checkpoint is not None and isinstance(e, checkpoint.CheckpointError)
+    """``isinstance(e, user_errors())``: the project's user errors derive from
+    :class:`UserError`, which imports nothing, so no torch is loaded to recognise one."""
+    return isinstance(e, user_errors())
 
 
 def error_status(e: Exception, run_dir: Path | None = None) -> int:

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mammrl.errors import UserError
 from mammrl.scene import Scene
 
 __all__ = [
@@ -56,7 +57,7 @@ _SAME = 1e-9  # rad: consecutive waypoints closer than this are one waypoint
 _SAME_TIME = 1e-9  # s: a grid sample this close to a waypoint's instant gives way to it
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(UserError):
     """A path that cannot be timed (the message says why)."""
 
 

@@ -22,6 +22,7 @@ from torchrl.data import Bounded
 
 from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
 from mammrl.envs import EnvConfig
+from mammrl.errors import UserError
 from mammrl.scene import Scene, SceneSpec, load_scene, parse_scene_spec
 from mammrl.validation import check_device
 
@@ -44,7 +45,7 @@ FORMAT, VERSION = "mammrl-checkpoint", 1
 _REQUIRED = ("format", "version", "config", "algorithm", "counters")
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(UserError):
     """A checkpoint file is missing, corrupted, or does not match what it is loaded into."""
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from mammrl.errors import UserError
 from mammrl.scene.spec import LAYOUT_PARAMS, SceneSpec
 
 __all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
@@ -28,7 +29,7 @@ __all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
 _TOLERANCE = 1e-6
 
 
-class LayoutError(ValueError):
+class LayoutError(UserError):
     """A layout is malformed (shape, NaN, a size <= 0) or outside the scene's declared ranges."""
 
 

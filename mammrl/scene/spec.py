@@ -26,6 +26,7 @@ import numpy as np
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
+from mammrl.errors import UserError
 from mammrl.paths import conf_dir
 
 __all__ = [
@@ -47,7 +48,7 @@ __all__ = [
 BASE_FRAME = "base"
 
 
-class SceneError(ValueError):
+class SceneError(UserError):
     """A scene file or scene name is invalid; the message names the file and the field."""
 
 

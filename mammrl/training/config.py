@@ -17,12 +17,13 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from mammrl.errors import UserError
 from mammrl.validation import check_device
 
 __all__ = ["ConfigError", "LIMITS", "check_config"]
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A training config has an unknown key or a value out of range; the message names the key."""
 
 

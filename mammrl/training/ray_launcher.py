@@ -40,6 +40,8 @@ from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, open_dict
 
+from mammrl.errors import UserError
+
 __all__ = ["PLUGIN_MODULE", "RayLauncher", "RayLauncherError", "RegisterRayLauncher"]
 
 log = logging.getLogger(__name__)
@@ -50,7 +52,7 @@ PLUGIN_MODULE = "hydra_plugins.mammrl_ray_launcher"
 FORWARDED_ENV = ("WANDB_", "MAMMRL_", "MUJOCO_GL")
 
 
-class RayLauncherError(ValueError):
+class RayLauncherError(UserError):
     """A bad ``hydra.launcher`` value, raised when Hydra creates the launcher: before the sweep
     writes anything (Hydra reports it as a failed instantiation: ``error:``, status 2)."""
 
