@@ -47,8 +47,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from mammrl.envs import QuerySet
     from mammrl.planners import PolicyPlanner
+    from mammrl.problem import QuerySet
 
     p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
     p.add_argument("run", help="a training run directory or a checkpoint file")

@@ -26,10 +26,10 @@ import torch
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import median_time, print_table
-from mammrl.envs import make_query_set
 from mammrl.evaluation.core import evaluate_planners, plan_one_at_a_time
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference, validate_paths
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.problem import make_query_set
 
 EVALUATION = {"attempts": 8, "final_approach": True, "exact_moves": True}
 

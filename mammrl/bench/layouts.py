@@ -18,7 +18,7 @@ import torch
 
 from mammrl.bench.common import check_counts, median_time, print_table
 from mammrl.envs import EnvConfig
-from mammrl.envs.sampling import sample_queries
+from mammrl.problem.sampling import sample_queries
 from mammrl.scene import load_scene
 
 __all__ = ["run"]

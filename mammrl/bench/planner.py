@@ -23,10 +23,11 @@ import torch
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import print_table
-from mammrl.envs import EnvConfig, make_query_set
+from mammrl.envs import EnvConfig
 from mammrl.evaluation.core import evaluate_planners
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.problem import make_query_set
 
 #: Each variant is the one above it with these options changed.
 STEPS: list[tuple[str, dict]] = [

@@ -14,8 +14,9 @@ import time
 import torch
 
 from mammrl.bench.common import print_table
-from mammrl.envs import EnvConfig, make_query_set
+from mammrl.envs import EnvConfig
 from mammrl.planners import make_prm
+from mammrl.problem import make_query_set
 from mammrl.scene import load_scene
 
 BUILD_TARGET_S, QUERY_TARGET_S = 60.0, 0.050

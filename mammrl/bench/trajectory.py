@@ -19,10 +19,11 @@ import numpy as np
 import torch
 
 from mammrl.bench.common import print_table
-from mammrl.envs import EnvConfig, make_query_set
+from mammrl.envs import EnvConfig
 from mammrl.evaluation.core import evaluate_planners
 from mammrl.planners import PolicyPlanner, make_prm, make_reference
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.problem import make_query_set
 from mammrl.scene import load_scene
 from mammrl.trajectory import METHODS, TrajectoryError, check_trajectory, retime
 

@@ -3,8 +3,8 @@
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.factory import make_env
 from mammrl.envs.mammdp import MAMEnv, goal_reached, goal_reward
-from mammrl.envs.queries import QuerySet, check_queries, make_query_set
-from mammrl.envs.sampling import Stream, stream_generator
+from mammrl.problem.queries import QuerySet, check_queries, make_query_set
+from mammrl.problem.sampling import Stream, stream_generator
 
 __all__ = [
     "EnvConfig",

@@ -22,7 +22,7 @@ from torchrl.envs import DMControlWrapper
 
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.mammdp import goal_reached, goal_reward
-from mammrl.envs.queries import check_queries
+from mammrl.problem.queries import check_queries
 from mammrl.scene import Scene
 from mammrl.scene.mjcf import build_mjcf, qpos_addresses
 from mammrl.validation import as_batch

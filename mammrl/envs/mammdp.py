@@ -35,8 +35,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from mammrl.envs.config import EnvConfig
-from mammrl.envs.queries import check_queries
-from mammrl.envs.sampling import Stream, keyed_normal, sample_queries, stream_generator
+from mammrl.problem.queries import check_queries
+from mammrl.problem.sampling import Stream, keyed_normal, sample_queries, stream_generator
 from mammrl.scene import Scene
 
 __all__ = ["MAMEnv", "goal_reached", "goal_reward"]
@@ -134,7 +134,7 @@ class MAMEnv(EnvBase):
         scene with randomised obstacles to the layouts ``obstacles``, (K, 9) for all or
         (N, K, 9) (None: the scene's nominal layout). ``noise_keys`` (N,) uint64: each
         episode's transition noise at its step t is draw 2 t of its own stream
-        (:func:`~mammrl.envs.sampling.keyed_normal`), whatever the other episodes are; None
+        (:func:`~mammrl.problem.sampling.keyed_normal`), whatever the other episodes are; None
         (the default) draws from the environment's generator. A later reset drops the keys.
 
         Raises ``ValueError`` for a wrong shape, a start or goal outside the limits or in

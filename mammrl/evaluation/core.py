@@ -23,10 +23,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mammrl.envs import QuerySet
 from mammrl.planners import PlanResult, path_costs, validate_paths
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.metrics import roughness
+from mammrl.problem import QuerySet
 from mammrl.scene import Scene
 from mammrl.trajectory import TrajectoryError, retime
 

@@ -22,12 +22,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import torch
 
-from mammrl.envs import check_queries
 from mammrl.planners.result import PlanResult, path_costs
+from mammrl.problem.queries import check_plan_inputs
 from mammrl.scene import Scene
-from mammrl.validation import as_batch
 
 __all__ = ["OMPL_PLANNERS", "OMPLParams", "OMPLPlanner"]
 
@@ -128,9 +126,8 @@ class OMPLPlanner:
     def plan(self, start: Any, goal: Any) -> PlanResult:
         """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each."""
         t0 = time.perf_counter()
-        check_queries(self.scene, start, goal, 0.0, source="plan")
-        s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
-        g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+        checked = check_plan_inputs(self.scene, start, goal, layouts=False)
+        s64, g64 = checked.start64, checked.goal64
         paths: list[np.ndarray | None] = []
         reason: list[str] = []
         for a, b in zip(s64, g64, strict=True):

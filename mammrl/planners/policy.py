@@ -28,7 +28,7 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
   rather than at its ``substeps`` points, so a move that clips an obstacle between two
   points is refused during the rollout (the robot stays) instead of failing validation.
 
-Every query draws from its own random stream (:func:`~mammrl.envs.sampling.query_keys`:
+Every query draws from its own random stream (:func:`~mammrl.problem.sampling.query_keys`:
 the seed and the query's own start, goal and layout), one sub-stream per attempt, for the
 transition noise and for the samples, and the network computes every row in blocks of a
 fixed size (``ROW_BLOCK``), so that its numbers do not depend on how many rows it is given:
@@ -60,13 +60,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
 from mammrl.agents.checkpoint import restore_actor
-from mammrl.envs import EnvConfig, MAMEnv, check_queries, goal_reached
-from mammrl.envs.sampling import keyed_normal, query_keys, row_keys
+from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
+from mammrl.problem.queries import check_plan_inputs
+from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
-from mammrl.validation import as_batch
 
 __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
@@ -233,7 +233,7 @@ class PolicyPlanner:
         """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached.
         ``sample``: sample while stuck (or always, by ``sampling``); else the mean throughout.
         ``keys`` (n,): each row's own random stream (noise: draw 2 t, samples: 2 t + 1); None:
-        each query's first (:func:`~mammrl.envs.sampling.query_keys`)."""
+        each query's first (:func:`~mammrl.problem.sampling.query_keys`)."""
         n = s.shape[0]
         if keys is None:
             own = None if lay is None else lay.cpu().numpy()
@@ -444,11 +444,9 @@ class PolicyPlanner:
         A goal within eta * alpha of its start is solved by the straight segment.
         """
         t0 = time.perf_counter()
-        lay, outside = self._layouts(obstacles, allow_outside, start)
-        s, g = check_queries(self.scene, start, goal, 0.0, source="plan", obstacles=lay)
-        # the path's end points are exactly the caller's start and goal, in float64
-        s64 = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
-        g64 = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+        checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
+        s, g, s64, g64 = checked.start, checked.goal, checked.start64, checked.goal64
+        lay, outside = checked.obstacles, checked.outside
         candidates, known = self._candidates(s, g, s64, g64, lay)
         paths, reason = self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
         if outside is not None and outside.any():
@@ -468,23 +466,6 @@ class PolicyPlanner:
             own = self._fixed[lay[i]]
             if paths[i] is not None and not validate_paths(own, [paths[i]], self.validate_step)[0]:
                 paths[i], reason[i] = None, f"path failed validation at spacing {self.validate_step} rad"
-
-    def _layouts(
-        self, obstacles: Any, allow_outside: bool, start: Any
-    ) -> tuple[torch.Tensor | None, np.ndarray | None]:
-        """The queries' layouts as a (B, K, 9) float64 tensor and the rows outside
-        the distribution; (None, None) on a scene without randomised obstacles."""
-        space = self.scene.layouts
-        if space is None:
-            if obstacles is not None:
-                raise ValueError(
-                    f"plan: scene {self.scene.name!r} has no randomised obstacles: it takes no layout"
-                )
-            return None, None
-        batch = as_batch(start, self.scene.dof, name="start")[0].shape[0]
-        given = space.nominal if obstacles is None else obstacles
-        lay, outside = space.check(given, allow_outside, "plan: obstacles", batch)
-        return lay.to(device=self.scene.device), outside  # float64: validation in the caller's numbers
 
     def _candidates(
         self,

@@ -35,11 +35,10 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from mammrl.envs import check_queries
-from mammrl.envs.sampling import Stream, sample_valid, stream_generator
 from mammrl.planners.result import PlanResult, path_costs
+from mammrl.problem.queries import check_plan_inputs
+from mammrl.problem.sampling import Stream, sample_valid, stream_generator
 from mammrl.scene import Scene
-from mammrl.validation import as_batch
 
 __all__ = ["DEFAULT_CACHE_DIR", "PRMParams", "PRMPlanner", "Roadmap"]
 
@@ -179,9 +178,8 @@ class PRMPlanner:
     def plan(self, start: Any, goal: Any) -> PlanResult:
         """Plan B queries; the same result type as :class:`PolicyPlanner`. A start or goal
         outside the limits or in collision is a ``ValueError``."""
-        check_queries(self.scene, start, goal, 0.0, source="plan")
-        s = as_batch(start, self.scene.dof, name="start", dtype=torch.float64)[0].numpy()
-        g = as_batch(goal, self.scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+        checked = check_plan_inputs(self.scene, start, goal, layouts=False)
+        s, g = checked.start64, checked.goal64
         rm = self.roadmap
         if self.params.lazy:
             return self._plan_lazy(s, g)

@@ -21,9 +21,9 @@ from tensordict import TensorDict
 
 from mammrl.agents import HindsightReplay
 from mammrl.envs import EnvConfig, goal_reached, goal_reward
-from mammrl.envs.sampling import Stream, sample_queries, stream_generator
 from mammrl.planners import PRMPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
+from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 
 __all__ = ["add_demonstrations", "demonstration_episodes", "path_moves"]

@@ -38,10 +38,10 @@ from mammrl.agents.checkpoint import (
     save_checkpoint,
     transfer_weights,
 )
-from mammrl.envs import EnvConfig, MAMEnv, QuerySet, make_query_set
-from mammrl.envs.sampling import Stream, stream_generator
+from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.problem import QuerySet, Stream, make_query_set, stream_generator
 from mammrl.runtime import tune_malloc
 from mammrl.scene import Scene
 from mammrl.training.config import LIMITS, SECTIONS, ConfigError, check_config

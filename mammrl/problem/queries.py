@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from mammrl.envs.sampling import Stream, sample_queries, stream_generator
+from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 from mammrl.validation import as_batch
 
-__all__ = ["QuerySet", "check_queries", "make_query_set"]
+__all__ = ["PlanInputs", "QuerySet", "check_plan_inputs", "check_queries", "make_query_set"]
 
 
 def _rows(mask: torch.Tensor) -> list[int]:
@@ -76,6 +76,54 @@ def check_queries(
                 "(already solved at reset)"
             )
     return s, g
+
+
+@dataclass(frozen=True)
+class PlanInputs:
+    """A planner's checked queries: what :func:`check_plan_inputs` returns."""
+
+    start: torch.Tensor  #: (B, dof) in the scene's dtype and device, checked
+    goal: torch.Tensor  #: (B, dof) in the scene's dtype and device, checked
+    start64: np.ndarray  #: (B, dof) float64: the caller's own numbers, where a path starts
+    goal64: np.ndarray  #: (B, dof) float64: the caller's own numbers, where a path ends
+    obstacles: torch.Tensor | None = None  #: (B, K, 9) float64 layouts; None without randomised obstacles
+    outside: np.ndarray | None = None  #: bool (B,): layouts outside the distribution; None as above
+
+
+def check_plan_inputs(
+    scene: Scene,
+    start: Any,
+    goal: Any,
+    obstacles: Any = None,
+    allow_outside: bool = False,
+    *,
+    layouts: bool = True,
+) -> PlanInputs:
+    """The one input check of every planner's ``plan``: start and goal (B, dof) or (dof,),
+    and on a scene with randomised obstacles each query's layout (``obstacles`` (K, 9) for all
+    or (B, K, 9); None: the nominal layout), checked by the scene's layout space and
+    ``allow_outside`` (:meth:`~mammrl.scene.layouts.LayoutSpace.check`); then every start and
+    goal by :func:`check_queries` in its own layout.
+
+    ``layouts=False``: a planner of one fixed workcell (PRM, OMPL): the queries are checked in
+    the scene as it is and take no layout. Raises ``ValueError`` (or ``TypeError`` for
+    non-numeric input) naming what is wrong, before anything is planned.
+    """
+    lay = outside = None
+    space = scene.layouts if layouts else None
+    if space is None:
+        if obstacles is not None:
+            raise ValueError(f"plan: scene {scene.name!r} has no randomised obstacles: it takes no layout")
+    else:
+        batch = as_batch(start, scene.dof, name="start")[0].shape[0]
+        given = space.nominal if obstacles is None else obstacles
+        lay, outside = space.check(given, allow_outside, "plan: obstacles", batch)
+        lay = lay.to(device=scene.device)  # float64: validation in the caller's numbers
+    s, g = check_queries(scene, start, goal, 0.0, source="plan", obstacles=lay)
+    # the path's end points are exactly the caller's start and goal, in float64
+    s64 = as_batch(start, scene.dof, name="start", dtype=torch.float64)[0].numpy()
+    g64 = as_batch(goal, scene.dof, name="goal", dtype=torch.float64)[0].numpy()
+    return PlanInputs(s, g, s64, g64, lay, outside)
 
 
 @dataclass
