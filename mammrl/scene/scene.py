@@ -308,8 +308,16 @@ class Scene:
     # ------------------------------------------------------------------ public API
 
     def to(self, device: torch.device | str) -> Scene:
-        """The same scene with its tensors on ``device``."""
-        return Scene(self.spec, device, self.dtype)
+        """The same scene with its tensors on ``device``, and its options as
+        :meth:`with_obstacles` keeps them: on a device of the same kind (CPU to CPU, GPU to
+        GPU) its ``chunk_size`` and compiled checker stay as they are. On the other kind the
+        chunk size is that kind's default (it is tuned per kind: cache-sized on a CPU, large on
+        a GPU), and the compiled checker, which runs on the CPU only, is off on a GPU and on by
+        default on a CPU."""
+        dev = torch.device(device)
+        if dev.type == self.device.type:
+            return Scene(self.spec, dev, self.dtype, self.chunk_size, self.use_compiled)
+        return Scene(self.spec, dev, self.dtype, None, None if dev.type == "cpu" else False)
 
     # ------------------------------------------------------------------ layouts
 

@@ -418,3 +418,31 @@ def test_static_collision_error_names_exactly_the_touching_pairs(post, expected)
         load_scene(parse_scene_spec(spec, "post"))
     named = re.search(r"static boxes (\[.*\]) intersect", str(e.value)).group(1)
     assert sorted(eval(named)) == expected  # noqa: S307 (the message's own list literal)
+
+
+def test_to_keeps_the_options_as_with_obstacles_does():
+    """``to`` on a device of the same kind keeps chunk_size and the compiled checker (as
+    ``with_obstacles`` does) and gives the same answers; on a GPU the compiled checker, CPU-only,
+    is off and the chunk size is the GPU's default, and back on a CPU it is on again."""
+    scene = load_scene("dual_arm_layouts", chunk_size=1000, compiled=False, dtype=torch.float64)
+    fixed = scene.with_obstacles(scene.sample_layouts(1, seed=0)[0])
+    for moved in (scene.to("cpu"), fixed.to(torch.device("cpu"))):
+        assert (moved.chunk_size, moved.use_compiled, moved.dtype) == (1000, False, torch.float64)
+        assert (moved.chunk_size, moved.use_compiled) == (fixed.chunk_size, fixed.use_compiled)
+    plain = load_scene("dual_arm")
+    assert plain.to("cpu").use_compiled and plain.to("cpu").chunk_size == plain.chunk_size == 8192
+    g = torch.Generator().manual_seed(3)
+    q0, q1 = fixed.sample_uniform(200, g), fixed.sample_uniform(200, g)
+    moved = fixed.to("cpu")
+    assert torch.equal(moved.is_valid(q0), fixed.is_valid(q0))
+    assert torch.equal(moved.segment_valid(q0, q1, 0.05), fixed.segment_valid(q0, q1, 0.05))
+    if torch.cuda.is_available():
+        gpu = plain.to("cuda")
+        assert gpu.device.type == "cuda" and not gpu.use_compiled and gpu.chunk_size == 262144
+        assert gpu.to("cuda").chunk_size == 262144 and not gpu.to("cuda").use_compiled
+        back = gpu.to("cpu")
+        assert back.use_compiled and back.chunk_size == 8192
+        assert torch.equal(
+            gpu.segment_valid(q0.float().cuda(), q1.float().cuda(), 0.05).cpu(),
+            plain.segment_valid(q0.float(), q1.float(), 0.05),
+        )
