@@ -45,7 +45,12 @@ class SACConfig:
 
 class NoEntropySACLoss(SACLoss):
     """SACLoss with beta = 0 exactly: alpha is a constant zero, so no loss has an entropy
-    term (TorchRL's ``alpha_init=0`` would fail on log(0)) and the alpha loss is zero."""
+    term and the alpha loss is zero.
+
+    It overrides ``_alpha`` and ``_alpha_loss`` because TorchRL 0.15's public arguments
+    cannot give an exact zero: alpha is ``exp(log(alpha_init))`` (``alpha_init=0`` fails on
+    log(0), ``min_alpha``/``max_alpha`` only clamp to a positive bound), and the alpha loss
+    ``-log_alpha * (log_prob + target_entropy)`` always runs (``target_entropy=None`` fails)."""
 
     @property
     def _alpha(self):
