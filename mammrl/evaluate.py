@@ -78,11 +78,12 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     is checked first (:func:`check_inputs`): bad input writes nothing."""
     runs = check_inputs(cfg)  # before the imports below, and anything planned or written
     from mammrl.agents.checkpoint import given_planner_options
-    from mammrl.envs import EnvConfig, QuerySet, make_query_set
+    from mammrl.envs import EnvConfig
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
     from mammrl.planners import PolicyPlanner, make_ompl, make_prm, make_reference
     from mammrl.planners.layouts import LayoutScenes, PerLayoutPlanner
+    from mammrl.problem import QuerySet, make_query_set
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene, load_scene_spec, parse_scene_spec
 
@@ -191,9 +192,10 @@ def _layout_outputs(
 ) -> dict[str, Path]:
     """A layout sweep's table and figure; each fixed-layout run is also timed on its own scene
     (as many queries, batched): the planning time a layout-conditioned policy compares with."""
-    from mammrl.envs import EnvConfig, make_query_set
+    from mammrl.envs import EnvConfig
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.layouts import layout_figure, layout_table
+    from mammrl.problem import make_query_set
 
     extra = {}
     for name, planner in fixed.items():

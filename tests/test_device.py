@@ -7,8 +7,8 @@ import torch
 
 from mammrl.agents import HERConfig, HindsightReplay
 from mammrl.envs import Stream, make_env, make_query_set, stream_generator
-from mammrl.envs.sampling import sample_queries
 from mammrl.planners import PRMPlanner
+from mammrl.problem.sampling import sample_queries
 from mammrl.scene import load_scene
 from tests.conftest import SCENES
 

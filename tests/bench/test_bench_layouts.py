@@ -10,7 +10,7 @@ import torch
 from mammrl.bench import layouts
 from mammrl.bench import main as bench_main
 from mammrl.envs import EnvConfig
-from mammrl.envs.sampling import sample_queries
+from mammrl.problem.sampling import sample_queries
 from mammrl.scene import load_scene
 
 LAYOUTS, CONFIGS, QUERIES, BATCH, SEED = 4, 20, 4, 32, 0

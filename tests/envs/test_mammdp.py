@@ -269,7 +269,7 @@ def test_bad_make_env_arguments(kwargs, message):
 def test_noise_keys_give_each_episode_its_own_stream():
     """reset_to(noise_keys=...): episode i's noise at its step t is draw 2 t of key i's stream
     (checked by hand), the same whatever the other episodes' keys are; a reset drops them."""
-    from mammrl.envs.sampling import keyed_normal
+    from mammrl.problem.sampling import keyed_normal
 
     std, alpha = 0.01, 0.3813
     start = torch.cat([q([-0.5, -1.2, 1.2]), q([-0.6, -1.2, 1.2]), q([-0.7, -1.2, 1.2])])
@@ -302,7 +302,7 @@ def test_keyed_normal_draws_are_standard_normal_and_independent_of_the_batch():
     others; over many keys and counters they are standard normal and uncorrelated."""
     from scipy import stats
 
-    from mammrl.envs.sampling import keyed_normal, query_keys, row_keys
+    from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 
     keys = row_keys(np.full(4000, 123, dtype=np.uint64), np.arange(4000))
     draws = keyed_normal(keys, 5, 6)

@@ -8,9 +8,9 @@ import pytest
 import torch
 
 from mammrl.envs import Stream, stream_generator
-from mammrl.envs.sampling import sample_valid
 from mammrl.planners import PlanResult, validate_paths
 from mammrl.planners.prm import PRMPlanner
+from mammrl.problem.sampling import sample_valid
 from mammrl.scene import load_scene
 
 HOME = [0.0, -math.pi / 2, math.pi / 2]
