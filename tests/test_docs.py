@@ -1,5 +1,7 @@
 """The docs cannot rot: the site builds with --strict, and every command and code block of
-the quickstart and the tutorials runs, in order, with tiny settings appended."""
+the quickstart and the tutorials runs, in order, with tiny settings appended. Each command
+runs in its own process, forked from a server that imported torch, torchrl and mammrl once
+(tests/forkserver.py): the imports would otherwise be most of each command's time."""
 
 import json
 import os
@@ -71,6 +73,52 @@ def tiny(cmd: list[str], cwd: Path) -> list[str]:
     return [sys.executable, *cmd[1:]]
 
 
+class ForkServer:
+    """Runs ``python *argv`` commands as forks of one process started with ``env``."""
+
+    def __init__(self, env: dict[str, str], logs: Path):
+        self.logs = logs
+        self.count = 0
+        self.proc = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "forkserver.py")],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        assert self.proc.stdout.readline() == "ready\n", "the fork server did not start"
+
+    def run(self, argv: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+        """As ``subprocess.run([sys.executable, *argv], cwd=cwd, capture_output=True)``."""
+        self.count += 1
+        out, err = self.logs / f"{self.count}.out", self.logs / f"{self.count}.err"
+        job = {"argv": argv, "cwd": str(cwd), "out": str(out), "err": str(err), "timeout": timeout}
+        self.proc.stdin.write(json.dumps(job) + "\n")
+        self.proc.stdin.flush()
+        rc = int(self.proc.stdout.readline())
+        return subprocess.CompletedProcess(argv, rc, out.read_text(), err.read_text())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+@pytest.fixture(scope="module")
+def servers(tmp_path_factory):
+    """One fork server for the shell lines (MUJOCO_GL=osmesa, as render needs) and one for
+    the python blocks (MUJOCO_GL=disable); MuJoCo reads MUJOCO_GL when it is imported."""
+    logs = tmp_path_factory.mktemp("docs_logs")
+    made = {
+        "bash": ForkServer(_env(), logs / "bash"),
+        "python": ForkServer({**_env(), "MUJOCO_GL": "disable"}, logs / "python"),
+    }
+    for server in made.values():
+        server.logs.mkdir()
+    yield made
+    for server in made.values():
+        server.close()
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
     work = tmp_path_factory.mktemp("docs")
@@ -81,7 +129,7 @@ def workdir(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("page", PAGES)
-def test_tutorial_runs(page, workdir):
+def test_tutorial_runs(page, workdir, servers):
     assert blocks(page), f"{page} has no code blocks"
     for kind, code in blocks(page):
         if kind == "bash":
@@ -89,9 +137,8 @@ def test_tutorial_runs(page, workdir):
                 cmd = shlex.split(line)
                 assert cmd[:2] == ["python", "-m"], f"{page}: unexpected command {line!r}"
                 run = tiny(cmd, workdir)
-                proc = subprocess.run(
-                    run, cwd=workdir, capture_output=True, text=True, env=_env(), timeout=600
-                )
+                assert run[0] == sys.executable
+                proc = servers["bash"].run(run[1:], workdir)
                 if "--cfg" in run:  # composed only: the launcher the line names is the one set up
                     launcher = {
                         "joblib": "JoblibLauncher",
@@ -114,12 +161,5 @@ def test_tutorial_runs(page, workdir):
                 assert proc.returncode == 0, f"{page}: {line}\n{proc.stderr[-3000:]}"
         else:
             code = re.sub(r"n_samples=\d+", "n_samples=300", code)  # a tiny roadmap
-            proc = subprocess.run(
-                [sys.executable, "-c", code],
-                cwd=workdir,
-                capture_output=True,
-                text=True,
-                env={**_env(), "MUJOCO_GL": "disable"},
-                timeout=600,
-            )
+            proc = servers["python"].run(["-c", code], workdir)
             assert proc.returncode == 0, f"{page}: python block failed\n{proc.stderr[-3000:]}"

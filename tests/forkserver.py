@@ -1,0 +1,83 @@
+"""A fork server for tests that run many ``python -m mammrl.X`` commands.
+
+Each command still runs in its own process (a fresh ``fork`` of this one, so no state leaks
+from one command into the next), but torch, torchrl and mammrl are imported once here instead
+of once per command: on a 2-core machine the imports cost about 10 s a command.
+
+Protocol: one JSON object a line on stdin, ``{"argv": [...], "cwd": ..., "out": ..., "err":
+..., "timeout": ...}`` with ``argv`` as after ``python`` (``["-m", module, *args]`` or
+``["-c", code]``); the reply is the command's exit status, one line on stdout.
+"""
+
+import json
+import os
+import runpy
+import signal
+import sys
+import time
+import traceback
+
+PRELOAD = ("torch", "torchrl", "hydra", "mammrl.training.loop", "mammrl.evaluation", "matplotlib")
+
+
+def _exit_status(exc: SystemExit) -> int:
+    """The status ``python`` gives for this SystemExit (None 0, an int itself, else 1)."""
+    if exc.code is None:
+        return 0
+    if isinstance(exc.code, int):
+        return exc.code
+    print(exc.code, file=sys.stderr)
+    return 1
+
+
+def _child(argv: list[str], cwd: str, out: str, err: str) -> None:
+    """Run one command as ``python *argv`` would, then exit the forked process normally."""
+    os.chdir(cwd)
+    sys.path[0] = cwd  # python -m / -c put the working directory first
+    null = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(null, 0)
+    os.dup2(os.open(out, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), 1)
+    os.dup2(os.open(err, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), 2)
+    try:
+        if argv[0] == "-m":
+            sys.argv = [argv[1], *argv[2:]]
+            runpy.run_module(argv[1], run_name="__main__", alter_sys=True)
+        else:
+            sys.argv = ["-c", *argv[2:]]
+            exec(compile(argv[1], "<string>", "exec"), {"__name__": "__main__"})
+        status = 0
+    except SystemExit as exc:
+        status = _exit_status(exc)
+    except BaseException:
+        traceback.print_exc()
+        status = 1
+    sys.exit(status)  # a normal interpreter exit: atexit handlers run, buffers are flushed
+
+
+def main() -> None:
+    for name in PRELOAD:
+        __import__(name)
+    sys.stdout.write("ready\n")
+    sys.stdout.flush()
+    for line in sys.stdin:
+        job = json.loads(line)
+        sys.stdout.flush()
+        pid = os.fork()
+        if pid == 0:
+            _child(job["argv"], job["cwd"], job["out"], job["err"])
+        deadline = time.monotonic() + job.get("timeout", 600)
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                _, status = os.waitpid(pid, 0)
+                break
+            time.sleep(0.02)
+        sys.stdout.write(f"{os.waitstatus_to_exitcode(status)}\n")
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
