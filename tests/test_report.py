@@ -93,7 +93,12 @@ def _evaluation(root, name, attempts, planners):
         _planner(out, planner, *args)
 
 
-def test_report_aggregates_seeds(tmp_path, capsys):
+def test_report_aggregates_seeds(tmp_path, capsys, monkeypatch):
+    import mammrl.report
+
+    # every figure checked below is a point estimate (or a one-seed interval): the intervals'
+    # resample count does not change them, so 100 resamples instead of the module's 1,000
+    monkeypatch.setattr(mammrl.report, "REPS", 100)
     for seed, (s, c) in enumerate([(0.9, 3.0), (0.95, 3.2), (1.0, 3.4)]):
         _job(tmp_path, "sac", seed, s, c)
     _job(tmp_path, "td3", 0, 0.8, 3.5)
