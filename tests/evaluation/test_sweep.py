@@ -60,9 +60,14 @@ def test_jobs_without_hydra_records_group_by_the_config_values_that_vary(tmp_pat
     ]
 
 
-def test_mini_sensitivity_sweep_end_to_end(tmp_path):
+def test_mini_sensitivity_sweep_end_to_end(tmp_path, monkeypatch):
     """sweeps/sweep/sensitivity.yaml cut to 2 x 2 values x 2 seeds, through Hydra's multirun,
-    the evaluation and the report: four groups of two seeds each, none overwriting another."""
+    the evaluation and the report: four groups of two seeds each, none overwriting another.
+    The report's intervals take 100 bootstrap resamples (10,000 by default): only the groups,
+    their jobs and their rows are checked, and the resamples were most of the test's time."""
+    import mammrl.report
+
+    monkeypatch.setattr(mammrl.report, "REPS", 100)
     sweep = tmp_path / "sweep"
     flags = [f for f in FLAGS if not f.startswith("eval.num_queries")] + ["eval.num_queries=4"]
     cmd = [sys.executable, "-m", "mammrl.train", "--config-dir", "sweeps", "--multirun", "+sweep=sensitivity"]
