@@ -6,18 +6,52 @@ of once per command: on a 2-core machine the imports cost about 10 s a command.
 
 Protocol: one JSON object a line on stdin, ``{"argv": [...], "cwd": ..., "out": ..., "err":
 ..., "timeout": ...}`` with ``argv`` as after ``python`` (``["-m", module, *args]`` or
-``["-c", code]``); the reply is the command's exit status, one line on stdout.
+``["-c", code]``); the reply is the command's exit status, one line on stdout. Tests use it
+through ``ForkServer``.
 """
 
 import json
 import os
 import runpy
 import signal
+import subprocess
 import sys
 import time
 import traceback
+from pathlib import Path
 
 PRELOAD = ("torch", "torchrl", "hydra", "mammrl.training.loop", "mammrl.evaluation", "matplotlib")
+
+
+class ForkServer:
+    """Runs ``python *argv`` commands as forks of one process started with ``env``."""
+
+    def __init__(self, env: dict[str, str], logs: Path):
+        self.logs = logs
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.count = 0
+        self.proc = subprocess.Popen(
+            [sys.executable, __file__],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        assert self.proc.stdout.readline() == "ready\n", "the fork server did not start"
+
+    def run(self, argv: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+        """As ``subprocess.run([sys.executable, *argv], cwd=cwd, capture_output=True)``."""
+        self.count += 1
+        out, err = self.logs / f"{self.count}.out", self.logs / f"{self.count}.err"
+        job = {"argv": argv, "cwd": str(cwd), "out": str(out), "err": str(err), "timeout": timeout}
+        self.proc.stdin.write(json.dumps(job) + "\n")
+        self.proc.stdin.flush()
+        rc = int(self.proc.stdout.readline())
+        return subprocess.CompletedProcess(argv, rc, out.read_text(), err.read_text())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
 
 
 def _exit_status(exc: SystemExit) -> int:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.forkserver import ForkServer
 from tests.training.test_train import TINY
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,36 +74,6 @@ def tiny(cmd: list[str], cwd: Path) -> list[str]:
     return [sys.executable, *cmd[1:]]
 
 
-class ForkServer:
-    """Runs ``python *argv`` commands as forks of one process started with ``env``."""
-
-    def __init__(self, env: dict[str, str], logs: Path):
-        self.logs = logs
-        self.count = 0
-        self.proc = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests" / "forkserver.py")],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-            env=env,
-        )
-        assert self.proc.stdout.readline() == "ready\n", "the fork server did not start"
-
-    def run(self, argv: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
-        """As ``subprocess.run([sys.executable, *argv], cwd=cwd, capture_output=True)``."""
-        self.count += 1
-        out, err = self.logs / f"{self.count}.out", self.logs / f"{self.count}.err"
-        job = {"argv": argv, "cwd": str(cwd), "out": str(out), "err": str(err), "timeout": timeout}
-        self.proc.stdin.write(json.dumps(job) + "\n")
-        self.proc.stdin.flush()
-        rc = int(self.proc.stdout.readline())
-        return subprocess.CompletedProcess(argv, rc, out.read_text(), err.read_text())
-
-    def close(self) -> None:
-        self.proc.stdin.close()
-        self.proc.wait(timeout=60)
-
-
 @pytest.fixture(scope="module")
 def servers(tmp_path_factory):
     """One fork server for the shell lines (MUJOCO_GL=osmesa, as render needs) and one for
@@ -112,8 +83,6 @@ def servers(tmp_path_factory):
         "bash": ForkServer(_env(), logs / "bash"),
         "python": ForkServer({**_env(), "MUJOCO_GL": "disable"}, logs / "python"),
     }
-    for server in made.values():
-        server.logs.mkdir()
     yield made
     for server in made.values():
         server.close()

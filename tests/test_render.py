@@ -1,24 +1,39 @@
-"""Rendering without a GPU (OSMesa): a frame is not blank, a path animates."""
+"""Rendering without a GPU (OSMesa): a frame is not blank, a path animates. Every command runs
+in its own process, forked from one that imported torch and mammrl once (tests/forkserver.py)."""
 
 import json
 import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
+
+from tests.forkserver import ForkServer
 
 HOME = [0.0, -1.5707963, 1.5707963]
 ROOT = Path(__file__).resolve().parent.parent
+SERVER: list[ForkServer] = []  # the module's fork server, while its tests run
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _server(tmp_path_factory):
+    """One fork server for the module's render commands (MuJoCo reads MUJOCO_GL at import)."""
+    env = {**os.environ, "MUJOCO_GL": "osmesa", "OMP_NUM_THREADS": "1"}
+    SERVER.append(ForkServer(env, tmp_path_factory.mktemp("render_logs")))
+    yield
+    SERVER.pop().close()
+
+
+def _run_render(*args) -> subprocess.CompletedProcess:
+    """``python -m mammrl.render ARGS`` in its own process, output captured."""
+    return SERVER[0].run(["-m", "mammrl.render", *args], ROOT, timeout=300)
 
 
 def _render(*args):
-    env = {**os.environ, "MUJOCO_GL": "osmesa", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "mammrl.render", *args], capture_output=True, text=True, env=env, timeout=300
-    )
+    proc = _run_render(*args)
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -56,10 +71,7 @@ def test_path_animation(tmp_path):
 
 
 def _render_fails(*args):
-    env = {**os.environ, "MUJOCO_GL": "osmesa", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "mammrl.render", *args], capture_output=True, text=True, env=env, timeout=300
-    )
+    proc = _run_render(*args)
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     return proc.stderr
