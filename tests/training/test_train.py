@@ -619,11 +619,12 @@ def test_resume_fills_a_key_the_run_predates(run_copy):
 def test_init_from_starts_a_three_arm_run_from_two_arm_weights(tmp_path):
     """init_from: a triple_arm run starts from a dual_arm run's arm-network weights (no
     update yet at 64 frames); its optimisers and counters are its own. resume with it is
-    an error."""
+    an error. Without triple_arm's PRM demonstrations (2,000 PRM plans, most of the time):
+    they fill the replay, which no assertion here reads."""
     arms = ["network.arch=arms", "network.arm_embed=16", "network.attention_heads=2"]
     two, three = tmp_path / "two", tmp_path / "three"
     train(config(*arms, "train.max_frames=128"), two)
-    start = [f"init_from={two}", "train.max_frames=64", "train.utd_ratio=0.001"]
+    start = [f"init_from={two}", "train.max_frames=64", "train.utd_ratio=0.001", "demos.episodes=0"]
     train(config(*arms, "scene=triple_arm", *start), three)
     source, started = (load_checkpoint(r / "checkpoints" / "last.pt") for r in (two, three))
     theirs, own = (s["algorithm"]["loss_module"] for s in (source, started))
