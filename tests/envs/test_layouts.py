@@ -32,10 +32,12 @@ def test_each_episode_draws_its_layout_and_a_query_valid_in_it(env):
 
 def test_a_move_is_refused_exactly_when_its_rows_layout_blocks_it(env):
     """The transition against the MDP's rule, per row in that row's own fixed scene: the move's
-    substep points valid -> q' = q + alpha a, else q stays."""
+    substep points valid -> q' = q + alpha a, else q stays. Each distinct layout's fixed scene
+    is built once (an episode keeps its layout, so most rows repeat one)."""
     td = env.reset()
     gen = torch.Generator().manual_seed(0)
     blocked_any = moved_any = False
+    scenes: dict[tuple[float, ...], object] = {}
     for _ in range(6):
         q, lay = td["observation"].clone(), td["obstacles"].clone()
         action = torch.rand(q.shape, generator=gen) * 2 - 1
@@ -45,7 +47,10 @@ def test_a_move_is_refused_exactly_when_its_rows_layout_blocks_it(env):
         q_hat = q + env.config.alpha * a
         fractions = torch.arange(1, env.config.substeps + 1) / env.config.substeps
         for i in range(16):
-            fixed = env.scene.with_obstacles(lay[i])
+            key = tuple(lay[i].flatten().tolist())
+            if key not in scenes:
+                scenes[key] = env.scene.with_obstacles(lay[i])
+            fixed = scenes[key]
             points = q[i] + fractions[:, None] * (q_hat[i] - q[i])
             ok = bool(fixed.is_valid(points).all())
             expected = q_hat[i] if ok else q[i]
