@@ -203,14 +203,12 @@ def test_the_papers_figures_only_beside_its_scene(setup, tmp_path):
     assert float(rows["sac"]["path_cost"]) == pytest.approx(ev.summary["sac"]["path_cost"])
 
 
-def test_evaluate_command_writes_table_and_figures(tmp_path):
+def test_evaluate_command_writes_table_and_figures(tmp_path, tiny_run):
+    """The session's tiny run (read only: the evaluations write under tmp_path)."""
     from mammrl.evaluate import run_evaluation
     from mammrl.paths import conf_dir
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
 
-    run = tmp_path / "sac"
-    train(config("train.max_frames=256", "eval.every_frames=1000000"), run)
+    run = tiny_run
     with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
         cfg = compose(
             "evaluate",
