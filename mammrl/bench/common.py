@@ -14,12 +14,14 @@ import torch
 __all__ = ["check_counts", "int_list", "machine_line", "median_time", "print_table"]
 
 
-def check_counts(low: int = 1, **counts: int) -> None:
-    """Raise ``ValueError`` naming the first count that is not an integer >= ``low``; each
-    keyword is an option's name with ``_`` for ``-`` (``sizes=...`` is ``--sizes``)."""
+def check_counts(low: int = 1, options: bool = True, **counts: int) -> None:
+    """Raise ``ValueError`` naming the first count that is not an integer >= ``low``: as the
+    command-line option (``sizes=...`` is ``--sizes``, ``_`` for ``-``), or with
+    ``options=False`` as the keyword argument of a benchmark's ``run``."""
     for name, value in counts.items():
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"--{name.replace('_', '-')} {value!r} is invalid; expected an integer >= {low}")
+            given = f"--{name.replace('_', '-')} {value!r}" if options else f"{name}={value!r}"
+            raise ValueError(f"{given} is invalid; expected an integer >= {low}")
 
 
 def int_list(option: str, text: str, low: int = 1) -> tuple[int, ...]:

@@ -60,11 +60,9 @@ def run(
 ) -> dict[str, float]:
     """Print both tables; return the headline figures. Every count must be an integer >= 1
     (``ValueError`` naming it), checked before anything is loaded."""
-    for name, value in dict(
-        layouts=layouts, configs=configs, queries=queries, batch=batch, repeats=repeats
-    ).items():
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name}={value!r} is invalid; expected an integer >= 1")
+    check_counts(
+        options=False, layouts=layouts, configs=configs, queries=queries, batch=batch, repeats=repeats
+    )
     scene, fixed = load_scene(scene_name), load_scene(fixed_name)
     cpu = torch.device("cpu")
     gen = torch.Generator().manual_seed(seed)
