@@ -60,31 +60,22 @@ def user_errors() -> tuple[type[Exception], ...]:
     ``OSError`` kinds that mean a path the user named is wrong. Everything else (a
     ``RuntimeError`` from torch, a ``KeyError``, ...) is a bug and keeps its traceback.
     """
-    return (*_PLAIN_USER_ERRORS, UserError)
-
-
-# the user errors of :func:`user_errors` besides the project's own (:class:`UserError`)
-_PLAIN_USER_ERRORS = (
-    ValueError,
-    TypeError,
-    FileNotFoundError,
-    IsADirectoryError,
-    NotADirectoryError,
-    PermissionError,
-)
-
-
-def _is_user_error(e: Exception) -> bool:
-    """``isinstance(e, user_errors())``: the project's user errors derive from
-    :class:`UserError`, which imports nothing, so no torch is loaded to recognise one."""
-    return isinstance(e, user_errors())
+    return (
+        UserError,
+        ValueError,
+        TypeError,
+        FileNotFoundError,
+        IsADirectoryError,
+        NotADirectoryError,
+        PermissionError,
+    )
 
 
 def error_status(e: Exception, run_dir: Path | None = None) -> int:
     """Report ``e`` as ``error: <message>`` and return status 2 if it is bad input
     (:func:`user_errors`), first removing a Hydra app's ``run_dir`` if Hydra's files are all it
     holds (:func:`remove_if_only_hydra`); re-raise ``e`` otherwise, traceback and all."""
-    if not _is_user_error(e):
+    if not isinstance(e, user_errors()):
         raise e
     if run_dir is not None:
         remove_if_only_hydra(run_dir)
