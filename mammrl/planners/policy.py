@@ -679,11 +679,7 @@ def _blocked(fn, *inputs):
     if not pad or not n:
         return out
     if isinstance(out, torch.distributions.Distribution):
-        if not _plain_tanh_normal(out):
-            raise ValueError(
-                f"PolicyPlanner samples a stochastic actor's own TanhNormal on [-1, 1]; its actor "
-                f"gives {type(out).__name__}: set action_noise to sample a fixed noise instead"
-            )
+        _check_tanh_normal(out)
         return TanhNormal(out.loc[:n], out.scale[:n])
     if isinstance(out, tuple):
         return tuple(x[:n] for x in out)
@@ -692,21 +688,20 @@ def _blocked(fn, *inputs):
 
 def _tanh_sample(dist: Any, eps: torch.Tensor) -> torch.Tensor:
     """A TanhNormal's rsample from the standard normal draws ``eps``: tanh(loc + eps * scale)."""
-    if not _plain_tanh_normal(dist):
-        raise ValueError(
-            f"PolicyPlanner samples a stochastic actor's own TanhNormal on [-1, 1]; its actor "
-            f"gives {type(dist).__name__}: set action_noise to sample a fixed noise instead"
-        )
+    _check_tanh_normal(dist)
     lim = 1.0 - torch.finfo(dist.loc.dtype).resolution
     return (dist.loc + eps.to(dist.loc.dtype) * dist.scale).tanh().clamp(-lim, lim)
 
 
-def _plain_tanh_normal(dist: Any) -> bool:
-    """Whether ``dist`` is TanhNormal(loc, scale) on [-1, 1] with loc used as given, so that a
-    sample is exactly tanh(loc + eps * scale)."""
-    if not isinstance(dist, TanhNormal) or dist.tanh_loc:
-        return False
-    return not (bool(dist.non_trivial_max) or bool(dist.non_trivial_min))
+def _check_tanh_normal(dist: Any) -> None:
+    """A ``ValueError`` unless ``dist`` is TanhNormal(loc, scale) on [-1, 1] with loc used as
+    given, so that a sample is exactly tanh(loc + eps * scale) from the row's own draws."""
+    plain = isinstance(dist, TanhNormal) and not dist.tanh_loc
+    if not plain or bool(dist.non_trivial_max) or bool(dist.non_trivial_min):
+        raise ValueError(
+            f"PolicyPlanner samples a stochastic actor's own TanhNormal on [-1, 1]; its actor "
+            f"gives {type(dist).__name__}: set action_noise to sample a fixed noise instead"
+        )
 
 
 def _mlp_layers(net: torch.nn.Module):
