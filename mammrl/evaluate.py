@@ -169,7 +169,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
 def _scene_mismatch(name: str, run: Path, trained, wanted) -> str:
     """Why run ``name`` cannot plan on the evaluation's scene: another scene, or the same name
     with other geometry, and then what differs (the first few values, the run's first)."""
-    from mammrl.agents.checkpoint import scene_differences
+    from mammrl.scene import scene_differences
 
     hint = "(transfer=true plans with its weights on this scene, for network.arch=arms)"
     if trained.name != wanted.name:

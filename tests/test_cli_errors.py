@@ -146,8 +146,7 @@ def test_a_run_of_other_geometry_names_what_differs(tmp_path, tiny_run):
 
 
 def test_scene_differences_against_hand_listed_fields():
-    from mammrl.agents.checkpoint import scene_differences
-    from mammrl.scene import load_scene_spec
+    from mammrl.scene import load_scene_spec, scene_differences
 
     a, b = load_scene_spec("dual_arm"), load_scene_spec("dual_arm_4dof")
     assert scene_differences(a, a) == []

@@ -8,6 +8,7 @@ from mammrl.scene.spec import (
     available_scenes,
     load_scene_spec,
     parse_scene_spec,
+    scene_differences,
 )
 
 __all__ = [
@@ -19,4 +20,5 @@ __all__ = [
     "load_scene",
     "load_scene_spec",
     "parse_scene_spec",
+    "scene_differences",
 ]

@@ -13,6 +13,7 @@ itself, so a scene read by name or path equals the one Hydra puts in ``cfg.scene
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -43,6 +44,7 @@ __all__ = [
     "available_scenes",
     "load_scene_spec",
     "parse_scene_spec",
+    "scene_differences",
 ]
 
 BASE_FRAME = "base"
@@ -658,3 +660,48 @@ def load_scene_spec(name_or_path: str | Path) -> SceneSpec:
     except yaml.YAMLError as e:
         raise SceneError(f"scene file {path}: not valid YAML: {e}") from None
     return parse_scene_spec(data, str(path))
+
+
+def _differences(a: Any, b: Any, where: str, out: list[str], labels: tuple[str, str]) -> None:
+    """Append to ``out`` each place where ``a`` and ``b`` (parts of two scene specs) differ,
+    as ``<where>: <a> vs <b>``; fields that are not geometry (``compare=False``) are skipped."""
+    if dataclasses.is_dataclass(a) and type(a) is type(b):
+        for f in dataclasses.fields(a):
+            if f.compare:
+                where_f = f"{where}.{f.name}".lstrip(".")
+                _differences(getattr(a, f.name), getattr(b, f.name), where_f, out, labels)
+    elif isinstance(a, dict) and isinstance(b, dict):
+        for key in [*a, *(k for k in b if k not in a)]:
+            if key not in b or key not in a:
+                out.append(f"{where}[{key!r}]: only in {labels[0] if key in a else labels[1]}")
+            else:
+                _differences(a[key], b[key], f"{where}[{key!r}]", out, labels)
+    elif isinstance(a, tuple) and isinstance(b, tuple) and any(map(dataclasses.is_dataclass, (*a, *b))):
+        if len(a) != len(b):
+            names = [[getattr(x, "name", i) for i, x in enumerate(t)] for t in (a, b)]
+            out.append(f"{where}: {len(a)} {names[0]} vs {len(b)} {names[1]}")
+            return
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            same = hasattr(x, "name") and getattr(x, "name", None) == getattr(y, "name", None)
+            _differences(x, y, f"{where}[{i}]" + (f" ({x.name})" if same else ""), out, labels)
+    elif a != b:
+        out.append(f"{where}: {_short(a)} vs {_short(b)}")
+
+
+def _short(x: Any) -> str:
+    """A spec value in a message: tuples as lists, floats as Python prints them."""
+    if isinstance(x, tuple):
+        return "[" + ", ".join(_short(v) for v in x) + "]"
+    return repr(x)
+
+
+def scene_differences(
+    a: SceneSpec, b: SceneSpec, labels: tuple[str, str] = ("the first", "the second")
+) -> list[str]:
+    """Where two scenes' geometry differs: one ``<field>: <a's> vs <b's>`` per differing value
+    (``obstacles[0] (bar).center: [0.25, 0.18, 0.5] vs [0.25, 0.18, 0.51]``, or ``arm_types['omx4']:
+    only in the second``, ``labels`` naming the two); empty when the specs are equal. The
+    joints' velocity and acceleration limits are not geometry."""
+    out: list[str] = []
+    _differences(a, b, "", out, labels)
+    return out
