@@ -19,11 +19,10 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
 
 import numpy as np
 
-from mammrl.planners import PlanResult, path_costs, validate_paths
+from mammrl.planners import Planner, path_costs, validate_paths
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.metrics import roughness
 from mammrl.problem import QuerySet
@@ -50,10 +49,6 @@ def _execution_time(scene: Scene, path: np.ndarray | None, validate_step: float)
 
 def _mean_over(values: np.ndarray, rows: np.ndarray) -> float:
     return float(np.mean(values[rows])) if rows.any() else float("nan")
-
-
-class Planner(Protocol):
-    def plan(self, start: Any, goal: Any) -> PlanResult: ...
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""Planners: the learned one (a trained actor rolled out) and PRM share one result type.
+"""Planners: the learned one (a trained actor rolled out), PRM, the reference and OMPL keep
+one contract (:class:`Planner`) and share one result type.
 
 The names are loaded on first use (PEP 562), so that importing a classical planner
 (``mammrl.planners.prm``, ``mammrl.planners.ompl``) does not import the learned planner and,
@@ -14,7 +15,7 @@ if TYPE_CHECKING:
     from mammrl.planners.factory import make_ompl, make_prm, make_reference
     from mammrl.planners.policy import PAPER_PROCEDURE, PolicyPlanner
     from mammrl.planners.prm import PRMParams, PRMPlanner
-    from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
+    from mammrl.planners.result import Planner, PlanResult, path_cost, path_costs, validate_paths
 
 #: public name -> the module that defines it
 _HOMES = {
@@ -22,6 +23,7 @@ _HOMES = {
     "PRMParams": "prm",
     "PRMPlanner": "prm",
     "PlanResult": "result",
+    "Planner": "result",
     "PolicyPlanner": "policy",
     "make_ompl": "factory",
     "make_prm": "factory",
@@ -36,6 +38,7 @@ __all__ = [
     "PRMParams",
     "PRMPlanner",
     "PlanResult",
+    "Planner",
     "PolicyPlanner",
     "make_ompl",
     "make_prm",

@@ -29,7 +29,7 @@ from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene, SceneSpec
 from mammrl.validation import as_batch
 
-__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups"]
+__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups", "plan_in_layouts"]
 
 
 def layout_groups(obstacles: Any) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -154,3 +154,22 @@ class PerLayoutPlanner:
         success = np.array([p is not None for p in paths])
         elapsed = time.perf_counter() - t0
         return PlanResult(success, paths, path_costs(paths), elapsed, reason, outside, per_query)
+
+
+def plan_in_layouts(
+    scene: Scene,
+    make: Callable[[Scene], Any],
+    start: Any,
+    goal: Any,
+    obstacles: Any,
+    allow_outside: bool = False,
+) -> PlanResult:
+    """The ``obstacles=`` branch of a planner of one fixed workcell (PRM, the reference,
+    OMPL): on a scene with randomised obstacles each query is planned by ``make(fixed_scene)``
+    in its own layout (:class:`PerLayoutPlanner`); on any other scene a layout is refused
+    with the planners' one message (:func:`~mammrl.problem.queries.check_plan_inputs`)."""
+    if scene.layouts is None:
+        from mammrl.problem.queries import check_plan_inputs
+
+        check_plan_inputs(scene, start, goal, obstacles, allow_outside)  # raises: no layouts here
+    return PerLayoutPlanner(scene, make).plan(start, goal, obstacles, allow_outside)

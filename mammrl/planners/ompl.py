@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
+from mammrl.planners.layouts import plan_in_layouts
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.scene import Scene
@@ -83,6 +84,10 @@ class OMPLPlanner:
         self._base, self._geometric, self._util = _import_ompl()
         self._util.setLogLevel(self._util.LogLevel.LOG_WARN)
 
+    def _on(self, scene: Scene) -> OMPLPlanner:
+        """This planner's parameters on another (fixed) scene."""
+        return OMPLPlanner(scene, **asdict(self.params))
+
     def _seed(self) -> None:
         """Reset OMPL's seed generator, so that the generators a query makes after this (its
         planner's, its samplers', the simplifier's) get the same seeds on every query. OMPL
@@ -123,8 +128,12 @@ class OMPLPlanner:
         setup.setPlanner(planner)
         return setup, space, state, motion
 
-    def plan(self, start: Any, goal: Any) -> PlanResult:
-        """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each."""
+    def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
+        """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each;
+        ``obstacles``: each query's layout, planned in its fixed scene
+        (:func:`~mammrl.planners.layouts.plan_in_layouts`)."""
+        if obstacles is not None or allow_outside:
+            return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, layouts=False)
         s64, g64 = checked.start64, checked.goal64

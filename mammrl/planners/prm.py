@@ -35,6 +35,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from mammrl.planners.layouts import plan_in_layouts
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.problem.sampling import Stream, sample_valid, stream_generator
@@ -175,9 +176,17 @@ class PRMPlanner:
 
     # ------------------------------------------------------------------ queries
 
-    def plan(self, start: Any, goal: Any) -> PlanResult:
+    def _on(self, scene: Scene) -> PRMPlanner:
+        """This planner's parameters on another (fixed) scene."""
+        return PRMPlanner(scene, self.cache_dir, **asdict(self.params))
+
+    def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
         """Plan B queries; the same result type as :class:`PolicyPlanner`. A start or goal
-        outside the limits or in collision is a ``ValueError``."""
+        outside the limits or in collision is a ``ValueError``. ``obstacles`` (a scene with
+        randomised obstacles): each query's layout, a roadmap built per layout
+        (:func:`~mammrl.planners.layouts.plan_in_layouts`); None: the scene as it is."""
+        if obstacles is not None or allow_outside:
+            return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         checked = check_plan_inputs(self.scene, start, goal, layouts=False)
         s, g = checked.start64, checked.goal64
         rm = self.roadmap

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from mammrl.planners.layouts import plan_in_layouts
 from mammrl.planners.prm import PRMParams, PRMPlanner
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
@@ -102,8 +103,13 @@ class ReferencePlanner:
             scene, n_samples=n_samples, k=k, seed=seed, edge_step=edge_step, lazy=lazy, **kw
         )
         self.scene, self.edge_step = scene, edge_step
+        self._args = {"n_samples": n_samples, "seed": seed, "edge_step": edge_step, "lazy": lazy, **kw}
 
-    def plan(self, start: Any, goal: Any) -> PlanResult:
+    def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
+        """Plan B queries: the dense roadmap's paths, shortcut. ``obstacles``: each query's
+        layout, planned in its fixed scene (:func:`~mammrl.planners.layouts.plan_in_layouts`)."""
+        if obstacles is not None or allow_outside:
+            return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         base = self.prm.plan(start, goal)
         t0, step = time.perf_counter(), self.edge_step
         paths = [
@@ -114,3 +120,7 @@ class ReferencePlanner:
         ]
         elapsed = base.time_s + time.perf_counter() - t0
         return PlanResult(base.success, paths, path_costs(paths), elapsed, base.reason)
+
+    def _on(self, scene: Scene) -> ReferencePlanner:
+        """This planner's parameters on another (fixed) scene."""
+        return ReferencePlanner(scene, **self._args)

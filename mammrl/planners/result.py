@@ -1,15 +1,17 @@
-"""The result type every planner returns, and the path checks every planner shares."""
+"""The contract every planner keeps (:class:`Planner`), the result type it returns, and the
+path checks every planner shares."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
 from mammrl.scene import Scene
 
-__all__ = ["PlanResult", "path_cost", "path_costs", "validate_paths"]
+__all__ = ["PlanResult", "Planner", "path_cost", "path_costs", "validate_paths"]
 
 
 @dataclass
@@ -31,6 +33,22 @@ class PlanResult:
     @property
     def success_rate(self) -> float:
         return float(np.mean(self.success)) if len(self.success) else float("nan")
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """What evaluation, benchmarks and the CLI call on any planner: one batched call.
+
+    ``start`` and ``goal`` are (B, dof) or (dof,); on a scene with randomised obstacles
+    ``obstacles`` is each query's layout ((K, 9) for all or (B, K, 9)), and
+    ``allow_outside`` plans layouts outside the scene's ranges (flagged in the result)
+    instead of refusing them. Bad input is a ``ValueError`` before anything is planned."""
+
+    scene: Scene
+
+    def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
+        """Plan every query; ``PlanResult.paths[i]`` joins exactly start[i] and goal[i] or is None."""
+        ...
 
 
 def path_cost(path: np.ndarray) -> float:
