@@ -3,7 +3,8 @@
 A checkpoint is one ``torch.save`` dict: ``format``, ``version``, the resolved ``config``,
 the algorithm's state (networks, optimisers, update count), the loop's ``counters`` and
 the ``rng`` states; it is written atomically (temp file + rename) and read with errors that
-name the file. The replay buffer, which can be large, goes to its own file beside it.
+name the file, and an older version is brought to today's by :mod:`mammrl.agents.migration`.
+The replay buffer, which can be large, goes to its own file beside it.
 
 Training (to resume) and the planners (``PolicyPlanner.from_run``) both read run
 directories through this module, which sits below both.
@@ -20,6 +21,7 @@ from omegaconf import OmegaConf
 from torchrl.data import Bounded
 
 from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
+from mammrl.agents.migration import VERSION, migrate
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.scene import Scene, load_scene, parse_scene_spec
@@ -39,7 +41,7 @@ __all__ = [
     "transfer_weights",
 ]
 
-FORMAT, VERSION = "mammrl-checkpoint", 1
+FORMAT = "mammrl-checkpoint"
 _REQUIRED = ("format", "version", "config", "algorithm", "counters")
 
 
@@ -92,9 +94,12 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     missing = [k for k in _REQUIRED if k not in state]
     if missing:
         raise CheckpointError(f"checkpoint {path} is incomplete: missing {missing}")
-    if state["version"] != VERSION:
-        raise CheckpointError(f"checkpoint {path} has format version {state['version']}, expected {VERSION}")
-    return state
+    version = state["version"]
+    if not (isinstance(version, int) and 1 <= version <= VERSION):
+        raise CheckpointError(
+            f"checkpoint {path} has format version {version!r}; this mammrl reads versions 1 to {VERSION}"
+        )
+    return migrate(state)
 
 
 def checkpoint_path(path: str | Path) -> Path:
@@ -117,8 +122,6 @@ def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, S
     )
     env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
     algo_kwargs = {k: v for k, v in cfg["algo"].items() if k != "name"}
-    if cfg["algo"]["name"] == "sac":  # a run saved before target_entropy existed kept beta fixed
-        algo_kwargs.setdefault("target_entropy", None)
     net = NetworkConfig(**cfg["network"])
     spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
     return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg
@@ -201,29 +204,4 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
     algo, built, env_cfg = build_algorithm({**cfg, "scene": scene_cfg}, device)
     (transfer_weights if other else load_algorithm_state)(algo, state, ckpt)
     algo.actor.eval()
-    return algo.actor, _with_shipped_limits(built, scene_cfg), env_cfg, planner_options(cfg)
-
-
-def _declares_limits(scene_cfg: Any) -> bool:
-    """Whether a scene config gives any joint a velocity or acceleration limit."""
-    if isinstance(scene_cfg, dict):
-        return any(k in ("velocity", "acceleration") or _declares_limits(v) for k, v in scene_cfg.items())
-    if isinstance(scene_cfg, list):
-        return any(_declares_limits(v) for v in scene_cfg)
-    return False
-
-
-def _with_shipped_limits(scene: Scene, scene_cfg: Any) -> Scene:
-    """A run saved before scene files had joint limits gets the limits of the shipped scene
-    of its name, when that scene has the run's geometry (limits are not geometry)."""
-    from mammrl.scene import available_scenes
-
-    if _declares_limits(scene_cfg) or scene.name not in available_scenes():
-        return scene
-    shipped = load_scene(scene.name, device=scene.device)
-    if shipped.spec == scene.spec:
-        scene.velocity_limits, scene.acceleration_limits = (
-            shipped.velocity_limits,
-            shipped.acceleration_limits,
-        )
-    return scene
+    return algo.actor, built, env_cfg, planner_options(cfg)

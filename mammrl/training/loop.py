@@ -96,8 +96,10 @@ def resume_config(
     when the command line sets another one, so ``resume=RUN train.max_frames=4000000``
     continues a run that stopped on its wall time up to 4,000,000 frames; a finished run
     resumed without a new limit is an error, and so is a new limit it has already reached.
-    A section the run's config predates is taken from ``defaults`` (today's config), and so
-    is a key it predates in one of the sections with fixed keys (``SECTIONS``).
+    The saved config has been brought to today's checkpoint version (:mod:`mammrl.agents.migration`,
+    which fills what older runs lack with the values they ran with); a section it still lacks
+    is taken from ``defaults`` (today's config), and so is a key it lacks in one of the
+    sections with fixed keys (``SECTIONS``).
     """
     cfg = OmegaConf.create(state["config"])
     reached = reached_limits(cfg.train, state["counters"])  # by the limits the run was saved with

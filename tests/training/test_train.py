@@ -696,7 +696,7 @@ def test_a_run_saved_without_joint_limits_plans_with_the_shipped_ones(finished_r
             for v in node:
                 strip(v, set_to)
 
-    old, own = copy.deepcopy(state), copy.deepcopy(state)
+    old, own = (dict(copy.deepcopy(state), version=1) for _ in range(2))  # as such runs were saved
     strip(old["config"]["scene"])
     strip(own["config"]["scene"], set_to=2.0)
     for name, s, expected in (("old", old, 4.817), ("own", own, 2.0)):
