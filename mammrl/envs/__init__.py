@@ -2,7 +2,8 @@
 
 from mammrl.envs.config import EnvConfig
 from mammrl.envs.factory import make_env
-from mammrl.envs.mammdp import MAMEnv, goal_reached, goal_reward
+from mammrl.envs.mammdp import MAMEnv
+from mammrl.envs.transition import goal_reached, goal_reward
 from mammrl.problem.queries import QuerySet, check_queries, make_query_set
 from mammrl.problem.sampling import Stream, stream_generator
 

@@ -11,9 +11,11 @@ checker. One step, per episode (docs/scene.md has the paper's constants):
 5. reward 0 and ``terminated`` when ||q - q_goal|| <= eta * alpha, else -1;
    ``truncated`` after ``max_steps`` steps without reaching the goal.
 
-Step 5 is :func:`goal_reached` and :func:`goal_reward`, the one definition of the goal
-test and the reward: HER's relabelling and the dm_control task use them too, so that a
-relabelled transition gets exactly the reward the environment would have given.
+The rule itself is :mod:`mammrl.envs.transition`, the one definition that the planners'
+plain-tensor rollout steps too; this environment is its reference. Step 5 is
+:func:`goal_reached` and :func:`goal_reward` (re-exported here): HER's relabelling and the
+dm_control task use them too, so that a relabelled transition gets exactly the reward the
+environment would have given.
 
 Each step also reports ``success`` (the goal test) and ``path_length`` (the geometric
 length of the path executed so far in this episode), so that a finished episode's entry
@@ -35,22 +37,21 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from mammrl.envs.config import EnvConfig
+from mammrl.envs.transition import (
+    goal_reached,
+    goal_reward,
+    keyed_noise,
+    move_valid,
+    propose,
+    settle,
+    step_length,
+    truncated,
+)
 from mammrl.problem.queries import check_queries
-from mammrl.problem.sampling import Stream, keyed_normal, sample_queries, stream_generator
+from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 
 __all__ = ["MAMEnv", "goal_reached", "goal_reward"]
-
-
-def goal_reached(q: torch.Tensor, goal: torch.Tensor, tolerance: float) -> torch.Tensor:
-    """The MDP's goal test: bool (...), ||q - goal|| <= tolerance over the last dimension
-    (tolerance = eta * alpha, ``EnvConfig.goal_tolerance``); a point on the boundary counts."""
-    return torch.linalg.vector_norm(q - goal, dim=-1) <= tolerance
-
-
-def goal_reward(reached: torch.Tensor, dtype: torch.dtype = torch.float32) -> torch.Tensor:
-    """The MDP's sparse reward for the result of :func:`goal_reached`: 0 where reached, else -1."""
-    return torch.where(reached, 0.0, -1.0).to(dtype)
 
 
 class MAMEnv(EnvBase):
@@ -80,9 +81,6 @@ class MAMEnv(EnvBase):
         self._pending: tuple[torch.Tensor, ...] | None = None
         #: each episode's own noise stream (``reset_to(noise_keys=...)``), or None: the generator's
         self._noise_keys: np.ndarray | None = None
-        self._fractions = (
-            torch.arange(1, self.config.substeps + 1, dtype=dt, device=dev) / self.config.substeps
-        )
         self._make_specs()
         self._set_seed(seed)
 
@@ -209,52 +207,24 @@ class MAMEnv(EnvBase):
         if bad.any():
             rows = torch.nonzero(bad).flatten()[:10].tolist()
             raise ValueError(f"action contains NaN or inf (rows {rows}, first: {a[rows[0]].tolist()})")
-        cfg = self.config
-        a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
-        q = self._q
-        q_hat = q + cfg.alpha * a
+        cfg, q = self.config, self._q
+        noise = None
         if cfg.noise_std > 0:
             if self._noise_keys is None:
                 noise = torch.randn(q.shape, generator=self._generator, device=self.device, dtype=q.dtype)
             else:
-                counters = 2 * self._steps.cpu().numpy()
-                noise = torch.from_numpy(keyed_normal(self._noise_keys, counters, self.dof))
-                noise = noise.to(device=self.device, dtype=q.dtype)
-            q_hat = q_hat + cfg.noise_std * noise
-        move = q_hat - q
-        ok = self._move_valid(q, move)
-        self._q = torch.where(ok.unsqueeze(-1), q_hat, q)
-        self._path = self._path + torch.where(ok, torch.linalg.vector_norm(move, dim=-1), 0.0)
+                noise = keyed_noise(
+                    self._noise_keys, self._steps.cpu().numpy(), self.dof, self.device, q.dtype
+                )
+        q_hat = propose(q, a, cfg.alpha, cfg.noise_std, noise)
+        ok = move_valid(self.scene, q, q_hat, cfg.substeps, cfg.exact_check_step, self._layout)
+        self._q = settle(q, q_hat, ok)
+        self._path = self._path + step_length(q, q_hat, ok)
         self._steps = self._steps + 1
         reached = goal_reached(self._q, self._goal, cfg.goal_tolerance)
-        truncated = (self._steps >= cfg.max_steps) & ~reached
-        self._done = torch.stack((reached | truncated, reached, truncated), dim=-1)
-        reward = goal_reward(reached, q.dtype)
-        return self._output(~ok, reward)
-
-    def _move_valid(self, q: torch.Tensor, move: torch.Tensor) -> torch.Tensor:
-        """bool (N,): all ``substeps`` points of each move are valid (and, with
-        ``exact_check_step``, the whole segment). Cheap tests run first and each later test
-        only sees the moves still alive: the limits at every point, then collision at the end
-        point, then collision at the intermediate points. The answer is the same as checking
-        every point; the work is not."""
-        scene, cfg = self.scene, self.config
-        points = q.unsqueeze(1) + self._fractions[:, None] * move.unsqueeze(1)  # (N, K, dof), last = q_hat
-        ok = ((points > scene.joint_low) & (points < scene.joint_high)).all(-1).all(-1)
-        for cols in ([-1], list(range(cfg.substeps - 1))):
-            rows = torch.nonzero(ok).flatten()
-            if not cols or rows.numel() == 0:
-                continue
-            pts = points[rows][:, cols].reshape(-1, self.dof)
-            lay = None if self._layout is None else self._layout[rows].repeat_interleave(len(cols), 0)
-            # inside the limits by now, and finite: the kernel needs neither check again
-            free = ~scene.collide_unchecked(pts, lay).reshape(rows.numel(), len(cols)).any(-1)
-            ok[rows] = free
-        if cfg.exact_check_step is not None and ok.any():
-            rows = torch.nonzero(ok).flatten()
-            lay = None if self._layout is None else self._layout[rows]
-            ok[rows] = scene.segment_valid(q[rows], q[rows] + move[rows], cfg.exact_check_step, obstacles=lay)
-        return ok
+        cut = truncated(self._steps, cfg.max_steps, reached)
+        self._done = torch.stack((reached | cut, reached, cut), dim=-1)
+        return self._output(~ok, goal_reward(reached, q.dtype))
 
     def _output(self, blocked: torch.Tensor, reward: torch.Tensor | None) -> TensorDictBase:
         reached = self._done[:, 1:2]
