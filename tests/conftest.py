@@ -4,9 +4,14 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 os.environ.setdefault("WANDB_MODE", "offline")
+if os.environ.get("PYTEST_XDIST_WORKER"):  # `make test` runs one worker per core: one thread each
+    os.environ["OMP_NUM_THREADS"] = "1"  # also for the commands the tests start
 
 import pytest  # noqa: E402
 import torch  # noqa: E402
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    torch.set_num_threads(1)
 
 from mammrl.scene import load_scene  # noqa: E402
 
@@ -20,14 +25,28 @@ SCENES = [
     "dual_arm_layouts",
 ]
 
-# Lines that tests want in the run's summary (for example, checker agreement rates).
+# Lines that tests want in the run's summary (for example, checker agreement rates). Each
+# test's lines travel with its report, so that they reach the summary from xdist's workers.
 REPORT: list[str] = []
+_SUMMARY: list[str] = []
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    while REPORT:
+        report.user_properties.append(("mammrl", REPORT.pop(0)))
+
+
+def pytest_runtest_logreport(report):
+    _SUMMARY.extend(line for key, line in report.user_properties if key == "mammrl")
 
 
 def pytest_terminal_summary(terminalreporter):
-    if REPORT:
+    if _SUMMARY:
         terminalreporter.section("mammrl figures")
-        for line in REPORT:
+        for line in _SUMMARY:
             terminalreporter.write_line(line)
 
 
