@@ -61,9 +61,11 @@ from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
+from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
+from mammrl.problem.procedure import PAPER, PAPER_KEYS
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
@@ -78,13 +80,9 @@ DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (
 #: whatever the batch's size (BLAS picks other kernels for other sizes; measured on CPU)
 ROW_BLOCK = 8
 
-#: The paper's procedure: one deterministic rollout of the policy, nothing else.
-PAPER_PROCEDURE: dict[str, Any] = {
-    "attempts": 1,
-    "shortcut": False,
-    "final_approach": False,
-    "exact_moves": False,
-}
+#: The paper's procedure: one deterministic rollout of the policy, nothing else
+#: (:data:`mammrl.problem.procedure.PAPER`, as keyword arguments).
+PAPER_PROCEDURE: dict[str, Any] = PAPER.as_options(PAPER_KEYS)
 
 
 class PolicyPlanner:
@@ -103,13 +101,13 @@ class PolicyPlanner:
         env_config: EnvConfig,
         validate_step: float = 0.01,
         seed: int = 0,
-        attempts: int = 1,
-        shortcut: bool = False,
-        final_approach: bool = False,
-        exact_moves: bool = False,
+        attempts: int = PAPER.attempts,
+        shortcut: bool = PAPER.shortcut,
+        final_approach: bool = PAPER.final_approach,
+        exact_moves: bool = PAPER.exact_moves,
         sampling: str = "stuck",
         patience: int = 3,
-        action_noise: float | None = None,
+        action_noise: float | None = PAPER.action_noise,
         rollout: str = "fast",
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
@@ -308,7 +306,6 @@ class PolicyPlanner:
         n, dof = s.shape
         dev, dt = s.device, scene.dtype
         sampled = np.arange(n) >= n_mean
-        fractions = (torch.arange(1, cfg.substeps + 1, dtype=dt, device=dev) / cfg.substeps).view(1, -1, 1)
         exact = None
         if self.exact_moves:
             exact = self.validate_step if cfg.exact_check_step is None else cfg.exact_check_step
@@ -345,25 +342,20 @@ class PolicyPlanner:
                 near = np.zeros(n, dtype=bool)
                 if self.final_approach:
                     near, action = self._approach_plain(q, goal, action, running, lay)
-                a = action.to(dt)
-                a = a / torch.linalg.vector_norm(a, dim=-1, keepdim=True).clamp(min=1.0)
-                q_hat = q + cfg.alpha * a
                 rows = np.nonzero(running)[0]
+                noise = None
                 if cfg.noise_std > 0:  # the running rows' draws 2 t, as MAMEnv draws them
-                    noise = torch.zeros_like(q_hat)
-                    noise[torch.from_numpy(rows).to(dev)] = torch.from_numpy(
-                        keyed_normal(keys[rows], 2 * t, dof)
-                    ).to(device=dev, dtype=dt)
-                    q_hat = q_hat + cfg.noise_std * noise
+                    noise = torch.zeros(q.shape, dtype=dt, device=dev)
+                    noise[torch.from_numpy(rows).to(dev)] = keyed_noise(keys[rows], t, dof, dev, dt)
+                q_hat = propose(q, action.to(dt), cfg.alpha, cfg.noise_std, noise)
                 ok = np.zeros(n, dtype=bool)
                 own = None if lay is None else lay[rows]
-                if exact is not None:  # the whole segment, certified: its points are valid too
-                    ok[rows] = _segments_valid(scene, q[rows], q_hat[rows], exact, own)
-                else:  # the move's substeps points (limits and collision)
-                    points = q[rows].unsqueeze(1) + fractions * (q_hat[rows] - q[rows]).unsqueeze(1)
-                    per = None if own is None else own.repeat_interleave(points.shape[1], 0)
-                    ok[rows] = _all_valid(scene, points.reshape(-1, dof), per).reshape(len(rows), -1).all(-1)
-                q = torch.where(torch.from_numpy(ok).to(dev).unsqueeze(-1), q_hat, q)
+                # exact moves: the certified segment alone (it proves the substeps points valid)
+                allowed = move_valid(
+                    scene, q[rows], q_hat[rows], cfg.substeps, exact, own, points=exact is None, compiled=True
+                )
+                ok[rows] = allowed.cpu().numpy()
+                q = settle(q, q_hat, torch.from_numpy(ok).to(dev))
                 dist_goal = torch.linalg.vector_norm(q - goal, dim=-1).cpu().numpy()
                 closer = dist_goal < best - 1e-3
                 best, stall = np.minimum(best, dist_goal), np.where(closer, 0, stall + 1)
@@ -741,18 +733,7 @@ def _segments_valid(
 ) -> np.ndarray:
     """``scene.segment_valid`` (certified) of finite (n, dof) tensors (in the rows' layouts
     ``lay``, if any), as a bool array, straight to the compiled checker on a CPU."""
-    if scene.use_compiled:
-        own = None if lay is None else lay.double().numpy()
-        return scene.compiled.segment_valid(a.double().numpy(), b.double().numpy(), step, obstacles=own)
-    return scene.segment_valid(a, b, step, obstacles=lay).cpu().numpy()
-
-
-def _all_valid(scene: Scene, q: torch.Tensor, lay: torch.Tensor | None = None) -> np.ndarray:
-    """bool (B,) array: each configuration inside the limits and free (compiled on a CPU)."""
-    if scene.use_compiled:
-        own = None if lay is None else lay.double().cpu().numpy()
-        return scene.compiled.is_valid(q.double().cpu().numpy(), own)
-    return scene.is_valid(q, lay).cpu().numpy()
+    return segments_valid(scene, a, b, step, lay, compiled=True).cpu().numpy()
 
 
 def _exact_ends(points: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
