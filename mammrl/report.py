@@ -36,6 +36,7 @@ import yaml
 
 from mammrl.cli import command
 from mammrl.evaluation.sweep import Job, find_jobs
+from mammrl.problem.procedure import PAPER
 from mammrl.training.logger import read_metric
 
 __all__ = [
@@ -210,7 +211,8 @@ def _procedure(config: dict) -> str:
     """The learned planners' procedure an evaluation used, in words."""
     attempts = config.get("attempts")
     fa, em = config.get("final_approach"), config.get("exact_moves")
-    if attempts == 1 and fa is False and em is False:
+    given = {"attempts": attempts, "final_approach": fa, "exact_moves": em}
+    if given == PAPER.as_options(given):
         return "the paper's procedure (one deterministic rollout)"
     return f"the evaluation's procedure (attempts={attempts}, final_approach={fa}, exact_moves={em})"
 

@@ -24,6 +24,7 @@ from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
 from mammrl.agents.migration import VERSION, migrate
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
+from mammrl.problem.procedure import CONFIG_KEYS, PAPER, given_options
 from mammrl.scene import Scene, load_scene, parse_scene_spec
 from mammrl.validation import check_device
 
@@ -171,15 +172,15 @@ def transfer_weights(algo: Algorithm, state: dict, source: Path) -> int:
 
 
 #: The config keys that set the learned planner's procedure, with their types, and the
-#: paper's procedure for the keys a run predates.
-PLANNER_KEYS = {"attempts": int, "final_approach": bool, "exact_moves": bool, "action_noise": float}
-_PAPER_OPTIONS = {"attempts": 1, "final_approach": False, "exact_moves": False, "action_noise": None}
+#: paper's procedure for the keys a run predates (:mod:`mammrl.problem.procedure`).
+PLANNER_KEYS = CONFIG_KEYS
+_PAPER_OPTIONS = PAPER.as_options(CONFIG_KEYS)
 
 
 def given_planner_options(section: Any) -> dict[str, Any]:
     """The planner options a config section (a run's ``eval``, or conf/evaluate.yaml) sets:
     its non-null values of :data:`PLANNER_KEYS`, as keyword arguments of the planner."""
-    return {key: cast(section[key]) for key, cast in PLANNER_KEYS.items() if section.get(key) is not None}
+    return given_options(section)
 
 
 def planner_options(cfg: Any) -> dict[str, Any]:

@@ -30,8 +30,7 @@ from mammrl.evaluation.core import evaluate_planners, plan_one_at_a_time
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference, validate_paths
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.problem import make_query_set
-
-EVALUATION = {"attempts": 8, "final_approach": True, "exact_moves": True}
+from mammrl.problem.procedure import EVALUATION
 
 
 def run(
@@ -50,7 +49,8 @@ def run(
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     noise = {"action_noise": options.get("action_noise")}
     batching: dict = {}
-    for name, procedure in (("paper", PAPER_PROCEDURE), ("evaluation", {**EVALUATION, **noise})):
+    evaluation = EVALUATION.as_options(("attempts", "final_approach", "exact_moves")) | noise
+    for name, procedure in (("paper", PAPER_PROCEDURE), ("evaluation", evaluation)):
         for rollout in ("fast", "env"):
             batching[f"learned, {name}, {rollout}"] = PolicyPlanner(
                 actor, scene, env_cfg, rollout=rollout, **procedure

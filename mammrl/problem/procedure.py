@@ -1,0 +1,75 @@
+"""The learned planner's procedure: one frozen dataclass for the paper's settings and the
+evaluation's, read by the planner, the checkpoints (a run's ``eval`` section), the
+benchmarks and the sweep report.
+
+It sits in the problem layer, below the agents, so that ``mammrl.agents.checkpoint`` can
+read a run's procedure without importing the planners. The YAML files stay the user's
+source of the configured procedures: :data:`TRAINING` is ``conf/config.yaml``'s ``eval:``,
+:data:`EVALUATION` is ``conf/evaluate.yaml``'s and :data:`PAPER` ``conf/preset/paper.yaml``'s
+(``tests/problem/test_procedure.py`` checks that they agree).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+__all__ = ["CONFIG_KEYS", "EVALUATION", "PAPER", "PAPER_KEYS", "TRAINING", "Procedure", "given_options"]
+
+#: The keys of a config's procedure (a run's ``eval`` section, ``conf/evaluate.yaml``), with
+#: the type each value is cast to.
+CONFIG_KEYS: dict[str, type] = {
+    "attempts": int,
+    "final_approach": bool,
+    "exact_moves": bool,
+    "action_noise": float,
+}
+#: The settings that make a procedure the paper's; ``action_noise`` acts only on samples,
+#: which one attempt never draws.
+PAPER_KEYS = ("attempts", "shortcut", "final_approach", "exact_moves")
+
+
+@dataclass(frozen=True)
+class Procedure:
+    """How the learned planner plans a query (``mammrl.planners.policy``, docs/planning.md):
+    ``attempts`` rollouts (the mean's, then samples while stuck), the shortest valid path
+    kept, optionally ``shortcut``; ``final_approach`` lands on a visible goal within one step;
+    ``exact_moves`` refuses moves that clip an obstacle between check points; ``action_noise``
+    is a sampled move's noise on the mean (None: a stochastic actor samples its own policy)."""
+
+    attempts: int = 1
+    final_approach: bool = False
+    exact_moves: bool = False
+    action_noise: float | None = None
+    shortcut: bool = False
+
+    def as_options(self, keys: Iterable[str] | None = None) -> dict[str, Any]:
+        """The settings as the planner's keyword arguments: ``keys`` of them (default all)."""
+        values = asdict(self)
+        return {key: values[key] for key in (values if keys is None else keys)}
+
+    def with_config(self, section: Mapping[str, Any] | None) -> Procedure:
+        """This procedure with a config section's non-null :data:`CONFIG_KEYS` over it."""
+        return replace(self, **given_options(section))
+
+    @property
+    def is_paper(self) -> bool:
+        """Whether this is the paper's procedure (one deterministic rollout, nothing else)."""
+        return self.as_options(PAPER_KEYS) == PAPER.as_options(PAPER_KEYS)
+
+
+def given_options(section: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The options a config section sets: its non-null values of :data:`CONFIG_KEYS`, cast."""
+    section = section or {}
+    return {key: cast(section[key]) for key, cast in CONFIG_KEYS.items() if section.get(key) is not None}
+
+
+#: The paper's procedure: one deterministic rollout of the policy (``conf/preset/paper.yaml``).
+PAPER = Procedure()
+#: Training's held-out evaluation (``conf/config.yaml``'s ``eval:``): the mean's rollout and 3
+#: that sample while stuck.
+TRAINING = Procedure(attempts=4, final_approach=True, exact_moves=True)
+#: ``python -m mammrl.evaluate``'s procedure (``conf/evaluate.yaml``), also the latency
+#: benchmark's; its ``action_noise`` None there means each run's own.
+EVALUATION = Procedure(attempts=8, final_approach=True, exact_moves=True)
