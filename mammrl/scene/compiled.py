@@ -16,13 +16,13 @@ the two can differ on configurations within rounding of touching.
 from __future__ import annotations
 
 import math
+from typing import Any, Protocol
 
 import numba
 import numpy as np
+import torch
 
-from mammrl.scene.kinematics import axis_alignment
-from mammrl.scene.scene import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, Scene
-from mammrl.scene.spec import BASE_FRAME
+from mammrl.scene.tables import MAX_SWEEP_MARGIN, ROUNDING_MARGIN, SceneTables
 from mammrl.validation import check_segments
 
 __all__ = ["CompiledChecker"]
@@ -286,58 +286,41 @@ def _segments(
         out[s] = ok
 
 
+class CheckedScene(Protocol):
+    """What the checker reads of a :class:`~mammrl.scene.Scene`: its tables, and the numbers
+    it holds in its own dtype (the two checkers then test the same boxes)."""
+
+    tables: SceneTables
+    dof: int
+    eps: float
+    joint_low: torch.Tensor
+    joint_high: torch.Tensor
+    lever_arms: torch.Tensor
+
+    def boxes(self, q: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]: ...
+
+
 class CompiledChecker:
     """``CompiledChecker(scene).is_valid(q)`` and ``.segment_valid(q0, q1, max_step)`` on
     float64 arrays, (N, dof) or (dof,): the scene's rules (strictly inside the limits, no
     checked pair intersecting; certified segments by default), compiled."""
 
-    def __init__(self, scene: Scene):
-        spec = scene.spec
-        parent, t, pre, post, joint = [], [], [], [], []
-        frame_of: dict[tuple[int, str], int] = {}
-        dof = 0
-        for ai, arm in enumerate(spec.arms):
-            at = spec.arm_types[arm.type]
-            frame_of[(ai, BASE_FRAME)] = len(parent)
-            parent.append(-1)
-            t.append(arm.pos)
-            pre.append(arm.rot)
-            post.append(np.eye(3))
-            joint.append(-1)
-            ji = 0
-            for f in at.frames:
-                parent.append(len(parent) - 1)
-                t.append(f.pos)
-                if f.joint is not None:
-                    p = axis_alignment(np.asarray(f.joint.axis))
-                    pre.append(np.asarray(f.rot) @ p)
-                    post.append(p.T)
-                    joint.append(dof + ji)
-                    ji += 1
-                else:
-                    pre.append(f.rot)
-                    post.append(np.eye(3))
-                    joint.append(-1)
-                frame_of[(ai, f.name)] = len(parent) - 1
-            dof += at.dof
-        b_frame, b_centre = [], []
-        for ai, arm in enumerate(spec.arms):
-            for b in spec.arm_types[arm.type].boxes:
-                b_frame.append(frame_of[(ai, b.frame)])
-                b_centre.append(b.center)
-        b_frame += [-1] * len(spec.obstacles)
-        b_centre += [(0.0, 0.0, 0.0)] * len(spec.obstacles)
-        static = np.array([info.static for info in scene.box_info])
+    def __init__(self, scene: CheckedScene):
+        #: the scene's tables: the frame tree walked and the pairs tested (the torch kernel's)
+        self.tables = tables = scene.tables
+        tree, num_obstacles = tables.frames, len(tables.box_info) - tables.num_arm_boxes
+        b_frame = np.concatenate([tree.box_frame, np.full(num_obstacles, -1, dtype=np.int64)])
+        b_centre = np.concatenate([tree.box_centre, np.zeros((num_obstacles, 3))])
+        static = np.array([info.static for info in tables.box_info])
         centres, rots, half = scene.boxes(np.zeros(scene.dof))  # static boxes' world poses
-        f64 = np.float64
         self._geo = (
-            np.array(parent, dtype=np.int64),
-            np.array(t, dtype=f64).reshape(-1, 3),
-            np.array(pre, dtype=f64).reshape(-1, 3, 3),
-            np.array(post, dtype=f64).reshape(-1, 3, 3),
-            np.array(joint, dtype=np.int64),
-            np.array(b_frame, dtype=np.int64),
-            np.array(b_centre, dtype=f64).reshape(-1, 3),
+            tree.parent,
+            tree.t,
+            tree.pre,
+            tree.post,
+            tree.joint,
+            b_frame,
+            b_centre,
             static,
             centres.cpu().double().numpy().reshape(-1, 3),
             rots.cpu().double().numpy().reshape(-1, 3, 3),
@@ -350,21 +333,19 @@ class CompiledChecker:
 
         def pairs(live):
             # obstacle pairs first: on a workcell they are the likeliest to hit
-            order = sorted(live, key=lambda p: not (scene.box_info[p[1]].arm == -1))
+            order = sorted(live, key=lambda p: not (tables.box_info[p[1]].arm == -1))
             return np.array([p[0] for p in order], dtype=np.int64), np.array(
                 [p[1] for p in order], dtype=np.int64
             )
 
         # a fixed arm box and a randomised obstacle: static within a layout, so the scene's
         # kernels leave them out; here they are two more pairs (an obstacle on a base collides)
-        layout = set(scene.layout_boxes)
-        base = [(a, b) for a, b in scene.pairs if b in layout and scene.box_info[a].static]
-        self._pairs = pairs(scene.live_pairs + base)
-        self._certified_pairs = pairs(scene.certified_pairs + base)
-        lever = np.zeros((len(scene.box_info), scene.dof))
-        lever[: scene.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
+        self._pairs = pairs(tables.live_pairs + tables.base_pairs)
+        self._certified_pairs = pairs(tables.certified_pairs + tables.base_pairs)
+        lever = np.zeros((len(tables.box_info), scene.dof))
+        lever[: tables.num_arm_boxes] = scene.lever_arms.cpu().double().numpy()
         self._lever = lever
-        self._layout_boxes = np.array(scene.layout_boxes, dtype=np.int64)
+        self._layout_boxes = np.array(tables.layout_boxes, dtype=np.int64)
         self._no_layout = (np.zeros(0, dtype=np.int64), np.zeros((0, 0, 9)))
 
     def _tables(self, obstacles, n: int) -> tuple[tuple, np.ndarray, tuple]:

@@ -14,23 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from mammrl.scene.spec import BASE_FRAME, SceneSpec
+from mammrl.scene.frames import FrameTree, axis_alignment
+from mammrl.scene.spec import SceneSpec
 
 __all__ = ["Kinematics", "axis_alignment"]
-
-
-def axis_alignment(axis: np.ndarray) -> np.ndarray:
-    """A rotation ``P`` with ``P @ e_z = axis`` (identity when the axis is already z)."""
-    z = np.array([0.0, 0.0, 1.0])
-    u = np.asarray(axis, dtype=np.float64)
-    c = float(np.dot(z, u))
-    if c > 1 - 1e-12:
-        return np.eye(3)
-    if c < -1 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])  # rotation by pi about x
-    v = np.cross(z, u)
-    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + vx + vx @ vx / (1 + c)
 
 
 @dataclass
@@ -60,55 +47,64 @@ class _Group:
 class Kinematics:
     """World poses of every frame and every arm box, batched over configurations."""
 
-    def __init__(self, spec: SceneSpec, device: torch.device | str = "cpu", dtype=torch.float32):
+    def __init__(
+        self,
+        spec: SceneSpec,
+        device: torch.device | str = "cpu",
+        dtype=torch.float32,
+        tree: FrameTree | None = None,
+    ):
+        """``tree``: the scene's frame tree (:class:`~mammrl.scene.frames.FrameTree`), built
+        from ``spec`` when not given; arms of one type are stacked into one group."""
         self.device, self.dtype = torch.device(device), dtype
+        tree = FrameTree.from_spec(spec) if tree is None else tree
 
         def tensor(x):
             return torch.as_tensor(np.asarray(x, dtype=np.float64), dtype=dtype, device=self.device)
 
-        dof_offset, offsets = 0, []
-        for arm in spec.arms:
-            offsets.append(dof_offset)
-            dof_offset += spec.arm_types[arm.type].dof
-        self.dof = dof_offset
+        def optional(m):  # None when the identity
+            return None if np.allclose(m, np.eye(3)) else tensor(m)
 
+        self.dof = int((tree.joint >= 0).sum())
+        first_box = spec.box_offsets()
         self.groups: list[_Group] = []
         for type_name, arm_type in spec.arm_types.items():
             arms = [i for i, a in enumerate(spec.arms) if a.type == type_name]
             if not arms:
                 continue
-            frames = []
-            for f in arm_type.frames:
-                joint, pre, post = None, np.asarray(f.rot), None
-                if f.joint is not None:
-                    joint = sum(g.joint is not None for g in arm_type.frames[: arm_type.frames.index(f)])
-                    p = axis_alignment(np.asarray(f.joint.axis))
-                    pre = pre @ p
-                    post = None if np.allclose(p, np.eye(3)) else tensor(p.T)
-                frames.append(
-                    _Frame(tensor(f.pos), None if np.allclose(pre, np.eye(3)) else tensor(pre), post, joint)
+            # the type's frames and boxes, read from its first arm (every arm of it has the same)
+            base, offset = tree.arm_frame[arms[0]], tree.dof_offset[arms[0]]
+            rows = range(base + 1, base + 1 + len(arm_type.frames))
+            frames = [
+                _Frame(
+                    tensor(tree.t[r]),
+                    optional(tree.pre[r]),
+                    optional(tree.post[r]),
+                    None if tree.joint[r] < 0 else int(tree.joint[r]) - offset,
                 )
-            names = [f.name for f in arm_type.frames]
-            first_joint = next(i for i, f in enumerate(arm_type.frames) if f.joint is not None)
+                for r in rows
+            ]
+            boxes = slice(first_box[arms[0]], first_box[arms[0] + 1])
+            box_frame = [int(f) - base - 1 for f in tree.box_frame[boxes]]  # -1: the base frame
+            centre, half = tree.box_centre[boxes], tree.box_half[boxes]
+            first_joint = next(j for j, f in enumerate(frames) if f.joint is not None)
             box_frames = []
-            for j in range(first_joint, len(names)):
-                local = [k for k, b in enumerate(arm_type.boxes) if b.frame == names[j]]
+            for j in range(first_joint, len(frames)):
+                local = [k for k, f in enumerate(box_frame) if f == j]
                 if local:
-                    sizes = [np.asarray(arm_type.boxes[k].size) / 2 for k in local]
-                    box_frames.append(
-                        (j, local, tensor([arm_type.boxes[k].center for k in local]), tensor(sizes))
-                    )
+                    box_frames.append((j, local, tensor(centre[local]), tensor(half[local])))
             self.groups.append(
                 _Group(
                     arms=arms,
                     dof_index=torch.tensor(
-                        [[offsets[i] + j for j in range(arm_type.dof)] for i in arms], device=self.device
+                        [[tree.dof_offset[i] + j for j in range(arm_type.dof)] for i in arms],
+                        device=self.device,
                     ),
-                    base_rot=tensor([spec.arms[i].rot for i in arms]),
-                    base_pos=tensor([spec.arms[i].pos for i in arms]),
+                    base_rot=tensor([tree.pre[tree.arm_frame[i]] for i in arms]),
+                    base_pos=tensor([tree.t[tree.arm_frame[i]] for i in arms]),
                     frames=frames,
-                    box_frame=[-1 if b.frame == BASE_FRAME else names.index(b.frame) for b in arm_type.boxes],
-                    box_center=tensor([b.center for b in arm_type.boxes]),
+                    box_frame=box_frame,
+                    box_center=tensor(centre),
                     box_frames=box_frames,
                 )
             )
