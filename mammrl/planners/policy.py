@@ -229,6 +229,8 @@ class PolicyPlanner:
         lay: torch.Tensor | None = None,
     ) -> list[np.ndarray | None]:
         """Roll out from s to g (n, dof); the waypoints up to the goal test, None if not reached.
+        The reference rollout (``rollout="env"``): it steps the TorchRL environment, the oracle
+        that :meth:`_rollout_fast` is tested against.
         ``sample``: sample while stuck (or always, by ``sampling``); else the mean throughout.
         ``keys`` (n,): each row's own random stream (noise: draw 2 t, samples: 2 t + 1); None:
         each query's first (:func:`~mammrl.problem.sampling.query_keys`)."""
@@ -294,9 +296,11 @@ class PolicyPlanner:
         r % n_mean). The same steps, noise and paths as two :meth:`_rollout` calls, without
         TensorDicts: each row draws its noise and its samples from its own stream ``keys``.
 
-        The step is the MDP's (:class:`~mammrl.envs.MAMEnv`): the action projected on the unit
-        ball, q + alpha * a + noise, the move refused (the robot stays) unless its points (or,
-        with ``exact_moves``, the whole segment) are valid. Only running rows are computed.
+        The step is the MDP's, :mod:`mammrl.envs.transition` (the rule
+        :class:`~mammrl.envs.MAMEnv` steps): the action projected on the unit ball, q + alpha * a
+        + noise, the move refused (the robot stays) unless its points (or, with
+        ``exact_moves``, the certified segment alone, at min(validate_step, exact_check_step):
+        it proves the points too) are valid. Only running rows are computed.
         When a mean row reaches the goal its path (from exactly s64, to exactly g64) is
         validated; if valid, its query's sampled rows stop, as not reached, once their path so
         far plus the straight distance to the goal exceeds its cost (they could only end
