@@ -18,10 +18,12 @@ from typing import Any
 
 import torch
 from omegaconf import OmegaConf
+from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded
 
-from mammrl.agents import Algorithm, NetworkConfig, make_algorithm
+from mammrl.agents import ALGORITHMS, SAC, TD3, Algorithm, NetworkConfig, make_algorithm
 from mammrl.agents.migration import VERSION, migrate
+from mammrl.agents.networks import make_deterministic_actor, make_stochastic_actor
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.problem.procedure import CONFIG_KEYS, PAPER, given_options
@@ -30,8 +32,10 @@ from mammrl.validation import check_device
 
 __all__ = [
     "CheckpointError",
+    "build_actor",
     "build_algorithm",
     "checkpoint_path",
+    "load_actor_state",
     "load_algorithm_state",
     "given_planner_options",
     "load_checkpoint",
@@ -189,11 +193,80 @@ def planner_options(cfg: Any) -> dict[str, Any]:
     return _PAPER_OPTIONS | given_planner_options(cfg.get("eval", None) or {})
 
 
+def _actor_builder(name: str):
+    """The builder algorithm ``name`` makes its actor with (``mammrl.agents.networks``)."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; expected one of {list(ALGORITHMS)}")
+    cls = ALGORITHMS[name][0]
+    for base, make in ((TD3, make_deterministic_actor), (SAC, make_stochastic_actor)):
+        if issubclass(cls, base):
+            return make
+    raise ValueError(f"algorithm {name!r} has no known actor builder")
+
+
+def build_actor(cfg: dict, device: str | torch.device) -> tuple[TensorDictModuleBase, Scene, EnvConfig]:
+    """Scene, env config and a freshly initialised actor network alone from a resolved
+    config dict: what planning needs, without the algorithm's critics, losses and optimisers
+    (:func:`build_algorithm` builds the same actor with the same builder)."""
+    name = cfg["algo"]["name"]
+    scene = load_scene(parse_scene_spec(cfg["scene"], source=f"config of {name}"), device=device)
+    env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
+    net = NetworkConfig(**cfg["network"])
+    spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
+    return _actor_builder(name)(scene, env_cfg.alpha, net, spec), scene, env_cfg
+
+
+#: where the actor's tensors sit in a checkpoint's ``algorithm.loss_module`` state
+_ACTOR_PREFIX = "actor_network_params."
+
+
+def load_actor_state(
+    actor: TensorDictModuleBase, state: dict, source: Path, name: str, transfer: bool = False
+) -> int:
+    """Load the actor's weights of a checkpoint (its ``actor_network_params`` in the loss
+    module's state) into ``actor``, of algorithm ``name``; critics and optimisers are never
+    read. ``transfer``: ``actor`` is for another scene, so its scene buffers stay its own and
+    the rest must have the checkpoint's shapes (:func:`transfer_weights`, for the actor
+    alone). Returns the number of tensors loaded; raises :class:`CheckpointError` when they
+    do not fit."""
+    saved = (state.get("algorithm") or {}).get("loss_module") or {}
+    theirs = {k[len(_ACTOR_PREFIX) :]: v for k, v in saved.items() if k.startswith(_ACTOR_PREFIX)}
+    if not transfer:
+        try:
+            actor.load_state_dict(theirs)
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise CheckpointError(
+                f"checkpoint {source} does not match the {name} networks it is loaded into "
+                f"(different algorithm, network sizes or scene?): {str(e).splitlines()[0]}"
+            ) from None
+        return len(theirs)
+    own = actor.state_dict()
+    keys = [k for k in own if k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
+    missing = [k for k in keys if k not in theirs]
+    shapes = [k for k in keys if k in theirs and theirs[k].shape != own[k].shape]
+    if missing or shapes:
+        detail = (
+            f"missing {_ACTOR_PREFIX + missing[0]!r}"
+            if missing
+            else f"{_ACTOR_PREFIX + shapes[0]!r} has shape {tuple(theirs[shapes[0]].shape)}, "
+            f"expected {tuple(own[shapes[0]].shape)}"
+        )
+        raise CheckpointError(
+            f"the weights of {source} do not fit these {name} networks ({detail}); "
+            "only network.arch=arms carries weights to another number of arms, with the same "
+            "algorithm and network sizes"
+        )
+    own.update({k: theirs[k].to(own[k]) for k in keys})
+    actor.load_state_dict(own)
+    return len(keys)
+
+
 def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: dict | None = None):
-    """(actor, scene, env config, planner options from the run's ``eval`` config).
+    """(actor, scene, env config, planner options from the run's ``eval`` config): the actor
+    network alone (:func:`build_actor`, :func:`load_actor_state`), in eval mode.
 
     ``scene`` (a scene config, as in ``conf/scene``) plans with the run's weights on another
-    scene than the one it trained on: :func:`transfer_weights`, for ``network.arch=arms``."""
+    scene than the one it trained on (for ``network.arch=arms``)."""
     check_device(device)
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
@@ -202,7 +275,7 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
         cfg = OmegaConf.to_container(cfg, resolve=True)
     other = scene is not None and parse_scene_spec(scene) != parse_scene_spec(cfg["scene"])
     scene_cfg = scene if other else cfg["scene"]
-    algo, built, env_cfg = build_algorithm({**cfg, "scene": scene_cfg}, device)
-    (transfer_weights if other else load_algorithm_state)(algo, state, ckpt)
-    algo.actor.eval()
-    return algo.actor, built, env_cfg, planner_options(cfg)
+    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
+    load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)
+    actor.eval()
+    return actor, built, env_cfg, planner_options(cfg)
