@@ -5,7 +5,7 @@ algorithm's ``name`` (the ``algo.name`` of the Hydra config, ``conf/algo/<name>.
 """
 
 from mammrl.agents.base import Algorithm
-from mammrl.agents.her import HERConfig, HindsightReplay
+from mammrl.agents.her import HERConfig, HindsightReplay, MDPHERReplayBuffer
 from mammrl.agents.networks import NetworkConfig
 from mammrl.agents.sac import SAC, SACConfig
 from mammrl.agents.sac_no_entropy import SACNoEntropy, SACNoEntropyConfig
@@ -16,7 +16,15 @@ ALGORITHMS = {
     for cls, cfg in ((SAC, SACConfig), (SACNoEntropy, SACNoEntropyConfig), (TD3, TD3Config))
 }
 
-__all__ = ["ALGORITHMS", "Algorithm", "HERConfig", "HindsightReplay", "NetworkConfig", "make_algorithm"]
+__all__ = [
+    "ALGORITHMS",
+    "Algorithm",
+    "HERConfig",
+    "HindsightReplay",
+    "MDPHERReplayBuffer",
+    "NetworkConfig",
+    "make_algorithm",
+]
 
 
 def make_algorithm(name: str, scene, alpha: float, action_spec, net: NetworkConfig, **algo_cfg) -> Algorithm:

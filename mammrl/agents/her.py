@@ -1,41 +1,51 @@
-"""Hindsight Experience Replay as an episode-level writer in front of a TorchRL replay buffer.
+"""Hindsight Experience Replay: TorchRL's ``HERReplayBuffer`` with the MDP's goal test.
 
-The collector hands over batches of shape (N, F): F steps of N parallel episodes. Each
-env's steps are appended to its own pending episode; when an episode ends (terminated or
-truncated) its T transitions are written to the replay buffer together with ``k``
-relabelled copies of each (Algorithm 1 of the paper relabels at episode end too). A
-relabelled transition at step t gets a goal that is an achieved goal of the *same*
-episode, taken after step t' (the ``next`` achieved goal of step t'):
+The replay is a 1-D :class:`~torchrl.data.LazyTensorStorage` of real transitions, and
+relabelling happens when a batch is sampled (:class:`~torchrl.data.HERReplayBuffer`): a
+fraction ``her_ratio = k / (k + 1)`` of each batch gets a goal that is an achieved goal of
+the *same* episode, the ``next`` achieved goal of a step t' of it (Algorithm 1 of the paper
+relabels with k goals per transition, the same expected fraction):
 
 - ``future``: t' uniform in [t, T-1] (the same or a later step),
 - ``final``: t' = T-1,
 - ``episode``: t' uniform in [0, T-1],
+- ``none``: no relabelling.
 
-and its reward and termination come from the MDP's own goal test for the new goal
-(:func:`mammrl.envs.goal_reached` and :func:`mammrl.envs.goal_reward`, the functions the
-environment steps with): reward 0 and terminated when reached, else -1.
+:class:`MDPHERReplayBuffer` makes the relabelled reward *and* termination follow the MDP's
+own goal test for the new goal (:func:`mammrl.envs.goal_reached` and
+:func:`mammrl.envs.goal_reward`, the functions the environment steps with): TorchRL
+recomputes only the reward. It also draws goals with the buffer's generator and finds the
+episode of a transition across the storage's wrap-around.
 
-Every stored transition carries its provenance: ``episode`` (a running id), ``step`` (t)
-and ``goal_step`` (t', or -1 for the original goal). The replay capacity counts stored
-transitions, real and relabelled.
+HERReplayBuffer finds episodes from the ``done`` flags of contiguous rows, and the collector
+hands over batches (N, F) of N interleaved parallel episodes; :class:`HindsightReplay`
+accumulates each env's steps and writes every finished episode contiguously. Every stored
+transition keeps its layout (``obstacles``, when the scene draws one per episode: a
+relabelled goal keeps its row's layout) and its provenance: ``episode`` (a running id) and
+``step`` (t). The replay capacity counts real transitions.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import LazyTensorStorage, ReplayBuffer
-from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.data import HERReplayBuffer, LazyTensorStorage
+from torchrl.data.replay_buffers.her import HindsightStrategy
 
 from mammrl.envs.mammdp import goal_reached, goal_reward
 
-__all__ = ["HERConfig", "HindsightReplay", "STRATEGIES"]
+__all__ = ["FORMAT", "HERConfig", "HindsightReplay", "MDPHERReplayBuffer", "STRATEGIES"]
 
 STRATEGIES = ("future", "final", "episode", "none")
-_FIELDS = ("observation", "achieved_goal", "desired_goal", "action")
-_NEXT_FIELDS = ("observation", "achieved_goal", "reward", "terminated", "truncated")
+#: The version of :meth:`HindsightReplay.state_dict`: 2 is TorchRL's HERReplayBuffer of real
+#: transitions; the format before it (no ``format`` key) held k relabelled copies of each.
+FORMAT = 2
+#: The keys of a step that the replay stores, beside the layout's ``obstacles``.
+STEP_KEYS = ("observation", "achieved_goal", "desired_goal", "action")
+NEXT_KEYS = ("observation", "achieved_goal", "desired_goal", "reward", "terminated", "truncated", "done")
 
 
 @dataclass
@@ -49,9 +59,106 @@ class HERConfig:
         if not (isinstance(self.k, int) and self.k >= 0):
             raise ValueError(f"her.k must be an integer >= 0, got {self.k!r}")
 
+    @property
+    def her_ratio(self) -> float:
+        """The fraction of a sampled batch that is relabelled: k relabelled per real one."""
+        return 0.0 if self.strategy == "none" else self.k / (self.k + 1)
+
+
+class MDPHERReplayBuffer(HERReplayBuffer):
+    """TorchRL's HERReplayBuffer whose relabelled transitions follow the MDP's rules.
+
+    The goal of a relabelled row is the ``("next", "achieved_goal")`` of a step of its
+    episode; its reward, ``terminated``, ``truncated`` and ``done`` are the goal test's for
+    that goal (reached: reward 0 and terminated; truncated only where the real step hit the
+    time limit and the new goal is not reached there).
+    """
+
+    def __init__(
+        self,
+        goal_tolerance: float,
+        *,
+        her_ratio: float,
+        strategy: str,
+        storage: LazyTensorStorage,
+        batch_size: int,
+        generator: torch.Generator | None = None,
+    ):
+        self.goal_tolerance = float(goal_tolerance)
+        self._goal_generator = generator
+        super().__init__(
+            self._reward,
+            her_ratio=her_ratio,
+            strategy=strategy,
+            achieved_goal_key=("next", "achieved_goal"),
+            storage=storage,
+            batch_size=batch_size,
+            generator=generator,
+        )
+
+    def _reached(self, td: TensorDictBase) -> torch.Tensor:
+        return goal_reached(td["next", "achieved_goal"], td["desired_goal"], self.goal_tolerance).unsqueeze(
+            -1
+        )
+
+    def _reward(self, td: TensorDictBase) -> torch.Tensor:
+        return goal_reward(self._reached(td), td["next", "reward"].dtype)
+
+    def extend(self, data: TensorDictBase, **kwargs: Any) -> torch.Tensor:
+        """Write rows; the episode boundaries are found again at the next sample."""
+        index = super().extend(data, **kwargs)
+        self._episode_ends_cache, self._last_cache_key = None, (-1, None, False)
+        return index
+
+    def _get_episode_range(self, idx: torch.Tensor, episode_ends: torch.Tensor):
+        """First and last row of each index's episode, circularly: an episode written across
+        the end of a full storage continues at row 0 (its range then leaves [0, n))."""
+        n, ends = len(self._storage), episode_ends
+        idx = idx.to(ends.device)
+        pos = torch.searchsorted(ends, idx)  # the first end at or after idx
+        wraps = pos == len(ends)
+        end = torch.where(wraps, ends[0] + n, ends[pos.clamp(max=len(ends) - 1)])
+        start = torch.where(pos == 0, ends[-1] + 1 - n, ends[(pos - 1).clamp(min=0)] + 1)
+        return start, end
+
+    def _sample_goal_indices(self, her_idx, ep_starts, ep_ends, storage_len):
+        """The row whose next achieved goal becomes each relabelled row's goal, drawn with the
+        buffer's generator (TorchRL's draws from the global one)."""
+        her_idx = her_idx.to(ep_starts.device)
+        gen = self._goal_generator
+        u = torch.rand(len(her_idx), generator=gen, device=gen.device if gen is not None else None)
+        u = u.to(ep_starts.device)
+
+        def within(first, last):  # uniform in [first, last]
+            return first + torch.minimum((u * (last - first + 1)).long(), last - first)
+
+        if self.strategy == HindsightStrategy.FUTURE:
+            goal = within(her_idx, ep_ends)
+        elif self.strategy == HindsightStrategy.FINAL:
+            goal = ep_ends.clone()
+        elif self.strategy == HindsightStrategy.EPISODE:
+            goal = within(ep_starts, ep_ends)
+        else:
+            goal = within(torch.zeros_like(her_idx), torch.full_like(her_idx, storage_len - 1))
+        return goal % storage_len
+
+    def _sample(self, batch_size: int) -> tuple[TensorDictBase, dict]:
+        data, info = super()._sample(batch_size)
+        n_her = int(data.shape[0] * self.her_ratio)  # the rows TorchRL relabelled: the first ones
+        if n_her:
+            her = data[:n_her]
+            reached = self._reached(her)
+            truncated = her["next", "truncated"] & ~reached
+            with data.unlock_():
+                her.set_(("next", "terminated"), reached)
+                her.set_(("next", "truncated"), truncated)
+                her.set_(("next", "done"), reached | truncated)
+        return data, info
+
 
 class HindsightReplay:
-    """Episode accumulator + relabelling + a flat replay buffer of transitions."""
+    """Episode accumulator in front of :class:`MDPHERReplayBuffer`: collector batches in,
+    whole episodes written contiguously, relabelled batches out."""
 
     def __init__(
         self,
@@ -68,10 +175,13 @@ class HindsightReplay:
         self.num_envs, self.max_steps, self.tol = num_envs, max_steps, float(goal_tolerance)
         self.device = torch.device(device)
         self.generator = generator
-        self.buffer = ReplayBuffer(
+        self.buffer = MDPHERReplayBuffer(
+            goal_tolerance,
+            her_ratio=self.config.her_ratio,
+            strategy="future" if self.config.strategy == "none" else self.config.strategy,
             storage=LazyTensorStorage(capacity, device=self.device),
-            sampler=RandomSampler(),
             batch_size=batch_size,
+            generator=generator,
         )
         self._pending: TensorDict | None = None
         self._length = torch.zeros(num_envs, dtype=torch.long, device=self.device)
@@ -83,17 +193,23 @@ class HindsightReplay:
 
     # ------------------------------------------------------------------ writing
 
-    def _allocate(self, step: TensorDictBase) -> None:
-        n, t = self.num_envs, self.max_steps
-        self._fields = _FIELDS + (("obstacles",) if "obstacles" in step.keys() else ())
-        fields = {
-            k: torch.zeros(n, t, *step[k].shape[1:], dtype=step[k].dtype, device=self.device)
-            for k in self._fields
-        }
-        for k in _NEXT_FIELDS:
-            v = step["next", k]
-            fields[f"next_{k}"] = torch.zeros(n, t, *v.shape[1:], dtype=v.dtype, device=self.device)
-        self._pending = TensorDict(fields, batch_size=[n, t], device=self.device)
+    @staticmethod
+    def _keys(step: TensorDictBase) -> list:
+        layout = ["obstacles"] if "obstacles" in step.keys() else []
+        return [*STEP_KEYS, *layout, *(("next", k) for k in NEXT_KEYS)]
+
+    def _transitions(self, steps: TensorDictBase) -> TensorDict:
+        """The stored keys of env steps (any batch shape): a step's layout is its next
+        state's too, and the next goal is the step's goal."""
+        out = steps.select(*self._keys(steps), strict=False)
+        if "obstacles" in out.keys():
+            out["next", "obstacles"] = out["obstacles"]
+        if ("next", "desired_goal") not in out.keys(True):
+            out["next", "desired_goal"] = out["desired_goal"]
+        missing = [k for k in self._keys(steps) if k not in out.keys(True)]
+        if missing:
+            raise KeyError(f"a replay transition needs the keys {missing}, which the steps lack")
+        return out
 
     def extend(self, batch: TensorDictBase) -> list[dict[str, torch.Tensor]]:
         """Take a collector batch (N, F) in time order; returns per-step stats of the episodes
@@ -104,111 +220,53 @@ class HindsightReplay:
         finished = []
         rows = torch.arange(self.num_envs, device=self.device)
         for f in range(batch.batch_size[1]):
-            step = batch[:, f]
+            step = self._transitions(batch[:, f])
             if self._pending is None:
-                self._allocate(step)
+                self._pending = step.unsqueeze(1).expand(self.num_envs, self.max_steps).clone().zero_()
             pos = self._length.clamp(max=self.max_steps - 1)
-            for k in self._fields:
-                self._pending[k][rows, pos] = step[k]
-            for k in _NEXT_FIELDS:
-                self._pending[f"next_{k}"][rows, pos] = step["next", k]
+            self._pending[rows, pos] = step
             self._length += 1
             done = step["next", "done"].reshape(-1) | (self._length >= self.max_steps)
             if done.any():
                 ended = torch.nonzero(done).flatten()
+                raw = batch[:, f]
                 finished.append(
                     {
                         "success": step["next", "terminated"].reshape(-1)[ended].clone(),
                         # the episode's return: pending rows past its length are 0
-                        "reward": self._pending["next_reward"][ended].reshape(len(ended), -1).sum(-1),
+                        "reward": self._pending["next", "reward"][ended].reshape(len(ended), -1).sum(-1),
                         "length": self._length[ended].clone(),
-                        "path_length": step["next", "path_length"].reshape(-1)[ended].clone()
-                        if ("next", "path_length") in step.keys(True)
+                        "path_length": raw["next", "path_length"].reshape(-1)[ended].clone()
+                        if ("next", "path_length") in raw.keys(True)
                         else torch.zeros(len(ended), device=self.device),
                     }
                 )
-                self._flush(ended)
+                self.add_episodes(self._pending[ended], self._length[ended])
+                self._pending[ended] = 0
+                self._length[ended] = 0
         return finished
 
-    def _flush(self, rows: torch.Tensor) -> None:
-        """Write the finished episodes of ``rows`` (real and relabelled) and clear them."""
-        self.add_episodes(self._pending[rows], self._length[rows])
-        self._pending[rows] = 0
-        self._length[rows] = 0
-
-    def add_episodes(self, ep: TensorDictBase, length: torch.Tensor) -> None:
-        """Write whole episodes, real and relabelled: ``ep`` (E, max_steps) with the flat keys
-        of a pending episode (``observation``, ..., ``next_reward``, ...), ``length`` (E,) the
-        steps of each that count (e.g. demonstrations from a classical planner)."""
-        ep, length = ep.to(self.device), length.to(self.device)
-        e, t_max = len(length), self.max_steps
+    def add_episodes(self, episodes: TensorDictBase, length: torch.Tensor) -> None:
+        """Write whole episodes, each contiguously: ``episodes`` (E, T) env steps in the
+        collector's layout (``observation``, ..., ``("next", "reward")``, ...), ``length``
+        (E,) the steps of each that count (e.g. demonstrations from a classical planner); the
+        last of each must be ``done``, which is where HERReplayBuffer finds the episode's end."""
+        episodes, length = self._transitions(episodes.to(self.device)), length.to(self.device)
+        e, t_max = episodes.shape[:2]
+        if e == 0:
+            return
+        if not ((length >= 1) & (length <= t_max)).all():
+            raise ValueError(f"episode lengths must be in [1, {t_max}], got {length.tolist()}")
+        rows = torch.arange(e, device=self.device)
+        if not episodes["next", "done"].reshape(e, t_max)[rows, length - 1].all():
+            raise ValueError("the last step of every episode written to the replay must be done")
         steps = torch.arange(t_max, device=self.device).expand(e, t_max)
-        valid = steps < length.unsqueeze(-1)
-        ids = self.episodes_written + torch.arange(e, device=self.device)
-        self.episodes_written += e
-
-        parts = [self._transitions(ep, valid, ids, steps, goal_step=None)]
-        cfg = self.config
-        if cfg.strategy != "none" and cfg.k > 0:
-            for _ in range(cfg.k):
-                parts.append(
-                    self._transitions(ep, valid, ids, steps, goal_step=self._goal_steps(length, steps))
-                )
-        data = torch.cat(parts)
+        episodes["episode"] = (self.episodes_written + rows).unsqueeze(-1).expand(e, t_max)
+        episodes["step"] = steps
+        data = episodes[steps < length.unsqueeze(-1)]  # row-major: episode after episode
         self.buffer.extend(data)
+        self.episodes_written += e
         self.transitions_written += len(data)
-
-    def _goal_steps(self, length: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
-        """(E, T) the step t' whose next achieved goal becomes the goal of step t."""
-        last = (length - 1).unsqueeze(-1)
-        u = torch.rand(steps.shape, generator=self.generator, device=self.device)
-        if self.config.strategy == "final":
-            return last.expand_as(steps)
-        if self.config.strategy == "episode":
-            return torch.minimum((u * (last + 1)).long(), last)
-        span = (last - steps + 1).clamp(min=1)  # future: t' in [t, T-1]
-        return torch.minimum(steps + (u * span).long(), last)
-
-    def _transitions(self, ep, valid, ids, steps, goal_step) -> TensorDict:
-        e, t_max = valid.shape
-        if goal_step is None:
-            goal = ep["desired_goal"]
-            reward, terminated = ep["next_reward"], ep["next_terminated"]
-            gstep = torch.full((e, t_max), -1, dtype=torch.long, device=self.device)
-        else:
-            goal = torch.gather(
-                ep["next_achieved_goal"], 1, goal_step.unsqueeze(-1).expand_as(ep["next_achieved_goal"])
-            )
-            terminated = goal_reached(ep["next_achieved_goal"], goal, self.tol).unsqueeze(-1)
-            reward = goal_reward(terminated, ep["next_reward"].dtype)
-            gstep = goal_step
-        truncated = ep["next_truncated"] & ~terminated
-        layout = {"obstacles": ep["obstacles"]} if "obstacles" in ep.keys() else {}
-        out = TensorDict(
-            {
-                "observation": ep["observation"],
-                "achieved_goal": ep["achieved_goal"],
-                "desired_goal": goal,
-                "action": ep["action"],
-                "episode": ids.unsqueeze(-1).expand(e, t_max),
-                "step": steps,
-                "goal_step": gstep,
-                **layout,  # an episode keeps its layout: the next state's is the same
-                "next": {
-                    **layout,
-                    "observation": ep["next_observation"],
-                    "achieved_goal": ep["next_achieved_goal"],
-                    "desired_goal": goal,
-                    "reward": reward,
-                    "terminated": terminated,
-                    "truncated": truncated,
-                    "done": terminated | truncated,
-                },
-            },
-            batch_size=[e, t_max],
-            device=self.device,
-        )
-        return out[valid]
 
     # ------------------------------------------------------------------ reading
 
@@ -216,13 +274,18 @@ class HindsightReplay:
         return self.buffer.sample(batch_size)
 
     def state_dict(self) -> dict:
+        buffer = self.buffer.state_dict()
+        buffer["_rng"] = None  # the generator is the run's HER stream, saved with its other streams
         return {
-            "buffer": self.buffer.state_dict(),
+            "format": FORMAT,
+            "buffer": buffer,
             "episodes_written": self.episodes_written,
             "transitions_written": self.transitions_written,
         }
 
     def load_state_dict(self, state: dict) -> None:
-        self.buffer.load_state_dict(state["buffer"])
+        if state.get("format") != FORMAT:
+            raise ValueError(f"replay state format {state.get('format')!r}, expected {FORMAT}")
+        self.buffer.load_state_dict(dict(state["buffer"]))
         self.episodes_written = int(state["episodes_written"])
         self.transitions_written = int(state["transitions_written"])

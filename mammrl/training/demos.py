@@ -9,8 +9,9 @@ the MDP's moves: points along it at arc-length spacing alpha, plus every vertex 
 demonstrated move is one the MDP would refuse), the action of a move being its displacement
 over alpha (norm <= 1, a legal action), the reward and termination the MDP's own goal test.
 The episode ends at the first point within eta * alpha of the goal, as an episode of the
-environment would. Demonstrated moves carry no environment noise. HER relabels
-demonstrations like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
+environment would. Demonstrated moves carry no environment noise. The episodes enter the
+replay as the collector's do (:meth:`mammrl.agents.HindsightReplay.add_episodes`), and HER
+relabels them like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
 """
 
 from __future__ import annotations
@@ -43,8 +44,9 @@ def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
 def demonstration_episodes(
     scene: Scene, env_cfg: EnvConfig, paths: list[np.ndarray], goals: torch.Tensor
 ) -> tuple[TensorDict, torch.Tensor]:
-    """The MDP episodes (E, max_steps) that follow ``paths``, and their lengths (E,); paths
-    that need more than ``max_steps`` moves are left out."""
+    """The MDP episodes (E, max_steps) that follow ``paths``, in the collector's layout of env
+    steps (``observation``, ..., ``("next", "reward")``, ``("next", "done")``, ...), and their
+    lengths (E,); paths that need more than ``max_steps`` moves are left out."""
     t_max, dof, dtype = env_cfg.max_steps, scene.dof, scene.dtype
     rows, lengths = [], []
     for path, goal in zip(paths, goals, strict=True):
@@ -58,26 +60,30 @@ def demonstration_episodes(
         rows.append((pts[: n + 1], goal))
         lengths.append(n)
     e = len(rows)
+
+    def zeros(*shape, dtype=dtype):
+        return torch.zeros(e, t_max, *shape, dtype=dtype)
+
+    q_keys = ("observation", "achieved_goal", "desired_goal")
     ep = TensorDict(
-        {
-            k: torch.zeros(e, t_max, dof, dtype=dtype)
-            for k in ("observation", "achieved_goal", "desired_goal", "action", "next_observation")
-        }
-        | {"next_achieved_goal": torch.zeros(e, t_max, dof, dtype=dtype)}
-        | {"next_reward": torch.zeros(e, t_max, 1, dtype=dtype)}
-        | {k: torch.zeros(e, t_max, 1, dtype=torch.bool) for k in ("next_terminated", "next_truncated")},
+        {k: zeros(dof) for k in (*q_keys, "action")}
+        | {
+            "next": {k: zeros(dof) for k in q_keys}
+            | {"reward": zeros(1)}
+            | {k: zeros(1, dtype=torch.bool) for k in ("terminated", "truncated", "done")}
+        },
         batch_size=[e, t_max],
     )
     for r, ((pts, goal), n) in enumerate(zip(rows, lengths, strict=True)):
         q, q_next = pts[:n], pts[1 : n + 1]
         done = goal_reached(q_next, goal.expand(n, dof), env_cfg.goal_tolerance).unsqueeze(-1)
         ep["observation"][r, :n] = ep["achieved_goal"][r, :n] = q
-        ep["next_observation"][r, :n] = ep["next_achieved_goal"][r, :n] = q_next
-        ep["desired_goal"][r, :n] = goal
+        ep["next", "observation"][r, :n] = ep["next", "achieved_goal"][r, :n] = q_next
+        ep["desired_goal"][r, :n] = ep["next", "desired_goal"][r, :n] = goal
         action = (q_next - q) / env_cfg.alpha
         ep["action"][r, :n] = action / torch.linalg.vector_norm(action, dim=-1, keepdim=True).clamp(min=1.0)
-        ep["next_reward"][r, :n] = goal_reward(done, dtype)
-        ep["next_terminated"][r, :n] = done
+        ep["next", "reward"][r, :n] = goal_reward(done, dtype)
+        ep["next", "terminated"][r, :n] = ep["next", "done"][r, :n] = done
     return ep, torch.tensor(lengths, dtype=torch.long)
 
 
@@ -111,6 +117,5 @@ def add_demonstrations(
     if shortcut:
         paths = [shortcut_path(scene, p, planner.params.edge_step) for p in paths]
     ep, length = demonstration_episodes(scene, env_cfg, paths, goal[ok].cpu())
-    if len(length):
-        replay.add_episodes(ep, length)
+    replay.add_episodes(ep, length)  # the path of the collector's finished episodes
     return len(length)

@@ -1,10 +1,10 @@
 """The one training loop that SAC, entropy-free SAC and TD3 share.
 
-collector (batched env, exploration policy) -> HER writer -> replay -> algorithm.update
--> target updates, with periodic evaluation on a fixed held-out query set, metrics to
-``metrics.csv`` (and wandb), a progress bar over the run's budget, and atomic checkpoints
-that ``resume=<run dir>`` continues from with the same counters, weights, optimisers,
-replay and random states.
+collector (batched env, exploration policy) -> episodes written whole into TorchRL's HER
+replay (relabelled when sampled) -> algorithm.update -> target updates, with periodic
+evaluation on a fixed held-out query set, metrics to ``metrics.csv`` (and wandb), a progress
+bar over the run's budget, and atomic checkpoints that ``resume=<run dir>`` continues from
+with the same counters, weights, optimisers, replay and random states.
 
 :func:`train` reads top to bottom: resolve the config (resume, finished runs, checks),
 build (small ``make_*`` factories), restore, loop.
@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 
 from mammrl.agents import Algorithm, HERConfig, HindsightReplay
 from mammrl.agents.checkpoint import (
+    CheckpointError,
     build_algorithm,
     checkpoint_path,
     load_algorithm_state,
@@ -38,6 +39,7 @@ from mammrl.agents.checkpoint import (
     save_checkpoint,
     transfer_weights,
 )
+from mammrl.agents.her import FORMAT as REPLAY_FORMAT
 from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
@@ -48,7 +50,7 @@ from mammrl.training.config import LIMITS, SECTIONS, ConfigError, check_config
 from mammrl.training.demos import add_demonstrations
 from mammrl.training.logger import RunLogger
 
-__all__ = ["Counters", "evaluate", "train"]
+__all__ = ["Counters", "evaluate", "load_replay", "train"]
 
 log = logging.getLogger("mammrl.train")
 
@@ -158,6 +160,25 @@ def make_replay(cfg: DictConfig, env: MAMEnv, device: torch.device) -> Hindsight
         device,
         stream_generator(int(cfg.seed), Stream.HER, device),
     )
+
+
+def load_replay(replay: HindsightReplay, path: Path, device: torch.device | str = "cpu") -> None:
+    """Load a run's saved replay (``checkpoints/replay.pt``) into ``replay``. A replay saved
+    before HER moved to TorchRL's HERReplayBuffer (k relabelled copies stored beside each
+    transition) is refused with a :class:`CheckpointError` that says how to go on."""
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+    except Exception as e:
+        raise CheckpointError(f"{path} could not be read as a saved replay: {e}") from e
+    if not isinstance(state, dict) or "buffer" not in state:
+        raise CheckpointError(f"{path} is not a saved replay")
+    if state.get("format") != REPLAY_FORMAT:
+        raise CheckpointError(
+            f"{path} holds a replay in the format before TorchRL's HERReplayBuffer (k relabelled "
+            f"copies stored per transition), which this version cannot load: delete it to resume "
+            f"the run with an empty replay, or start the run fresh"
+        )
+    replay.load_state_dict(state)
 
 
 def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> QuerySet:
@@ -339,9 +360,7 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
         load_algorithm_state(algo, state, ckpt_dir / "last.pt")
         c = Counters(**state["counters"])
         if (ckpt_dir / "replay.pt").is_file():
-            replay.load_state_dict(
-                torch.load(ckpt_dir / "replay.pt", map_location=device, weights_only=False)
-            )
+            load_replay(replay, ckpt_dir / "replay.pt", device)
         _set_rng_state(state["rng"], env, replay)
     else:
         if cfg.get("init_from"):  # weights only: fresh optimisers, temperature, counters, replay

@@ -34,7 +34,7 @@ def demos():
 def test_demonstrations_follow_the_mdp(demos):
     scene, cfg, start, goal, ep, length = demos
     for r, n in enumerate(length.tolist()):
-        q, a, q_next = ep["observation"][r, :n], ep["action"][r, :n], ep["next_observation"][r, :n]
+        q, a, q_next = ep["observation"][r, :n], ep["action"][r, :n], ep["next", "observation"][r, :n]
         torch.testing.assert_close(q[0], start[r])
         assert (torch.linalg.vector_norm(a, dim=-1) <= 1 + 1e-5).all()  # legal actions
         torch.testing.assert_close(q_next, q + cfg.alpha * a, atol=1e-5, rtol=0)  # the noise-free move
@@ -42,19 +42,35 @@ def test_demonstrations_follow_the_mdp(demos):
         assert scene.segment_valid(q, q_next, 0.01).all()  # no move the MDP would refuse
         dist = torch.linalg.vector_norm(q_next - goal[r], dim=-1)
         assert dist[-1] <= cfg.goal_tolerance and (dist[:-1] > cfg.goal_tolerance).all()
-        reward, terminated = ep["next_reward"][r, :n, 0], ep["next_terminated"][r, :n, 0]
+        reward, terminated = ep["next", "reward"][r, :n, 0], ep["next", "terminated"][r, :n, 0]
         assert reward.tolist() == [-1.0] * (n - 1) + [0.0]
         assert terminated.tolist() == [False] * (n - 1) + [True]
-        torch.testing.assert_close(ep["desired_goal"][r, :n], goal[r].expand(n, -1))
+        assert torch.equal(ep["next", "done"][r, :n, 0], terminated)
+        assert not ep["next", "truncated"][r, :n].any()
+        torch.testing.assert_close(ep["achieved_goal"][r, :n], q)
+        torch.testing.assert_close(ep["next", "achieved_goal"][r, :n], q_next)
+        for key in ("desired_goal", ("next", "desired_goal")):
+            torch.testing.assert_close(ep[key][r, :n], goal[r].expand(n, -1))
 
 
 def test_demonstrations_go_through_her(tmp_path):
     scene, cfg = load_scene("dual_arm"), EnvConfig.from_file()
-    replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 8, HERConfig("future", 2))
+    replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 64, HERConfig("future", 2))
     prm = {"n_samples": 600, "k": 10}
     n = add_demonstrations(replay, scene, cfg, 5, seed=0, prm=prm, cache_dir=str(tmp_path))
     assert 0 < n <= 5 and replay.episodes_written == n
-    assert len(replay) == replay.transitions_written and len(replay) % 3 == 0  # real + 2 relabelled
+    # stored as whole episodes of real transitions, each ending done at the goal
+    data = replay.buffer[: len(replay)]
+    assert len(replay) == replay.transitions_written
+    assert data["episode"].unique().tolist() == list(range(n))
+    assert (data["step"][1:] == torch.where(data["next", "done"][:-1, 0], 0, data["step"][:-1] + 1)).all()
+    assert int(data["next", "done"].sum()) == int(data["next", "terminated"].sum()) == n
+    # and relabelled when sampled, with the goal test's reward
+    batch = replay.sample()
+    dist = torch.linalg.vector_norm(batch["next", "achieved_goal"] - batch["desired_goal"], dim=-1)
+    assert torch.equal(batch["next", "terminated"][:, 0], dist <= cfg.goal_tolerance)
+    relabelled = (batch["desired_goal"] != replay.buffer[batch["index"]]["desired_goal"]).any(-1)
+    assert 0 < relabelled.sum() == relabelled[: int(64 * 2 / 3)].sum()  # among the first 2/3 only
     assert add_demonstrations(replay, scene, cfg, 0, seed=0, prm=prm, cache_dir=None) == 0
 
 
