@@ -14,13 +14,15 @@ and turns them into box poses for the checkers; the networks read the drawn para
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import torch
 
 from mammrl.errors import UserError
-from mammrl.scene.spec import LAYOUT_PARAMS, SceneSpec
+from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
 __all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
 
@@ -49,7 +51,7 @@ class LayoutSpace:
     """The layout distribution of a scene: ``K`` randomised obstacles, their ranges and ties."""
 
     def __init__(self, spec: SceneSpec):
-        self.obstacles = spec.randomised
+        self.scene, self.obstacles = spec.name, spec.randomised
         if not self.obstacles:
             raise ValueError(f"scene {spec.name!r} has no randomised obstacle (no 'random:' in its file)")
         self.names = [spec.obstacles[i].name for i in self.obstacles]
@@ -95,6 +97,34 @@ class LayoutSpace:
         src = torch.as_tensor(self.source, device=device)
         rows = torch.arange(self.shape[0], device=device).unsqueeze(-1)
         return drawn[:, rows, src]  # a tied parameter takes its partner's draw
+
+    def sample_free(
+        self, n: int, generator: torch.Generator, blocked: Callable[[torch.Tensor], torch.Tensor]
+    ) -> np.ndarray:
+        """(n, K, 9) float64 layouts drawn as :meth:`sample` draws them, where each draw that
+        ``blocked`` (bool (B,) of layouts (B, K, 9)) refuses is drawn again."""
+        out = self.sample(n, generator)
+        for _ in range(1000):
+            bad = blocked(out)
+            if not bool(bad.any()):
+                return out.cpu().numpy()
+            out[bad] = self.sample(int(bad.sum()), generator)
+        raise RuntimeError(
+            f"scene {self.scene!r}: layouts keep meeting the arms' fixed boxes after 1000 draws"
+        )
+
+    def fixed_spec(self, spec: SceneSpec, layout: Any) -> SceneSpec:
+        """``spec`` with its randomised obstacles fixed at one layout (K, 9): the scene of one
+        workcell (``Scene.with_obstacles``)."""
+        t = self.as_tensor(layout, "with_obstacles: layout")
+        if len(t) != 1:
+            raise LayoutError(f"with_obstacles takes one layout, shape {self.shape}, got {len(t)}")
+        obstacles = list(spec.obstacles)
+        for row, i in enumerate(self.obstacles):
+            v = t[0, row].tolist()
+            rot = tuple(tuple(float(x) for x in r) for r in rpy_matrix(*v[6:9]))
+            obstacles[i] = ObstacleSpec(obstacles[i].name, tuple(v[0:3]), tuple(v[3:6]), rot)
+        return dataclasses.replace(spec, obstacles=tuple(obstacles))
 
     def as_tensor(
         self,

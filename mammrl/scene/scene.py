@@ -11,7 +11,6 @@ inflated check proves a whole stretch of the segment free (:meth:`Scene.segment_
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,7 @@ import torch
 
 from mammrl.scene.layouts import LayoutError, LayoutSpace
 from mammrl.scene.segments import certified_segments, point_segments
-from mammrl.scene.spec import ObstacleSpec, SceneSpec, load_scene_spec, rpy_matrix
+from mammrl.scene.spec import SceneSpec, load_scene_spec
 from mammrl.scene.tables import SceneTables
 from mammrl.scene.torch_kernel import LayoutBoxes, TorchKernel
 from mammrl.validation import as_batch, check_segments
@@ -119,17 +118,10 @@ class Scene:
         """(n, K, 9) float64 layouts drawn from the scene's distribution (seeded by ``seed``, or
         drawn from ``generator``). A draw whose obstacle meets a fixed part of an arm (then
         every configuration collides) is drawn again."""
-        space = self._layouts_or_fail()
         if generator is None:
             generator = torch.Generator().manual_seed(int(seed))
-        out = space.sample(n, generator)
-        for _ in range(1000):
-            bad = self._kernel.layout_geometry(out.to(self.device)).blocked.to(out.device)
-            if not bool(bad.any()):
-                return out.cpu().numpy()
-            out[bad] = space.sample(int(bad.sum()), generator)
-        raise RuntimeError(
-            f"scene {self.name!r}: layouts keep meeting the arms' fixed boxes after 1000 draws"
+        return self._layouts_or_fail().sample_free(
+            n, generator, lambda t: self._kernel.layout_geometry(t.to(self.device)).blocked.to(t.device)
         )
 
     def layout_blocked(self, layout: Any) -> np.ndarray:
@@ -141,16 +133,7 @@ class Scene:
     def with_obstacles(self, layout: Any) -> Scene:
         """A fixed scene (no randomised obstacles) with the boxes of one layout (K, 9): for the
         planners that build on one workcell (PRM, the reference), validation and rendering."""
-        space = self._layouts_or_fail()
-        t = space.as_tensor(layout, "with_obstacles: layout")
-        if len(t) != 1:
-            raise LayoutError(f"with_obstacles takes one layout, shape {space.shape}, got {len(t)}")
-        obstacles = list(self.spec.obstacles)
-        for row, i in enumerate(self.spec.randomised):
-            v = t[0, row].tolist()
-            rot = tuple(tuple(float(x) for x in r) for r in rpy_matrix(*v[6:9]))
-            obstacles[i] = ObstacleSpec(obstacles[i].name, tuple(v[0:3]), tuple(v[3:6]), rot)
-        spec = dataclasses.replace(self.spec, obstacles=tuple(obstacles))
+        spec = self._layouts_or_fail().fixed_spec(self.spec, layout)
         return Scene(spec, self.device, self.dtype, self.chunk_size, self.use_compiled)
 
     def _rows_layout(self, obstacles: Any, batch: int, name: str = "obstacles") -> LayoutBoxes | None:
@@ -255,21 +238,15 @@ class Scene:
         a, batched = self._q(q0, "q0")
         b, batched_b = self._q(q1, "q1")
         check_segments(max_step, a.shape, b.shape)
-        lay = None if self.use_compiled else self._rows_layout(obstacles, a.shape[0])
         if self.use_compiled:
-            out = torch.from_numpy(
-                self.compiled.segment_valid(
-                    a.double().numpy(),
-                    b.double().numpy(),
-                    max_step,
-                    certified,
-                    self._layout_array(obstacles, a),
-                )
+            lay = self._layout_array(obstacles, a)
+            out = self.compiled.segment_valid(
+                a.double().numpy(), b.double().numpy(), max_step, certified, lay
             )
-        elif certified:
-            out = certified_segments(self._kernel, a, b, max_step, lay)
+            out = torch.from_numpy(out)
         else:
-            out = point_segments(self._kernel, a, b, max_step, lay)
+            check = certified_segments if certified else point_segments
+            out = check(self._kernel, a, b, max_step, self._rows_layout(obstacles, a.shape[0]))
         return out if batched and batched_b else out[0]
 
     def sample_uniform(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
