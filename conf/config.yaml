@@ -35,12 +35,12 @@ collector:
   init_random_frames: 10240   # uniformly random actions first (a multiple of frames_per_batch)
 
 replay:
-  capacity: 1000000       # stored transitions, real and relabelled
+  capacity: 1000000       # real transitions (HER relabels when sampling)
   batch_size: 256
 
 her:                      # mammrl.agents.her.HERConfig
   strategy: future        # future | final | episode | none
-  k: 4                    # relabelled goals per real transition
+  k: 4                    # relabelled per real transition: k/(k+1) of each batch
 
 demos:                    # PRM's paths written into the replay before training (mammrl.training.demos)
   episodes: 0             # random queries PRM plans; 0: no demonstrations
