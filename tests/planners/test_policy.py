@@ -676,22 +676,6 @@ def test_blocked_rows_do_not_depend_on_the_batch_size(scene):
 def test_fast_rollout_plans_the_env_rollouts_paths_on_three_arms(noise_std, actor, procedure):
     """The same oracle on three arms (9-D): the plain-tensor rollout, stepping
     ``mammrl.envs.transition``, and the TorchRL environment's give the same paths, with and
-    without noise, with exact moves (the certified segment alone against the points and the
-    segment) and samples while stuck."""
-    scene = load_scene("triple_arm")
-    cfg = EnvConfig.from_file(noise_std=noise_std)
-    module = straight_mlp_actor(scene) if actor == "mlp" else noisy_straight_actor(0.5)
-    options = (
-        {"attempts": 1}
-        if procedure == "paper"
-        else {"attempts": 3, "final_approach": True, "exact_moves": True}
-    )
-    qs = make_query_set(scene, 24, seed=5, min_distance=cfg.goal_tolerance)
-    fast = PolicyPlanner(module, scene, cfg, rollout="fast", **options).plan(qs.start, qs.goal)
-    env = PolicyPlanner(module, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal)
-    assert fast.success.tolist() == env.success.tolist()
-    assert 0 < fast.success.mean() < 1  # the obstacles block some straight lines
-    for a, b in zip(fast.paths, env.paths, strict=True):
-        assert (a is None) == (b is None)
-        if a is not None:
-            assert a.shape == b.shape and np.allclose(a, b, atol=1e-6)
+    without noise, by the points alone (the paper's procedure) and with exact moves (the
+    certified segment alone against the points and the segment)."""
+    test_fast_rollout_plans_the_env_rollouts_paths(load_scene("triple_arm"), noise_std, actor, procedure)
