@@ -55,6 +55,8 @@ class SceneTables:
     frames: FrameTree
     box_info: list[BoxInfo]
     half: np.ndarray  # (K, 3) float64 half sizes of every box
+    obstacle_centre: np.ndarray  # (O, 3) the obstacles' world centres (their nominal ones)
+    obstacle_rot: np.ndarray  # (O, 3, 3) and rotations
     num_arm_boxes: int
     layouts: LayoutSpace | None
     layout_boxes: list[int]  # public indices of the randomised obstacles, in layout order
@@ -95,6 +97,8 @@ class SceneTables:
             frames=frames,
             box_info=box_info,
             half=np.concatenate([frames.box_half, np.array(obstacle_half).reshape(-1, 3)]),
+            obstacle_centre=np.array([o.center for o in spec.obstacles], dtype=np.float64).reshape(-1, 3),
+            obstacle_rot=np.array([o.rot for o in spec.obstacles], dtype=np.float64).reshape(-1, 3, 3),
             num_arm_boxes=num_arm_boxes,
             layouts=layouts,
             layout_boxes=layout_boxes,

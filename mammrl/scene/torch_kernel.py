@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
 from mammrl.scene.collision import obb_intersect
@@ -72,17 +71,13 @@ class TorchKernel:
         self.tables, self.device, self.dtype, self.chunk_size = tables, device, dtype, chunk_size
         self.kinematics = Kinematics(spec, device, dtype, tables.frames)
         self.dof, self.eps = self.kinematics.dof, spec.sat_eps
-        names, low, high = zip(*spec.joints(), strict=True)
+        _, low, high = zip(*spec.joints(), strict=True)
         self.joint_low = torch.tensor(low, dtype=dtype, device=device)
         self.joint_high = torch.tensor(high, dtype=dtype, device=device)
         self.half_sizes = torch.tensor(tables.half, dtype=dtype, device=device)  # (K, 3)
         self._half_t = self.half_sizes.T.contiguous()  # (3, K)
-        self._obstacle_centres = torch.tensor(
-            np.array([o.center for o in spec.obstacles]).reshape(-1, 3, 1), dtype=dtype, device=device
-        )
-        self._obstacle_rots = torch.tensor(
-            np.array([o.rot for o in spec.obstacles]).reshape(-1, 3, 3, 1), dtype=dtype, device=device
-        )
+        self._obstacle_centres = torch.tensor(tables.obstacle_centre[..., None], dtype=dtype, device=device)
+        self._obstacle_rots = torch.tensor(tables.obstacle_rot[..., None], dtype=dtype, device=device)
         self._all_a = [a for a, _ in tables.pairs]
         self._all_b = [b for _, b in tables.pairs]
         self._init_hot_path(spec.box_offsets())
