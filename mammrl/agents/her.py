@@ -32,7 +32,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import HERReplayBuffer, LazyTensorStorage
+from torchrl.data import HERReplayBuffer, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.her import HindsightStrategy
 
 from mammrl.envs.mammdp import goal_reached, goal_reward
@@ -143,16 +143,26 @@ class MDPHERReplayBuffer(HERReplayBuffer):
         return goal % storage_len
 
     def _sample(self, batch_size: int) -> tuple[TensorDictBase, dict]:
-        data, info = super()._sample(batch_size)
-        n_her = int(data.shape[0] * self.her_ratio)  # the rows TorchRL relabelled: the first ones
-        if n_her:
-            her = data[:n_her]
-            reached = self._reached(her)
-            truncated = her["next", "truncated"] & ~reached
-            with data.unlock_():
-                her.set_(("next", "terminated"), reached)
-                her.set_(("next", "truncated"), truncated)
-                her.set_(("next", "done"), reached | truncated)
+        """TorchRL's relabelling of the first ``int(n * her_ratio)`` rows, reading only the
+        goal key of the rows the goals come from (TorchRL reads whole transitions, 3 times
+        the cost of a plain sample), then the goal test's reward and flags for them."""
+        self._validate_storage_keys()
+        data, info = TensorDictReplayBuffer._sample(self, batch_size)  # the rows, as sampled
+        n_her = int(data.shape[0] * self.her_ratio)
+        if n_her == 0:
+            return data, info
+        idx = torch.as_tensor(info["index"])[:n_her]
+        starts, ends = self._get_episode_range(idx, self._get_episode_ends(self._storage))
+        source = self._sample_goal_indices(idx, starts, ends, len(self._storage))
+        goal = self._storage[:][self.achieved_goal_key][source.to(self._storage.device)]
+        her = data[:n_her]  # the sampled rows are copies: written in place
+        her["desired_goal"].copy_(goal)
+        her["next", "desired_goal"].copy_(goal)
+        reached = self._reached(her)
+        her["next", "reward"].copy_(goal_reward(reached, her["next", "reward"].dtype))
+        her["next", "terminated"].copy_(reached)
+        her["next", "truncated"].copy_(her["next", "truncated"] & ~reached)
+        her["next", "done"].copy_(reached | her["next", "truncated"])
         return data, info
 
 
