@@ -43,7 +43,9 @@ class Scene:
         dtype: torch.dtype = torch.float32,
         chunk_size: int | None = None,
         compiled: bool | None = None,
+        tables: SceneTables | None = None,
     ):
+        """``tables``: the spec's tables when they are already built (:meth:`to`)."""
         self.spec, self.name = spec, spec.name
         # segment checks, and point checks of a few configurations, run compiled on a CPU
         cpu = torch.device(device).type == "cpu"
@@ -57,7 +59,7 @@ class Scene:
         # Small chunks keep the batch-last temporaries in cache on a CPU; a GPU wants big ones.
         self.chunk_size = int(chunk_size or (8192 if self.device.type == "cpu" else 262144))
         #: the boxes, frame tree and pair table both checkers use (:mod:`mammrl.scene.tables`)
-        self.tables = tables = SceneTables.from_spec(spec)
+        self.tables = tables = SceneTables.from_spec(spec) if tables is None else tables
         self._kernel = kernel = TorchKernel(spec, tables, self.device, dtype, self.chunk_size)
         self.kinematics, self.dof, self.eps = kernel.kinematics, kernel.dof, kernel.eps
 
@@ -101,8 +103,8 @@ class Scene:
         default on a CPU."""
         dev = torch.device(device)
         if dev.type == self.device.type:
-            return Scene(self.spec, dev, self.dtype, self.chunk_size, self.use_compiled)
-        return Scene(self.spec, dev, self.dtype, None, None if dev.type == "cpu" else False)
+            return Scene(self.spec, dev, self.dtype, self.chunk_size, self.use_compiled, self.tables)
+        return Scene(self.spec, dev, self.dtype, None, None if dev.type == "cpu" else False, self.tables)
 
     # ------------------------------------------------------------------ layouts
 

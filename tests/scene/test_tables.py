@@ -94,7 +94,7 @@ def test_both_checkers_test_the_scenes_one_pair_table(name):
     scene = load_scene(name)
     tables = scene.tables
     fast = scene.compiled
-    assert fast.tables is tables
+    assert fast.tables is tables and scene.to("cpu").tables is tables  # a move derives nothing again
     assert scene.pairs is tables.pairs and scene.live_pairs is tables.live_pairs
     assert scene.certified_pairs is tables.certified_pairs
 
