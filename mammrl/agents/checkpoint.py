@@ -232,8 +232,15 @@ def load_actor_state(
     saved = (state.get("algorithm") or {}).get("loss_module") or {}
     theirs = {k[len(_ACTOR_PREFIX) :]: v for k, v in saved.items() if k.startswith(_ACTOR_PREFIX)}
     if not transfer:
+        # the loss module also keeps the actor's non-persistent buffers (the arm network's
+        # scene buffers), which the actor's own state dict leaves out: copied in place
+        buffers = dict(actor.named_buffers())
+        extra = {k: v for k, v in theirs.items() if k in buffers and k not in actor.state_dict()}
         try:
-            actor.load_state_dict(theirs)
+            actor.load_state_dict({k: v for k, v in theirs.items() if k not in extra})
+            with torch.no_grad():
+                for k, v in extra.items():
+                    buffers[k].copy_(v)
         except (RuntimeError, KeyError, ValueError) as e:
             raise CheckpointError(
                 f"checkpoint {source} does not match the {name} networks it is loaded into "

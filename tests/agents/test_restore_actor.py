@@ -24,14 +24,19 @@ from mammrl.problem import make_query_set
 
 @pytest.fixture(scope="module")
 def runs(tiny_run, tmp_path_factory):
-    """The tiny SAC run, and a TD3 checkpoint of the same config (freshly initialised weights)."""
+    """The tiny SAC run, and TD3 and arm-network SAC checkpoints of the same config (freshly
+    initialised weights)."""
     cfg = load_checkpoint(checkpoint_path(tiny_run))["config"]
     td3_cfg = {**cfg, "algo": yaml.safe_load((conf_dir() / "algo" / "td3.yaml").read_text())}
     torch.manual_seed(7)
     td3 = build_algorithm(td3_cfg, "cpu")[0]
     path = tmp_path_factory.mktemp("td3") / "td3.pt"
     save_checkpoint(path, td3_cfg, td3.state_dict(), {}, {})
-    return {"sac": tiny_run, "td3": path}
+    # the arm network keeps scene buffers the actor's own state dict leaves out
+    arms_cfg = {**cfg, "network": {**cfg["network"], "arch": "arms", "arm_embed": 16, "attention_heads": 2}}
+    arms = build_algorithm(arms_cfg, "cpu")[0]
+    save_checkpoint(path.with_name("arms.pt"), arms_cfg, arms.state_dict(), {}, {})
+    return {"sac": tiny_run, "td3": path, "arms": path.with_name("arms.pt")}
 
 
 def _full_actor(run):
@@ -43,7 +48,7 @@ def _full_actor(run):
     return algo.actor
 
 
-@pytest.mark.parametrize("name", ["sac", "td3"])
+@pytest.mark.parametrize("name", ["sac", "td3", "arms"])
 def test_from_run_builds_the_actor_alone_with_the_trained_actions(runs, monkeypatch, name):
     run, full = runs[name], _full_actor(runs[name])
 
