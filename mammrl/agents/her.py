@@ -96,19 +96,31 @@ class MDPHERReplayBuffer(HERReplayBuffer):
             generator=generator,
         )
 
-    def _reached(self, td: TensorDictBase) -> torch.Tensor:
-        return goal_reached(td["next", "achieved_goal"], td["desired_goal"], self.goal_tolerance).unsqueeze(
-            -1
-        )
-
     def _reward(self, td: TensorDictBase) -> torch.Tensor:
-        return goal_reward(self._reached(td), td["next", "reward"].dtype)
+        """The reward_fn: the MDP's reward for the goal test on the row's (new) goal."""
+        reached = goal_reached(td["next", "achieved_goal"], td["desired_goal"], self.goal_tolerance)
+        return goal_reward(reached.unsqueeze(-1), td["next", "reward"].dtype)
 
     def extend(self, data: TensorDictBase, **kwargs: Any) -> torch.Tensor:
         """Write rows; the episode boundaries are found again at the next sample."""
         index = super().extend(data, **kwargs)
         self._episode_ends_cache, self._last_cache_key = None, (-1, None, False)
+        self._goals = None
         return index
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        super().load_state_dict(state_dict)
+        self._goals = None
+
+    def empty(self, empty_write_count: bool = True) -> None:
+        super().empty(empty_write_count=empty_write_count)
+        self._goals = None
+
+    def _goal_column(self) -> torch.Tensor:
+        """The stored achieved goals (a view of the storage), kept until the next write."""
+        if getattr(self, "_goals", None) is None:
+            self._goals = self._storage[:][self.achieved_goal_key]
+        return self._goals
 
     def _get_episode_range(self, idx: torch.Tensor, episode_ends: torch.Tensor):
         """First and last row of each index's episode, circularly: an episode written across
@@ -154,15 +166,16 @@ class MDPHERReplayBuffer(HERReplayBuffer):
         idx = torch.as_tensor(info["index"])[:n_her]
         starts, ends = self._get_episode_range(idx, self._get_episode_ends(self._storage))
         source = self._sample_goal_indices(idx, starts, ends, len(self._storage))
-        goal = self._storage[:][self.achieved_goal_key][source.to(self._storage.device)]
-        her = data[:n_her]  # the sampled rows are copies: written in place
-        her["desired_goal"].copy_(goal)
-        her["next", "desired_goal"].copy_(goal)
-        reached = self._reached(her)
-        her["next", "reward"].copy_(goal_reward(reached, her["next", "reward"].dtype))
-        her["next", "terminated"].copy_(reached)
-        her["next", "truncated"].copy_(her["next", "truncated"] & ~reached)
-        her["next", "done"].copy_(reached | her["next", "truncated"])
+        goal = self._goal_column()[source.to(self._storage.device)]
+        # the sampled rows are copies: the first n_her are rewritten in place, key by key
+        nxt = data["next"]
+        data["desired_goal"][:n_her] = goal
+        nxt["desired_goal"][:n_her] = goal
+        reached = goal_reached(nxt["achieved_goal"][:n_her], goal, self.goal_tolerance).unsqueeze(-1)
+        nxt["reward"][:n_her] = goal_reward(reached, nxt["reward"].dtype)  # as reward_fn gives
+        nxt["terminated"][:n_her] = reached
+        nxt["truncated"][:n_her] &= ~reached
+        nxt["done"][:n_her] = reached | nxt["truncated"][:n_her]
         return data, info
 
 
