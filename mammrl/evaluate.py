@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import sys
-from functools import partial
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
@@ -81,8 +80,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.envs import EnvConfig
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
-    from mammrl.planners import PolicyPlanner, make_ompl, make_prm, make_reference
+    from mammrl.planners import PolicyPlanner
     from mammrl.planners.layouts import LayoutScenes, PerLayoutPlanner
+    from mammrl.planners.registry import REGISTRY, baseline_rows, get
     from mammrl.problem import QuerySet, make_query_set
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene, load_scene_spec, parse_scene_spec
@@ -111,9 +111,10 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
 
     fixed: dict[str, PolicyPlanner] = {}  # runs of one fixed layout, planning in a sweep's layouts
     planners = {}
+    learned = get("learned")
     for name, run in runs.items():
         other_scene = cfg.scene if cfg.get("transfer") else None
-        planner = PolicyPlanner.from_run(run, scene=other_scene, **given_planner_options(cfg))
+        planner = learned.make(scene, {"run": run, "scene": other_scene, **given_planner_options(cfg)})
         if sweep and planner.scene.layouts is None and _same_arms(planner.scene.spec, scene.spec):
             fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
             planner = planner.variant(scene)
@@ -122,15 +123,13 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
         planners[name] = planner
         if cfg.get("shortcut"):
             planners[f"{name}+shortcut"] = planner.variant(shortcut=True)  # the same actor, paths shortcut
-    if cfg.prm.enabled:  # factories as partials: a sweep's workers rebuild them
-        planners["prm"] = per_layout(partial(make_prm, section=section("prm"), cache_dir=cfg.cache_dir))
-    if cfg.reference.enabled:
-        reference = partial(make_reference, section=section("reference"), cache_dir=cfg.cache_dir)
-        planners["reference"] = per_layout(reference)
-    for name in cfg.ompl.planners or []:
-        ompl = {k: v for k, v in section("ompl").items() if k != "planners"}
-        ompl = {**ompl, "planner": name, "validate_step": float(cfg.validate_step)}
-        planners[f"ompl_{name}"] = per_layout(partial(make_ompl, section=ompl, name="ompl"))
+    kinds = dict.fromkeys(planners, learned.kind)  # row -> its registry entry's kind
+    # every baseline of the registry, from its section of the config (factories as partials:
+    # a sweep's workers rebuild them)
+    sections = {n: section(n) for n, entry in REGISTRY.items() if entry.kind != "learned" and n in cfg}
+    for row, entry, given in baseline_rows(sections, validate_step=cfg.validate_step):
+        planners[row] = per_layout(entry.factory(given, cfg.cache_dir))
+        kinds[row] = entry.kind
     if not planners:
         raise ValueError(
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
@@ -153,7 +152,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     for p in cost_figures(ev.records, out_dir):
         files[p.stem] = p
     if sweep:
-        files.update(_layout_outputs(cfg, ev, fixed, out_dir, procedures))
+        files.update(_layout_outputs(cfg, ev, fixed, out_dir, procedures, kinds))
     runs = {name: run for name, run in runs.items() if run.is_dir()}
     if runs:
         first = next(iter(runs.values()))
@@ -188,10 +187,11 @@ def _same_arms(a, b) -> bool:
 
 
 def _layout_outputs(
-    cfg: DictConfig, ev, fixed: dict, out_dir: Path, procedures: list[str]
+    cfg: DictConfig, ev, fixed: dict, out_dir: Path, procedures: list[str], kinds: dict[str, str]
 ) -> dict[str, Path]:
-    """A layout sweep's table and figure; each fixed-layout run is also timed on its own scene
-    (as many queries, batched): the planning time a layout-conditioned policy compares with."""
+    """A layout sweep's table and figure (of the rows whose ``kinds`` is "learned"); each
+    fixed-layout run is also timed on its own scene (as many queries, batched): the planning
+    time a layout-conditioned policy compares with."""
     from mammrl.envs import EnvConfig
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.layouts import layout_figure, layout_table
@@ -215,9 +215,7 @@ def _layout_outputs(
         *procedures,
     ]
     files = layout_table(ev, out_dir, extra, notes)
-    learned = [
-        n for n, p in ev.records.items() if n not in ("prm", "reference") and not n.startswith("ompl_")
-    ]
+    learned = [n for n in ev.records if kinds[n] == "learned"]
     if learned:
         files["fig_layouts"] = layout_figure(ev, out_dir / "fig_layouts.png", learned)
     print(files["layouts_md"].read_text())

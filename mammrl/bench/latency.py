@@ -27,8 +27,10 @@ import torch
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import median_time, print_table
 from mammrl.evaluation.core import evaluate_planners, plan_one_at_a_time
-from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference, validate_paths
+from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, validate_paths
+from mammrl.planners.ompl import OMPL_PLANNERS
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.planners.registry import baseline_rows, get
 from mammrl.problem import make_query_set
 from mammrl.problem.procedure import EVALUATION
 
@@ -55,18 +57,19 @@ def run(
             batching[f"learned, {name}, {rollout}"] = PolicyPlanner(
                 actor, scene, env_cfg, rollout=rollout, **procedure
             )
-    batching["prm"] = make_prm(scene, {"n_samples": n_samples}, cache_dir)
-    batching["reference"] = make_reference(scene, {"n_samples": n_samples}, cache_dir)
+    kinds = dict.fromkeys(batching, get("learned").kind)
+    sections = {
+        "prm": {"n_samples": n_samples},
+        "reference": {"n_samples": n_samples},
+        "ompl": {"planners": list(OMPL_PLANNERS) if ompl else [], "time_limit": ompl_time_limit},
+    }
+    planners = {}  # one query at a time is how OMPL plans: those times are its own
+    for row, entry, section in baseline_rows(sections, sep=" "):
+        (batching if entry.batched else planners)[row] = entry.factory(section, cache_dir)(scene)
+        kinds[row] = entry.kind
     ev = evaluate_planners(batching, scene, qs, batched=True)
     single_times = {}
-    if ompl:  # one query at a time is how OMPL plans: those times are its own
-        from mammrl.planners import make_ompl
-        from mammrl.planners.ompl import OMPL_PLANNERS
-
-        planners = {
-            f"ompl {n}": make_ompl(scene, {"planner": n, "time_limit": ompl_time_limit})
-            for n in OMPL_PLANNERS
-        }
+    if planners:
         one = evaluate_planners(planners, scene, qs, batched=False)
         ev.records.update(one.records)
         single_times = {name: one.records[name].time_s * 1e3 for name in planners}
@@ -77,7 +80,8 @@ def run(
         if name in single_times:
             times, batch_ms = single_times[name], None
         else:
-            n = min(baseline_single if name.endswith(", env") or name == "reference" else single, queries)
+            slow = name.endswith(", env") or kinds[name] == "reference"
+            n = min(baseline_single if slow else single, queries)
             times = np.array(plan_one_at_a_time(batching[name], start[:n], goal[:n])[2]) * 1e3
             batch_ms = float(np.mean(ev.records[name].time_s) * 1e3)
         figures[name] = {
@@ -114,7 +118,8 @@ def run(
         ],
         rows,
     )
-    _checker_rows(scene, ev.records["reference"].paths, figures)
+    reference = next(name for name, kind in kinds.items() if kind == "reference")
+    _checker_rows(scene, ev.records[reference].paths, figures)
     _verdicts(figures)
     return figures
 

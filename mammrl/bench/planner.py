@@ -25,8 +25,9 @@ from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import print_table
 from mammrl.envs import EnvConfig
 from mammrl.evaluation.core import evaluate_planners
-from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, make_prm, make_reference
+from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
+from mammrl.planners.registry import get
 from mammrl.problem import make_query_set
 
 #: Each variant is the one above it with these options changed.
@@ -60,8 +61,8 @@ def run(
     actor, scene, env_cfg, _ = restore_actor(run_dir)  # one actor for every variant
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
     planners: dict = {name: PolicyPlanner(actor, scene, env_cfg, **opts) for name, opts in VARIANTS.items()}
-    planners["prm"] = make_prm(scene, {"n_samples": n_samples}, cache_dir)
-    planners["reference"] = make_reference(scene, {"n_samples": n_samples}, cache_dir)
+    for name in ("prm", "reference"):  # the rows every variant is measured against
+        planners[name] = get(name).factory({"n_samples": n_samples}, cache_dir)(scene)
     ev = evaluate_planners(planners, scene, qs, batched=True)
     summary = ev.summarize()
     common = next(iter(summary.values()))["common_queries"]
