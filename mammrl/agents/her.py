@@ -163,7 +163,7 @@ class MDPHERReplayBuffer(HERReplayBuffer):
         n_her = int(data.shape[0] * self.her_ratio)
         if n_her == 0:
             return data, info
-        idx = torch.as_tensor(info["index"])[:n_her]
+        idx = torch.as_tensor(info["index"], device=self._storage.device)[:n_her]
         starts, ends = self._get_episode_range(idx, self._get_episode_ends(self._storage))
         source = self._sample_goal_indices(idx, starts, ends, len(self._storage))
         goal = self._goal_column()[source.to(self._storage.device)]
