@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import Bounded
 
@@ -122,14 +121,20 @@ def checkpoint_path(path: str | Path) -> Path:
 
 def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, Scene, EnvConfig]:
     """Scene, env config and a freshly initialised algorithm from a resolved config dict."""
+    scene, env_cfg, net, spec = _parts(cfg, device)
+    algo_kwargs = {k: v for k, v in cfg["algo"].items() if k != "name"}
+    return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg
+
+
+def _parts(cfg: dict, device: str | torch.device) -> tuple[Scene, EnvConfig, NetworkConfig, Bounded]:
+    """What an algorithm and its actor alone are both built from: the scene, the env config,
+    the network config and the action spec of a resolved config dict."""
     scene = load_scene(
         parse_scene_spec(cfg["scene"], source=f"config of {cfg['algo']['name']}"), device=device
     )
     env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
-    algo_kwargs = {k: v for k, v in cfg["algo"].items() if k != "name"}
-    net = NetworkConfig(**cfg["network"])
     spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
-    return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg
+    return scene, env_cfg, NetworkConfig(**cfg["network"]), spec
 
 
 def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
@@ -154,29 +159,35 @@ def transfer_weights(algo: Algorithm, state: dict, source: Path) -> int:
     come from a scene with another number of arms (of the same joints); otherwise every
     weight must have the same shape. Returns the number of tensors loaded."""
     own = algo.loss_module.state_dict()
-    theirs = state["algorithm"]["loss_module"]
     keys = [k for k in own if "_network_params." in k and k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
+    algo.loss_module.load_state_dict(_fitted(own, state["algorithm"]["loss_module"], keys, source, algo.name))
+    return len(keys)
+
+
+def _fitted(own: dict, theirs: dict, keys: list[str], source: Path, name: str, prefix: str = "") -> dict:
+    """``own`` (a state dict) with ``theirs``' tensors at ``keys``, which must be there with
+    the same shapes; else a :class:`CheckpointError` naming the first that is not
+    (``prefix``: where the keys sit in the checkpoint)."""
     missing = [k for k in keys if k not in theirs]
     shapes = [k for k in keys if k in theirs and theirs[k].shape != own[k].shape]
     if missing or shapes:
         detail = (
-            f"missing {missing[0]!r}"
+            f"missing {prefix + missing[0]!r}"
             if missing
-            else f"{shapes[0]!r} has shape {tuple(theirs[shapes[0]].shape)}, "
+            else f"{prefix + shapes[0]!r} has shape {tuple(theirs[shapes[0]].shape)}, "
             f"expected {tuple(own[shapes[0]].shape)}"
         )
         raise CheckpointError(
-            f"the weights of {source} do not fit these {algo.name} networks ({detail}); "
+            f"the weights of {source} do not fit these {name} networks ({detail}); "
             "only network.arch=arms carries weights to another number of arms, with the same "
             "algorithm and network sizes"
         )
     own.update({k: theirs[k].to(own[k]) for k in keys})
-    algo.loss_module.load_state_dict(own)
-    return len(keys)
+    return own
 
 
 #: The config keys that set the learned planner's procedure, with their types, and the
-#: paper's procedure for the keys a run predates (:mod:`mammrl.problem.procedure`).
+#: paper's procedure for the null ones (:mod:`mammrl.problem.procedure`).
 PLANNER_KEYS = CONFIG_KEYS
 _PAPER_OPTIONS = PAPER.as_options(CONFIG_KEYS)
 
@@ -189,7 +200,7 @@ def given_planner_options(section: Any) -> dict[str, Any]:
 
 def planner_options(cfg: Any) -> dict[str, Any]:
     """The learned planner's procedure from a run config's ``eval`` section (a dict or a
-    DictConfig); keys a run predates take the paper's procedure."""
+    DictConfig); a null key takes the paper's procedure, as the planner's own default does."""
     return _PAPER_OPTIONS | given_planner_options(cfg.get("eval", None) or {})
 
 
@@ -208,12 +219,8 @@ def build_actor(cfg: dict, device: str | torch.device) -> tuple[TensorDictModule
     """Scene, env config and a freshly initialised actor network alone from a resolved
     config dict: what planning needs, without the algorithm's critics, losses and optimisers
     (:func:`build_algorithm` builds the same actor with the same builder)."""
-    name = cfg["algo"]["name"]
-    scene = load_scene(parse_scene_spec(cfg["scene"], source=f"config of {name}"), device=device)
-    env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
-    net = NetworkConfig(**cfg["network"])
-    spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
-    return _actor_builder(name)(scene, env_cfg.alpha, net, spec), scene, env_cfg
+    scene, env_cfg, net, spec = _parts(cfg, device)
+    return _actor_builder(cfg["algo"]["name"])(scene, env_cfg.alpha, net, spec), scene, env_cfg
 
 
 #: where the actor's tensors sit in a checkpoint's ``algorithm.loss_module`` state
@@ -249,22 +256,7 @@ def load_actor_state(
         return len(theirs)
     own = actor.state_dict()
     keys = [k for k in own if k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
-    missing = [k for k in keys if k not in theirs]
-    shapes = [k for k in keys if k in theirs and theirs[k].shape != own[k].shape]
-    if missing or shapes:
-        detail = (
-            f"missing {_ACTOR_PREFIX + missing[0]!r}"
-            if missing
-            else f"{_ACTOR_PREFIX + shapes[0]!r} has shape {tuple(theirs[shapes[0]].shape)}, "
-            f"expected {tuple(own[shapes[0]].shape)}"
-        )
-        raise CheckpointError(
-            f"the weights of {source} do not fit these {name} networks ({detail}); "
-            "only network.arch=arms carries weights to another number of arms, with the same "
-            "algorithm and network sizes"
-        )
-    own.update({k: theirs[k].to(own[k]) for k in keys})
-    actor.load_state_dict(own)
+    actor.load_state_dict(_fitted(own, theirs, keys, source, name, _ACTOR_PREFIX))
     return len(keys)
 
 
@@ -277,9 +269,7 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
     check_device(device)
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
-    cfg = state["config"]
-    if not isinstance(cfg, dict):
-        cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg = state["config"]  # a dict (load_checkpoint's migration makes it one)
     other = scene is not None and parse_scene_spec(scene) != parse_scene_spec(cfg["scene"])
     scene_cfg = scene if other else cfg["scene"]
     actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
