@@ -45,7 +45,7 @@ __all__ = ["DEFAULT_CACHE_DIR", "PRMParams", "PRMPlanner", "Roadmap"]
 
 #: Where roadmaps are cached unless a caller says otherwise (``cache_dir=None``: no cache).
 DEFAULT_CACHE_DIR = "outputs/prm_cache"
-_VERSION = 2  # 2: edges checked by the certified segment check
+_VERSION = 3  # of the roadmap cache (2: certified edge checks; 3: keyed by every parameter)
 
 
 @dataclass(frozen=True)
@@ -108,10 +108,7 @@ class PRMPlanner:
     @property
     def key(self) -> str:
         """What the roadmap depends on: the scene's geometry and every build parameter."""
-        params = asdict(self.params)
-        if not params["lazy"]:  # checked roadmaps keep the keys they had before lazy existed
-            params.pop("lazy")
-        spec = {"version": _VERSION, "scene": self.scene.spec.fingerprint(), **params}
+        spec = {"version": _VERSION, "scene": self.scene.spec.fingerprint(), **asdict(self.params)}
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:20]
 
     @property

@@ -91,7 +91,7 @@ def test_cache_key_follows_every_build_parameter_and_the_geometry(scene):
 
     key = PRMPlanner(scene, cache_dir=None, n_samples=300, k=5).key
     assert PRMPlanner(load_scene("dual_arm"), cache_dir=None, n_samples=300, k=5).key == key
-    for changed in ({"n_samples": 301}, {"edge_step": 0.02}, {"k": 6}, {"seed": 1}):
+    for changed in ({"n_samples": 301}, {"edge_step": 0.02}, {"k": 6}, {"seed": 1}, {"lazy": True}):
         assert PRMPlanner(scene, cache_dir=None, **{"n_samples": 300, "k": 5, **changed}).key != key
     data = _dual_arm_dict()
     bar = next(o for o in data["obstacles"] if o["name"] != "floor")
