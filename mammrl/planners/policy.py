@@ -196,10 +196,18 @@ class PolicyPlanner:
         if key not in self._envs:
             cfg = self.env_config
             if self.exact_moves:
-                step = self.validate_step if cfg.exact_check_step is None else cfg.exact_check_step
-                cfg = cfg.replace(exact_check_step=min(step, self.validate_step))
+                cfg = cfg.replace(exact_check_step=self._exact_step)
             self._envs = {key: MAMEnv(self.scene, n, cfg, self.seed)}
         return self._envs[key]
+
+    @property
+    def _exact_step(self) -> float | None:
+        """With ``exact_moves``, the spacing each move is certified at: the environment's
+        ``exact_check_step``, and never coarser than ``validate_step``; else None."""
+        if not self.exact_moves:
+            return None
+        step = self.env_config.exact_check_step
+        return self.validate_step if step is None else min(step, self.validate_step)
 
     def _approach(self, td: TensorDictBase) -> torch.Tensor:
         """Rows whose goal is within one action and visible: their action becomes the exact
@@ -310,10 +318,7 @@ class PolicyPlanner:
         n, dof = s.shape
         dev, dt = s.device, scene.dtype
         sampled = np.arange(n) >= n_mean
-        exact = None
-        if self.exact_moves:
-            exact = self.validate_step if cfg.exact_check_step is None else cfg.exact_check_step
-            exact = min(exact, self.validate_step)
+        exact = self._exact_step
         q, goal = s.to(dt), g.to(dt)
         running = np.ones(n, dtype=bool)
         steps = np.zeros(n, dtype=int)
