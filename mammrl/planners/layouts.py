@@ -29,7 +29,7 @@ from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene, SceneSpec
 from mammrl.validation import as_batch
 
-__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups", "plan_in_layouts"]
+__all__ = ["LayoutScenes", "PerLayoutPlanner", "layout_groups", "needs_layouts", "plan_in_layouts"]
 
 
 def layout_groups(obstacles: Any) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -154,6 +154,14 @@ class PerLayoutPlanner:
         success = np.array([p is not None for p in paths])
         elapsed = time.perf_counter() - t0
         return PlanResult(success, paths, path_costs(paths), elapsed, reason, outside, per_query)
+
+
+def needs_layouts(scene: Scene, obstacles: Any, allow_outside: bool) -> bool:
+    """Whether a planner of one fixed workcell plans these queries through
+    :func:`plan_in_layouts`: layouts are given (on a scene without randomised obstacles that
+    is the error it raises), or layouts outside the layout space are allowed on a scene that
+    has them; ``allow_outside`` alone on a fixed scene changes nothing."""
+    return obstacles is not None or (allow_outside and scene.layouts is not None)
 
 
 def plan_in_layouts(

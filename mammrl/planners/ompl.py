@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mammrl.planners.layouts import plan_in_layouts
+from mammrl.planners.layouts import needs_layouts, plan_in_layouts
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.scene import Scene
@@ -132,7 +132,7 @@ class OMPLPlanner:
         """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each;
         ``obstacles``: each query's layout, planned in its fixed scene
         (:func:`~mammrl.planners.layouts.plan_in_layouts`)."""
-        if obstacles is not None or allow_outside:
+        if needs_layouts(self.scene, obstacles, allow_outside):
             return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, layouts=False)

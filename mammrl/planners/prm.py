@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from mammrl.planners.layouts import plan_in_layouts
+from mammrl.planners.layouts import needs_layouts, plan_in_layouts
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.problem.sampling import Stream, sample_valid, stream_generator
@@ -182,7 +182,7 @@ class PRMPlanner:
         outside the limits or in collision is a ``ValueError``. ``obstacles`` (a scene with
         randomised obstacles): each query's layout, a roadmap built per layout
         (:func:`~mammrl.planners.layouts.plan_in_layouts`); None: the scene as it is."""
-        if obstacles is not None or allow_outside:
+        if needs_layouts(self.scene, obstacles, allow_outside):
             return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         checked = check_plan_inputs(self.scene, start, goal, layouts=False)
         s, g = checked.start64, checked.goal64

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from mammrl.planners.layouts import plan_in_layouts
+from mammrl.planners.layouts import needs_layouts, plan_in_layouts
 from mammrl.planners.prm import PRMParams, PRMPlanner
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.scene import Scene
@@ -108,7 +108,7 @@ class ReferencePlanner:
     def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
         """Plan B queries: the dense roadmap's paths, shortcut. ``obstacles``: each query's
         layout, planned in its fixed scene (:func:`~mammrl.planners.layouts.plan_in_layouts`)."""
-        if obstacles is not None or allow_outside:
+        if needs_layouts(self.scene, obstacles, allow_outside):
             return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         base = self.prm.plan(start, goal)
         t0, step = time.perf_counter(), self.edge_step

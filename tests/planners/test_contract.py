@@ -1,5 +1,7 @@
 """The one planner contract: every planner class is a ``Planner`` and plans with ``obstacles=``."""
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -50,7 +52,10 @@ def test_every_planner_plans_a_query_in_its_layout(scene, query, name):
     start, goal, lay = query
     make = MAKERS["prm" if name == "per_layout" else name]
     planner = PerLayoutPlanner(scene, make) if name == "per_layout" else make(scene)
-    assert isinstance(planner, Planner)
+    assert isinstance(planner, Planner)  # the method exists: its signature is checked here
+    params = inspect.signature(planner.plan).parameters
+    assert list(params)[:4] == ["start", "goal", "obstacles", "allow_outside"]
+    assert params["obstacles"].default is None and params["allow_outside"].default is False
     res = planner.plan(start, goal, obstacles=lay)
     assert res.success[0] and (name == "policy" or res.success[1])
     for i in range(2):
@@ -70,3 +75,13 @@ def test_a_layout_on_a_fixed_scene_is_refused_with_the_planners_message(dual_arm
     planner = MAKERS[name](dual_arm)
     with pytest.raises(ValueError, match="scene 'dual_arm' has no randomised obstacles: it takes no layout"):
         planner.plan(start, goal, obstacles=lay[0])
+
+
+@pytest.mark.parametrize("name", MAKERS)
+def test_allow_outside_on_a_fixed_scene_plans_as_without_it(dual_arm, name):
+    """On a scene without randomised obstacles there is no layout space to leave: every
+    planner answers as it does without the flag."""
+    qs = make_query_set(dual_arm, 2, seed=0, min_distance=EnvConfig.from_file().goal_tolerance)
+    planner = MAKERS[name](dual_arm)
+    flagged, plain = (planner.plan(qs.start, qs.goal, allow_outside=a) for a in (True, False))
+    assert flagged.success.tolist() == plain.success.tolist()
