@@ -72,6 +72,13 @@ class MDPHERReplayBuffer(HERReplayBuffer):
     episode; its reward, ``terminated``, ``truncated`` and ``done`` are the goal test's for
     that goal (reached: reward 0 and terminated; truncated only where the real step hit the
     time limit and the new goal is not reached there).
+
+    It overrides three private methods of TorchRL 0.15's class (``_sample``,
+    ``_get_episode_range``, ``_sample_goal_indices``) because its public arguments cannot
+    give what the MDP needs: the goal test's termination and done flags (``reward_fn`` sets
+    the reward only), goals drawn with the run's own generator (TorchRL draws from the global
+    one), episodes written across the end of a full storage, and reading only the goal column
+    of the rows goals come from. ``tests/agents/test_her.py`` pins each of them.
     """
 
     def __init__(
@@ -104,9 +111,20 @@ class MDPHERReplayBuffer(HERReplayBuffer):
     def extend(self, data: TensorDictBase, **kwargs: Any) -> torch.Tensor:
         """Write rows; the episode boundaries are found again at the next sample."""
         index = super().extend(data, **kwargs)
+        self._written()
+        return index
+
+    def add(self, data: TensorDictBase) -> int:
+        """Write one row; the episode boundaries are found again at the next sample."""
+        index = super().add(data)
+        self._written()
+        return index
+
+    def _written(self) -> None:
+        """Forget what was read of the storage: TorchRL's key of its episode cache (length,
+        cursor, full) is the same again after a whole lap of writes."""
         self._episode_ends_cache, self._last_cache_key = None, (-1, None, False)
         self._goals = None
-        return index
 
     def load_state_dict(self, state_dict: dict) -> None:
         super().load_state_dict(state_dict)
@@ -171,8 +189,8 @@ class MDPHERReplayBuffer(HERReplayBuffer):
         nxt = data["next"]
         data["desired_goal"][:n_her] = goal
         nxt["desired_goal"][:n_her] = goal
+        nxt["reward"][:n_her] = self.reward_fn(data[:n_her])
         reached = goal_reached(nxt["achieved_goal"][:n_her], goal, self.goal_tolerance).unsqueeze(-1)
-        nxt["reward"][:n_her] = goal_reward(reached, nxt["reward"].dtype)  # as reward_fn gives
         nxt["terminated"][:n_her] = reached
         nxt["truncated"][:n_her] &= ~reached
         nxt["done"][:n_her] = reached | nxt["truncated"][:n_her]

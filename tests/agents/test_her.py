@@ -50,11 +50,14 @@ def _reached(td, tol):
     return torch.linalg.vector_norm(td["next", "achieved_goal"] - td["desired_goal"], dim=-1) <= tol
 
 
-def _check_relabelled(batch, stored, tol, strategy, episode_of):
-    """Rows of ``batch`` whose goal differs from the stored transition's are relabelled:
-    check them against their episode (``episode_of(row)``: its stored steps in order)."""
+def _check_relabelled(batch, stored, tol, strategy, episode_of, ratio=0.8):
+    """TorchRL relabels the first int(n * ratio) rows of a batch: check each of them (also one
+    whose new goal happens to equal its own) against its episode (``episode_of(row)``: its
+    stored steps in order). Returns the mask of the rows whose goal changed."""
     relabelled = (batch["desired_goal"] != stored["desired_goal"]).any(-1)
-    for i in torch.nonzero(relabelled).flatten().tolist():
+    first = torch.arange(len(batch)) < int(len(batch) * ratio)
+    assert not relabelled[~first].any()  # the others are the stored rows
+    for i in torch.nonzero(first).flatten().tolist():
         td, t = batch[i], int(stored[i]["step"])
         ep = episode_of(stored[i])
         # the transition is the stored one at step t of that episode, with another goal
