@@ -76,7 +76,6 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     returns the :class:`~mammrl.evaluation.core.Evaluation` and the files written. Every input
     is checked first (:func:`check_inputs`): bad input writes nothing."""
     runs = check_inputs(cfg)  # before the imports below, and anything planned or written
-    from mammrl.agents.checkpoint import given_planner_options
     from mammrl.envs import EnvConfig
     from mammrl.evaluation.core import evaluate_planners
     from mammrl.evaluation.figures import cost_figures, learning_curves, path_figure, training_figure
@@ -84,6 +83,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.planners.layouts import LayoutScenes, PerLayoutPlanner
     from mammrl.planners.registry import REGISTRY, baseline_rows, get
     from mammrl.problem import QuerySet, make_query_set
+    from mammrl.problem.procedure import given_options
     from mammrl.runtime import tune_malloc
     from mammrl.scene import load_scene, load_scene_spec, parse_scene_spec
 
@@ -114,7 +114,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     learned = get("learned")
     for name, run in runs.items():
         other_scene = cfg.scene if cfg.get("transfer") else None
-        planner = learned.make(scene, {"run": run, "scene": other_scene, **given_planner_options(cfg)})
+        planner = learned.make(scene, {"run": run, "scene": other_scene, **given_options(cfg)})
         if sweep and planner.scene.layouts is None and _same_arms(planner.scene.spec, scene.spec):
             fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
             planner = planner.variant(scene)

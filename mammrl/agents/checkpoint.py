@@ -25,7 +25,7 @@ from mammrl.agents.migration import VERSION, migrate
 from mammrl.agents.networks import make_deterministic_actor, make_stochastic_actor
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
-from mammrl.problem.procedure import CONFIG_KEYS, PAPER, given_options
+from mammrl.problem.procedure import CONFIG_KEYS, PAPER
 from mammrl.scene import Scene, load_scene, parse_scene_spec
 from mammrl.validation import check_device
 
@@ -36,7 +36,6 @@ __all__ = [
     "checkpoint_path",
     "load_actor_state",
     "load_algorithm_state",
-    "given_planner_options",
     "load_checkpoint",
     "planner_options",
     "restore_actor",
@@ -186,22 +185,10 @@ def _fitted(own: dict, theirs: dict, keys: list[str], source: Path, name: str, p
     return own
 
 
-#: The config keys that set the learned planner's procedure, with their types, and the
-#: paper's procedure for the null ones (:mod:`mammrl.problem.procedure`).
-PLANNER_KEYS = CONFIG_KEYS
-_PAPER_OPTIONS = PAPER.as_options(CONFIG_KEYS)
-
-
-def given_planner_options(section: Any) -> dict[str, Any]:
-    """The planner options a config section (a run's ``eval``, or conf/evaluate.yaml) sets:
-    its non-null values of :data:`PLANNER_KEYS`, as keyword arguments of the planner."""
-    return given_options(section)
-
-
 def planner_options(cfg: Any) -> dict[str, Any]:
     """The learned planner's procedure from a run config's ``eval`` section (a dict or a
     DictConfig); a null key takes the paper's procedure, as the planner's own default does."""
-    return _PAPER_OPTIONS | given_planner_options(cfg.get("eval", None) or {})
+    return PAPER.with_config(cfg.get("eval", None)).as_options(CONFIG_KEYS)
 
 
 def _actor_builder(name: str):

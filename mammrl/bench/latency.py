@@ -32,7 +32,7 @@ from mammrl.planners.ompl import OMPL_PLANNERS
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.planners.registry import baseline_rows, get
 from mammrl.problem import make_query_set
-from mammrl.problem.procedure import EVALUATION
+from mammrl.problem.procedure import configured
 
 
 def run(
@@ -51,7 +51,7 @@ def run(
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     noise = {"action_noise": options.get("action_noise")}
     batching: dict = {}
-    evaluation = EVALUATION.as_options(("attempts", "final_approach", "exact_moves")) | noise
+    evaluation = configured().as_options(("attempts", "final_approach", "exact_moves")) | noise
     for name, procedure in (("paper", PAPER_PROCEDURE), ("evaluation", evaluation)):
         for rollout in ("fast", "env"):
             batching[f"learned, {name}, {rollout}"] = PolicyPlanner(

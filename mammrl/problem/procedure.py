@@ -4,9 +4,9 @@ benchmarks and the sweep report.
 
 It sits in the problem layer, below the agents, so that ``mammrl.agents.checkpoint`` can
 read a run's procedure without importing the planners. The YAML files stay the user's
-source of the configured procedures: :data:`TRAINING` is ``conf/config.yaml``'s ``eval:``,
-:data:`EVALUATION` is ``conf/evaluate.yaml``'s and :data:`PAPER` ``conf/preset/paper.yaml``'s
-(``tests/problem/test_procedure.py`` checks that they agree).
+source of the configured procedures (:func:`configured` reads them); :data:`PAPER`, the
+planner's default, is ``conf/preset/paper.yaml``'s (``tests/problem/test_procedure.py``
+checks that they agree).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-__all__ = ["CONFIG_KEYS", "EVALUATION", "PAPER", "PAPER_KEYS", "TRAINING", "Procedure", "given_options"]
+__all__ = ["CONFIG_KEYS", "PAPER", "PAPER_KEYS", "Procedure", "configured", "given_options"]
 
 #: The keys of a config's procedure (a run's ``eval`` section, ``conf/evaluate.yaml``), with
 #: the type each value is cast to.
@@ -67,9 +67,16 @@ def given_options(section: Mapping[str, Any] | None) -> dict[str, Any]:
 
 #: The paper's procedure: one deterministic rollout of the policy (``conf/preset/paper.yaml``).
 PAPER = Procedure()
-#: Training's held-out evaluation (``conf/config.yaml``'s ``eval:``): the mean's rollout and 3
-#: that sample while stuck.
-TRAINING = Procedure(attempts=4, final_approach=True, exact_moves=True)
-#: ``python -m mammrl.evaluate``'s procedure (``conf/evaluate.yaml``), also the latency
-#: benchmark's; its ``action_noise`` None there means each run's own.
-EVALUATION = Procedure(attempts=8, final_approach=True, exact_moves=True)
+
+
+def configured(file: str = "evaluate.yaml", section: str | None = None) -> Procedure:
+    """The procedure a shipped config file sets, the paper's under what it leaves null: by
+    default ``python -m mammrl.evaluate``'s (``conf/evaluate.yaml``, also the latency
+    benchmark's); ``configured("config.yaml", "eval")`` is training's held-out evaluation.
+    The YAML is the one source of these procedures; :data:`PAPER` is the planner's default."""
+    from omegaconf import OmegaConf
+
+    from mammrl.paths import conf_dir
+
+    cfg = OmegaConf.load(conf_dir() / file)
+    return PAPER.with_config(cfg if section is None else cfg[section])

@@ -4,30 +4,34 @@ import pytest
 from omegaconf import OmegaConf
 
 from mammrl.paths import conf_dir
-from mammrl.problem.procedure import CONFIG_KEYS, EVALUATION, PAPER, TRAINING, Procedure
+from mammrl.problem.procedure import CONFIG_KEYS, PAPER, Procedure, configured
 
 CONF = conf_dir()
 
 
-@pytest.mark.parametrize(
-    ("procedure", "file", "section"),
-    [
-        (TRAINING, "config.yaml", "eval"),
-        (EVALUATION, "evaluate.yaml", None),
-        (PAPER, "preset/paper.yaml", "eval"),
-    ],
-)
-def test_the_python_procedures_are_the_yaml_defaults(procedure, file, section):
-    cfg = OmegaConf.load(f"{CONF}/{file}")
-    cfg = cfg if section is None else cfg[section]
-    given = {key: cfg.get(key, getattr(PAPER, key)) for key in CONFIG_KEYS}
-    assert given == procedure.as_options(CONFIG_KEYS)
+def test_the_paper_procedure_is_the_paper_presets():
+    cfg = OmegaConf.load(f"{CONF}/preset/paper.yaml")["eval"]
+    assert {key: cfg.get(key, getattr(PAPER, key)) for key in CONFIG_KEYS} == PAPER.as_options(CONFIG_KEYS)
+
+
+def test_the_configured_procedures_are_read_from_the_yaml(tmp_path, monkeypatch):
+    """What a shipped file sets, and after an edit of it the edited values."""
+    assert configured() == Procedure(attempts=8, final_approach=True, exact_moves=True)
+    assert configured("config.yaml", "eval") == Procedure(attempts=4, final_approach=True, exact_moves=True)
+    import shutil
+
+    shutil.copytree(CONF, tmp_path / "conf")
+    text = (tmp_path / "conf" / "evaluate.yaml").read_text()
+    assert text.count("attempts: 8") == 1
+    (tmp_path / "conf" / "evaluate.yaml").write_text(text.replace("attempts: 8", "attempts: 2"))
+    monkeypatch.setenv("MAMMRL_CONF_DIR", str(tmp_path / "conf"))
+    assert configured().attempts == 2
 
 
 def test_a_config_section_overrides_only_what_it_sets():
     p = PAPER.with_config({"attempts": "3", "exact_moves": None, "other": 1})
     assert p == Procedure(attempts=3) and p.attempts == 3 and not p.is_paper
-    assert PAPER.is_paper and not EVALUATION.is_paper
+    assert PAPER.is_paper and not configured().is_paper
     assert Procedure(
         action_noise=0.5
     ).is_paper  # the noise acts only on samples, which one attempt never draws
