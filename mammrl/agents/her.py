@@ -35,7 +35,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import HERReplayBuffer, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.her import HindsightStrategy
 
-from mammrl.envs.mammdp import goal_reached, goal_reward
+from mammrl.envs.transition import goal_reached, goal_reward
 
 __all__ = ["FORMAT", "HERConfig", "HindsightReplay", "MDPHERReplayBuffer", "STRATEGIES"]
 

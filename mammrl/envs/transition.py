@@ -1,7 +1,8 @@
 """The MAMMDP's step rule, one definition for the TorchRL environment and the planners' rollout.
 
-Torch only (no TorchRL), so that a planner can step the MDP on plain tensors without building
-an environment. One step, per row (docs/mdp.md has the paper's constants):
+Torch only (it imports no TorchRL, and neither does ``mammrl.envs`` until its environment is
+used), so that a planner can step the MDP on plain tensors without building an environment.
+One step, per row (docs/mdp.md has the paper's constants):
 
 1. :func:`project`: the action onto the unit L2 ball, a <- a / max(1, ||a||);
 2. :func:`propose`: q_hat = q + alpha * a + noise_std * noise, the noise standard normal

@@ -9,7 +9,14 @@ import pytest
 
 
 @pytest.mark.parametrize(
-    "module", ["mammrl.problem", "mammrl.planners.prm", "mammrl.planners.ompl", "mammrl.planners.reference"]
+    "module",
+    [
+        "mammrl.problem",
+        "mammrl.planners.prm",
+        "mammrl.planners.ompl",
+        "mammrl.planners.reference",
+        "mammrl.envs.transition",  # the MDP's step rule, on plain tensors
+    ],
 )
 def test_classical_planners_and_the_problem_import_without_torchrl(module):
     code = (
@@ -20,15 +27,22 @@ def test_classical_planners_and_the_problem_import_without_torchrl(module):
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
-def test_the_planners_package_still_exports_every_name_lazily():
-    import mammrl.planners as planners
+@pytest.mark.parametrize("package", ["mammrl.planners", "mammrl.envs"])
+def test_the_lazy_packages_still_export_every_name(package):
+    import importlib
+
+    from mammrl.envs.mammdp import MAMEnv
     from mammrl.planners.policy import PolicyPlanner
     from mammrl.planners.prm import PRMPlanner
 
-    assert planners.PolicyPlanner is PolicyPlanner and planners.PRMPlanner is PRMPlanner
-    assert all(hasattr(planners, name) for name in planners.__all__)
+    pkg = importlib.import_module(package)
+    assert all(hasattr(pkg, name) for name in pkg.__all__)
+    if package == "mammrl.planners":
+        assert pkg.PolicyPlanner is PolicyPlanner and pkg.PRMPlanner is PRMPlanner
+    else:
+        assert pkg.MAMEnv is MAMEnv
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
-        planners.nope  # noqa: B018
+        pkg.nope  # noqa: B018
 
 
 def test_every_planner_refuses_a_bad_query_with_the_one_input_check():
