@@ -27,7 +27,9 @@ KINDS = ("learned", "sampling", "reference")
 
 def _from_run(scene: Scene | None, section: Mapping[str, Any]) -> Planner:
     """A trained run's planner: ``section`` holds ``run`` (its directory or checkpoint), an
-    optional ``scene`` config to plan on another scene, and the procedure's options."""
+    optional ``scene`` config to plan on another scene, and the procedure's options. A run
+    plans on its own scene (or that one), not on ``scene``: the caller compares the two
+    (``python -m mammrl.evaluate`` refuses a run of another scene, naming both)."""
     from mammrl.planners.policy import PolicyPlanner
 
     options = {k: v for k, v in section.items() if k not in ("run", "scene")}
