@@ -17,6 +17,7 @@ attempts: 8               # rollouts per query: the mean, then 7 that sample whi
 final_approach: true      # the last step lands on the goal once it is within alpha and visible
 exact_moves: true         # planning moves checked at validate_step (refused if they clip)
 action_noise: null        # std of a sampled move's noise on the mean action (null: the run's own)
+fallback: rrt_connect     # queries no learned rollout solves go to this OMPL planner (1 s each); false: off
 transfer: false           # true: runs trained on another scene plan on this one (network.arch=arms: any arm count)
 shortcut: false           # also list each learned planner with its paths shortcut, as <name>+shortcut
 prm:

@@ -63,6 +63,17 @@ class PlannerRecord:
     paths: list[np.ndarray | None]
     reason: list[str]
     execution_s: np.ndarray  # duration of each path's timed trajectory (nan: no path, or untimed)
+    #: per query, who answered (a learned planner with a fallback: "learned", the fallback's
+    #: name, or ""; ``PlanResult.planner``); None: the planner does not record it
+    answered_by: list[str] | None = None
+
+    @property
+    def fallback_answered(self) -> int | None:
+        """How many queries the fallback answered (solved, after validation); None: not recorded."""
+        if self.answered_by is None:
+            return None
+        pairs = zip(self.answered_by, self.success, strict=True)
+        return int(sum(bool(ok) and who not in ("", "learned") for who, ok in pairs))
 
     def to_json(self, queries: QuerySet) -> dict:
         rows = []
@@ -81,11 +92,13 @@ class PlannerRecord:
                     "roughness": float(self.roughness[i]) if self.success[i] else None,
                     "time_s": float(self.time_s[i]),
                     "reason": self.reason[i],
+                    **({} if self.answered_by is None else {"answered_by": self.answered_by[i]}),
                     "execution_s": None if np.isnan(self.execution_s[i]) else float(self.execution_s[i]),
                     "path": None if self.paths[i] is None else self.paths[i].tolist(),
                 }
             )
-        return {"planner": self.name, "queries": rows}
+        extra = {} if self.answered_by is None else {"fallback_answered": self.fallback_answered}
+        return {"planner": self.name, **extra, "queries": rows}
 
 
 @dataclass
@@ -137,6 +150,16 @@ class Evaluation:
         self.summary = out
         return out
 
+    def fallback_notes(self) -> list[str]:
+        """The line under Table 3 saying how often each learned row's fallback answered a query
+        (none where no row records it)."""
+        counts = {n: r.fallback_answered for n, r in self.records.items() if r.answered_by is not None}
+        if not counts:
+            return []
+        b = len(self.queries)
+        parts = [f"{n} {k} of {b} ({100.0 * k / b:.1f}%)" if b else f"{n} {k}" for n, k in counts.items()]
+        return ["", "Queries answered by the fallback (no learned rollout valid; OMPL): " + ", ".join(parts)]
+
     def write(self, out_dir: Path, notes: list[str] = (), paper: bool = True) -> dict[str, Path]:
         """table3.md (``notes`` as lines under it), table3.csv and planner_<name>.json.
         ``paper``: the queries are on the paper's scene, so the paper's Table 3 figures go
@@ -145,6 +168,7 @@ class Evaluation:
         out_dir.mkdir(parents=True, exist_ok=True)
         summary = self.summary or self.summarize()
         files = {"markdown": out_dir / "table3.md", "csv": out_dir / "table3.csv"}
+        notes = [*notes, *self.fallback_notes()]
         files["markdown"].write_text(table3_markdown(summary, len(self.queries), notes, paper))
         cols = ["planner", "success", "path_cost", "cost_percent_of_prm", "roughness", "execution_s"]
         cols += ["untimed", "time_ms_median", "gap_to_reference_percent", "common_queries", "timed_queries"]
@@ -225,10 +249,11 @@ def table3_markdown(
 
 
 def plan_one_at_a_time(
-    planner: Planner, start: np.ndarray, goal: np.ndarray
+    planner: Planner, start: np.ndarray, goal: np.ndarray, answered: list[str] | None = None
 ) -> tuple[list[np.ndarray | None], list[str], list[float]]:
     """Each query (rows of start and goal) in a call of its own: the paths, the reasons and
-    each call's wall time in seconds."""
+    each call's wall time in seconds; ``answered`` (a list) gets each query's
+    ``PlanResult.planner`` entry where the planner records one."""
     paths, reason, times = [], [], []
     for i in range(len(start)):
         t0 = time.perf_counter()
@@ -236,6 +261,8 @@ def plan_one_at_a_time(
         times.append(time.perf_counter() - t0)
         paths.append(res.paths[0])
         reason.append(res.reason[0] if res.reason else "")
+        if answered is not None and getattr(res, "planner", None) is not None:
+            answered.append(res.planner[0])
     return paths, reason, times
 
 
@@ -268,8 +295,14 @@ def evaluate_planners(
             paths, reason = list(res.paths), list(res.reason) if res.reason else [""] * len(queries)
             own = getattr(res, "query_time_s", None)
             times = list(own) if own is not None else [elapsed / len(queries)] * len(queries)
+            answered = getattr(res, "planner", None)
+            answered = None if answered is None else list(answered)
         else:
-            paths, reason, times = plan_one_at_a_time(planner, start, goal)
+            answered = []
+            paths, reason, times = plan_one_at_a_time(planner, start, goal, answered)
+            answered = answered if len(answered) == len(queries) else None
+        if getattr(planner, "fallback", None) is None:  # only a planner with a fallback reports it
+            answered = None
         ok = validate_paths(scene, paths, validate_step, lay)
         for i, p in enumerate(paths):
             if p is None:
@@ -282,6 +315,8 @@ def evaluate_planners(
                     else "path does not join start and goal exactly"
                 )
                 ok[i], paths[i] = False, None
+                if answered is not None:
+                    answered[i] = ""
         rough = np.array([roughness(p) if p is not None else np.nan for p in paths])
         execution = np.array(
             [
@@ -290,7 +325,7 @@ def evaluate_planners(
             ]
         )
         records[name] = PlannerRecord(
-            name, ok, path_costs(paths), rough, np.array(times), paths, reason, execution
+            name, ok, path_costs(paths), rough, np.array(times), paths, reason, execution, answered
         )
     ev = Evaluation(
         queries,

@@ -27,6 +27,12 @@ the fast preset (docs/planning.md; ``python -m mammrl.bench planner`` measures e
 - ``exact_moves``: the planning environment checks each move at ``validate_step`` spacing
   rather than at its ``substeps`` points, so a move that clips an obstacle between two
   points is refused during the rollout (the robot stays) instead of failing validation.
+- ``fallback="rrt_connect"`` (or another name of :data:`~mammrl.planners.ompl.OMPL_PLANNERS`):
+  a query that no learned rollout solves goes to that OMPL planner (the project's checker,
+  certified motion validation at ``validate_step``, OMPL's simplification), from the query's
+  own start, in its own layout, within ``fallback_time_limit`` seconds; ``PlanResult.planner``
+  records who answered each query. Off in the paper's procedure, on by default in
+  :meth:`PolicyPlanner.from_run` (and so ``python -m mammrl.plan`` and the evaluation).
 
 Every query draws from its own random stream (:func:`~mammrl.problem.sampling.query_keys`:
 the seed and the query's own start, goal and layout), one sub-stream per attempt, for the
@@ -63,6 +69,7 @@ from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
 from mammrl.planners.layouts import LayoutScenes
+from mammrl.planners.ompl import OMPL_PLANNERS, OMPLPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
 from mammrl.problem.procedure import PAPER, PAPER_KEYS
@@ -75,6 +82,8 @@ __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 SAMPLING = ("stuck", "always")
 _INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
 ROLLOUTS = ("fast", "env")
+#: the fallback :meth:`PolicyPlanner.from_run` gives unless told otherwise
+DEFAULT_FALLBACK = "rrt_connect"
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 #: the network sees its rows in blocks of this many (padded): a row's numbers are then the same
 #: whatever the batch's size (BLAS picks other kernels for other sizes; measured on CPU)
@@ -109,6 +118,8 @@ class PolicyPlanner:
         patience: int = 3,
         action_noise: float | None = PAPER.action_noise,
         rollout: str = "fast",
+        fallback: str | None = PAPER.fallback,
+        fallback_time_limit: float = 1.0,
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
@@ -117,6 +128,7 @@ class PolicyPlanner:
         if rollout not in ROLLOUTS:
             raise ValueError(f"rollout must be one of {ROLLOUTS}, got {rollout!r}")
         self.rollout = rollout
+        self.fallback, self.fallback_time_limit = _check_fallback(fallback, fallback_time_limit)
         self._policy = _PlainPolicy(actor)
         if not (isinstance(patience, int) and patience >= 1):
             raise ValueError(f"patience must be an integer >= 1 (steps), got {patience!r}")
@@ -142,6 +154,8 @@ class PolicyPlanner:
             "sampling",
             "patience",
             "action_noise",
+            "fallback",
+            "fallback_time_limit",
         )
         return {key: getattr(self, key) for key in keys}
 
@@ -159,6 +173,11 @@ class PolicyPlanner:
                 f"unknown planner options {sorted(unknown)}; expected some of {list(self.options)}"
             )
         saved = self.options
+        if "fallback" in options or "fallback_time_limit" in options:
+            _check_fallback(
+                options.get("fallback", self.fallback),
+                options.get("fallback_time_limit", self.fallback_time_limit),
+            )
         for key, value in options.items():
             setattr(self, key, value)
         try:
@@ -187,8 +206,11 @@ class PolicyPlanner:
         """Load the actor of a training run (its directory) or of a checkpoint file. The run's
         ``eval`` settings are the default procedure; keyword arguments override. ``scene`` (a
         scene config) plans on another scene than the run's: weights of ``network.arch=arms``
-        carry over to another number of arms (``restore_actor``)."""
+        carry over to another number of arms (``restore_actor``). The fallback is on
+        (:data:`DEFAULT_FALLBACK`, or the run's ``eval.fallback`` where it names one) unless
+        ``fallback=None`` is given: a user's planner is complete as far as the fallback is."""
         actor, scene, env_config, options = restore_actor(path, device, scene)
+        options["fallback"] = options.get("fallback") or DEFAULT_FALLBACK
         return cls(actor, scene, env_config, **{**options, **kwargs})
 
     def _env(self, n: int) -> MAMEnv:
@@ -452,8 +474,51 @@ class PolicyPlanner:
         paths, reason = self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
         if outside is not None and outside.any():
             self._validate_outside(paths, reason, lay, outside)
+        answered = ["learned" if p is not None else "" for p in paths]
+        if self.fallback is not None:
+            self._fall_back(paths, reason, answered, s64, g64, lay, allow_outside)
         success = np.array([p is not None for p in paths])
-        return PlanResult(success, paths, path_costs(paths), time.perf_counter() - t0, reason, outside)
+        return PlanResult(
+            success, paths, path_costs(paths), time.perf_counter() - t0, reason, outside, planner=answered
+        )
+
+    def _fall_back(
+        self,
+        paths: list[np.ndarray | None],
+        reason: list[str],
+        answered: list[str],
+        s64: np.ndarray,
+        g64: np.ndarray,
+        lay: torch.Tensor | None,
+        allow_outside: bool,
+    ) -> None:
+        """The queries no learned rollout solved, planned by the ``fallback`` OMPL planner from
+        their own start, each in its own layout, and validated like the learned paths; where it
+        finds none in ``fallback_time_limit`` s the reason says so. Updates the lists in place."""
+        failed = [i for i, p in enumerate(paths) if p is None]
+        if not failed:
+            return
+        ompl = OMPLPlanner(
+            self.scene,
+            planner=self.fallback,
+            time_limit=self.fallback_time_limit,
+            validate_step=self.validate_step,
+            seed=self.seed,
+        )
+        idx = torch.as_tensor(failed, dtype=torch.long)
+        own = None if lay is None else lay[idx]
+        res = ompl.plan(s64[failed], g64[failed], own, allow_outside=allow_outside and own is not None)
+        valid = validate_paths(self.scene, res.paths, self.validate_step, own)
+        for j, i in enumerate(failed):
+            path = res.paths[j]
+            exact = path is not None and np.array_equal(path[0], s64[i]) and np.array_equal(path[-1], g64[i])
+            if path is not None and valid[j] and exact:
+                paths[i], reason[i], answered[i] = path, "", self.fallback
+            else:
+                reason[i] = (
+                    f"no learned rollout valid ({reason[i]}); {self.fallback} found no path "
+                    f"in {self.fallback_time_limit:g} s"
+                )
 
     def _validate_outside(
         self, paths: list[np.ndarray | None], reason: list[str], lay: torch.Tensor, outside: np.ndarray
@@ -581,6 +646,17 @@ class PolicyPlanner:
             return path
         short = shortcut_path(self.scene, path, self.validate_step, obstacles=layout)
         return short if validate_paths(self.scene, [short], self.validate_step, layout)[0] else path
+
+
+def _check_fallback(fallback: Any, time_limit: Any) -> tuple[str | None, float]:
+    """(fallback, time limit) checked: None or a name of OMPL's planners, and a positive
+    finite number of seconds; else a ``ValueError`` naming the value."""
+    if fallback is not None and fallback not in OMPL_PLANNERS:
+        raise ValueError(f"fallback must be None (off) or one of {list(OMPL_PLANNERS)}, got {fallback!r}")
+    number = isinstance(time_limit, int | float) and not isinstance(time_limit, bool)
+    if not (number and np.isfinite(time_limit) and time_limit > 0):
+        raise ValueError(f"fallback_time_limit must be a positive number of seconds, got {time_limit!r}")
+    return fallback, float(time_limit)
 
 
 class _PlainPolicy:

@@ -29,6 +29,9 @@ class PlanResult:
     #: (B,) seconds per query where the planner accounts them itself (a build shared by a
     #: layout's queries, mammrl.planners.layouts); None: the call's time is the measure
     query_time_s: np.ndarray | None = None
+    #: per query, who answered it where the planner records it (the learned planner with a
+    #: fallback): "learned", the fallback's name, or "" for a failure; None: not recorded
+    planner: list[str] | None = None
 
     @property
     def success_rate(self) -> float:

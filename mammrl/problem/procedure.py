@@ -11,23 +11,33 @@ checks that they agree).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-__all__ = ["CONFIG_KEYS", "PAPER", "PAPER_KEYS", "Procedure", "configured", "given_options"]
+__all__ = ["CONFIG_KEYS", "PAPER", "PAPER_KEYS", "Procedure", "configured", "fallback_name", "given_options"]
+
+
+def fallback_name(value: Any) -> str | None:
+    """A config's ``fallback``: an OMPL planner's name, or None for off (``false``, "none",
+    "off"); the planner checks the name."""
+    if value is False or (isinstance(value, str) and value.lower() in ("none", "off", "null")):
+        return None
+    return str(value)
+
 
 #: The keys of a config's procedure (a run's ``eval`` section, ``conf/evaluate.yaml``), with
-#: the type each value is cast to.
-CONFIG_KEYS: dict[str, type] = {
+#: the function each value is cast by.
+CONFIG_KEYS: dict[str, Callable[[Any], Any]] = {
     "attempts": int,
     "final_approach": bool,
     "exact_moves": bool,
     "action_noise": float,
+    "fallback": fallback_name,
 }
 #: The settings that make a procedure the paper's; ``action_noise`` acts only on samples,
 #: which one attempt never draws.
-PAPER_KEYS = ("attempts", "shortcut", "final_approach", "exact_moves")
+PAPER_KEYS = ("attempts", "shortcut", "final_approach", "exact_moves", "fallback")
 
 
 @dataclass(frozen=True)
@@ -36,13 +46,16 @@ class Procedure:
     ``attempts`` rollouts (the mean's, then samples while stuck), the shortest valid path
     kept, optionally ``shortcut``; ``final_approach`` lands on a visible goal within one step;
     ``exact_moves`` refuses moves that clip an obstacle between check points; ``action_noise``
-    is a sampled move's noise on the mean (None: a stochastic actor samples its own policy)."""
+    is a sampled move's noise on the mean (None: a stochastic actor samples its own policy);
+    ``fallback`` is the OMPL planner that answers a query no learned rollout solves (None:
+    off, the paper's)."""
 
     attempts: int = 1
     final_approach: bool = False
     exact_moves: bool = False
     action_noise: float | None = None
     shortcut: bool = False
+    fallback: str | None = None
 
     def as_options(self, keys: Iterable[str] | None = None) -> dict[str, Any]:
         """The settings as the planner's keyword arguments: ``keys`` of them (default all)."""
