@@ -2,7 +2,10 @@
 
 Plans with a trained run's actor and prints (or writes) the result as JSON:
 ``{"run": ..., "time_s": ..., "queries": [{"start", "goal", "success", "cost", "reason",
-"path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians. The exit
+"planner", "path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians.
+A query no learned rollout solves goes to OMPL's RRT-Connect (``--fallback``, default
+``rrt_connect``; ``none``: off) within ``--fallback-time-limit`` seconds (default 1);
+``planner`` says who answered: ``learned``, the fallback's name, or ``""`` (no path). The exit
 status is 0 when every query was solved and 1 when some was not (the JSON is written either
 way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
 query file, a missing or corrupted run, an output path that cannot be written, an option
@@ -82,6 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--method", choices=["spline", "segments"], default="spline", help="mammrl.trajectory.retime"
     )
+    p.add_argument(
+        "--fallback",
+        default="rrt_connect",
+        help="the OMPL planner for queries no learned rollout solves (rrt_connect, bit_star, "
+        "prm_star; none: off; default rrt_connect)",
+    )
+    p.add_argument(
+        "--fallback-time-limit", type=float, default=1.0, help="the fallback's seconds per query (default 1)"
+    )
     p.add_argument("--device", default="cpu")
     a = p.parse_args(argv)
     if (a.queries is None) == (a.start is None or a.goal is None):
@@ -95,7 +107,10 @@ def main(argv: list[str] | None = None) -> int:
         )
     _check_paths(a)  # before the run is read: nothing is planned for an output that cannot be written
 
-    planner = PolicyPlanner.from_run(a.run, device=a.device)
+    fallback = None if a.fallback.lower() in ("none", "off") else a.fallback
+    planner = PolicyPlanner.from_run(
+        a.run, device=a.device, fallback=fallback, fallback_time_limit=a.fallback_time_limit
+    )
     space = planner.scene.layouts
     if space is None and (a.obstacles is not None or a.allow_outside):
         option = "--obstacles" if a.obstacles is not None else "--allow-outside"
@@ -147,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             "success": bool(result.success[i]),
             "cost": None if math.isinf(result.cost[i]) else float(result.cost[i]),
             "reason": result.reason[i],
+            "planner": result.planner[i],
             "path": None if result.paths[i] is None else result.paths[i].tolist(),
         }
         for i in range(len(result.success))

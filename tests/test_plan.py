@@ -115,13 +115,15 @@ def test_start_equal_to_goal_is_a_trivial_trajectory(tmp_path, tiny_run):
 
 def test_nothing_timed_leaves_an_empty_table_not_a_deleted_file(tmp_path, tiny_run):
     """Item 11: a query that is not solved (its goal is beyond the run's 20 steps of at most
-    alpha each) has no trajectory: the CSV is its header alone, not deleted; status 1."""
+    alpha each, and the fallback is off) has no trajectory: the CSV is its header alone, not
+    deleted; status 1."""
     from mammrl.plan import main
 
     corner = [math.radians(140) - 0.02, math.radians(-45) - 0.02, math.radians(45) + 0.02] * 2
     far = [math.radians(-140) + 0.02, math.radians(-180) + 0.02, math.radians(150) - 0.02] * 2
     (tmp_path / "t.csv").write_text("an older file\n")
     argv = [str(tiny_run), "--start", " ".join(map(str, corner)), "--goal", " ".join(map(str, far))]
+    argv += ["--fallback", "none"]
     assert main([*argv, "--out", str(tmp_path / "p.json"), "--trajectory-csv", str(tmp_path / "t.csv")]) == 1
     names = ros_joint_names(load_scene("dual_arm"))
     header = ["query", "time"] + [f"{n}_{k}" for k in ("pos", "vel", "acc") for n in names]
@@ -175,4 +177,33 @@ def test_obstacles_apply_to_every_query_of_a_file_without_layouts(tmp_path, tiny
         capsys,
         f"query file {tmp_path}/bare.npz has no 'obstacles' array, and scene 'dual_arm_layouts' "
         "plans each query in a layout: give one per query in the file, or one for all with --obstacles",
+    )
+
+
+def test_the_fallback_answers_what_the_policy_cannot_and_says_so(tmp_path, tiny_run, capsys):
+    """Issue 25: by default a query no learned rollout solves goes to RRT-Connect, and each
+    query's ``planner`` says who answered; ``--fallback none`` plans with the policy alone."""
+    pytest.importorskip("ompl")
+    from mammrl.plan import main
+
+    scene = load_scene("dual_arm")
+    make_query_set(scene, 3, seed=5, min_distance=EnvConfig.from_file().goal_tolerance).save(
+        tmp_path / "q.npz"
+    )
+    base = [str(tiny_run), "--queries", str(tmp_path / "q.npz"), "--out"]
+    alone, both = tmp_path / "alone.json", tmp_path / "both.json"
+    main([*base, str(alone), "--fallback", "none"])
+    assert main([*base, str(both)]) == 0  # every query answered
+    rows_alone = json.loads(alone.read_text())["queries"]
+    rows = json.loads(both.read_text())["queries"]
+    assert all(r["success"] and r["planner"] in ("learned", "rrt_connect") for r in rows)
+    for a, b in zip(rows_alone, rows, strict=True):
+        assert a["planner"] == ("learned" if a["success"] else "")
+        if a["success"]:
+            assert b["planner"] == "learned" and b["path"] == a["path"]
+        else:
+            assert b["planner"] == "rrt_connect" and a["path"] is None
+    _refused([*base, str(both), "--fallback", "rrt"], capsys, "fallback must be None (off) or one of")
+    _refused(
+        [*base, str(both), "--fallback-time-limit", "0"], capsys, "fallback_time_limit must be a positive"
     )

@@ -143,7 +143,7 @@ def test_plan_command_writes_json(tmp_path, tiny_run):
 def test_plan_command_exit_status_says_whether_every_query_was_solved(tmp_path, tiny_run):
     """0 when all are solved (goals 0.1 rad away and visible: the final approach's one step),
     1 when one is not: a goal 8.0 rad away, beyond 20 steps (the run's max_steps) of at most
-    alpha each, whatever the policy does."""
+    alpha each, whatever the policy does (the fallback off: RRT-Connect would answer it)."""
     from mammrl.envs import QuerySet
     from mammrl.plan import main
 
@@ -162,7 +162,8 @@ def test_plan_command_exit_status_says_whether_every_query_was_solved(tmp_path, 
         assert scene.is_valid(torch.cat([start, goal])).all()
         QuerySet(start, goal).save(tmp_path / f"{name}.npz")
         out = tmp_path / f"{name}.json"
-        assert main([str(tiny_run), "--queries", str(tmp_path / f"{name}.npz"), "--out", str(out)]) == status
+        argv = [str(tiny_run), "--queries", str(tmp_path / f"{name}.npz"), "--out", str(out)]
+        assert main([*argv, "--fallback", "none"]) == status
         rows = json.loads(out.read_text())["queries"]
         assert [r["success"] for r in rows] == [True, True] + [False] * (len(rows) - 2)
         assert rows[0]["cost"] == pytest.approx(0.1, abs=1e-6)
@@ -170,8 +171,8 @@ def test_plan_command_exit_status_says_whether_every_query_was_solved(tmp_path, 
 
 def test_plan_command_writes_timed_trajectories(tmp_path, tiny_run):
     """--trajectory: the ROS JointTrajectory of every solved query is retime() of its path,
-    null for the unsolved one; --per-arm splits the same samples by arm; --trajectory-csv
-    holds the same numbers."""
+    null for the unsolved one (the fallback off); --per-arm splits the same samples by arm;
+    --trajectory-csv holds the same numbers."""
     from mammrl.envs import QuerySet
     from mammrl.plan import main
     from mammrl.trajectory import load_trajectory, retime
@@ -184,6 +185,7 @@ def test_plan_command_writes_timed_trajectories(tmp_path, tiny_run):
     QuerySet(torch.cat([start, corner[None]]), goal).save(tmp_path / "q.npz")
     files = {k: tmp_path / f"{k}.json" for k in ("paths", "virtual", "arms")}
     base = [str(tiny_run), "--queries", str(tmp_path / "q.npz"), "--out", str(files["paths"])]
+    base += ["--fallback", "none"]
     assert (
         main([*base, "--trajectory", str(files["virtual"]), "--trajectory-csv", str(tmp_path / "t.csv")]) == 1
     )
