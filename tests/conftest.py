@@ -31,6 +31,23 @@ REPORT: list[str] = []
 _SUMMARY: list[str] = []
 
 
+#: The tests that take longest (each starts processes, a cluster or a compile): run first, so
+#: that with one worker per core (``make test``) the others fill in around them instead of
+#: one of them ending the run alone.
+LONGEST = (
+    "tests/training/test_ray_sweep.py::",
+    "tests/agents/test_algorithms.py::test_compiled_losses_match_eager_and_compile_once",
+    "tests/training/test_sweeps.py::",
+    "tests/test_docs.py::test_tutorial_runs",
+    "tests/test_packaging.py::",
+    "tests/evaluation/test_sweep.py::",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    items.sort(key=lambda item: not item.nodeid.startswith(LONGEST))  # stable: the rest keep their order
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     outcome = yield
