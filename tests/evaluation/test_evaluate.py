@@ -240,6 +240,17 @@ def test_evaluate_command_writes_table_and_figures(tmp_path, tiny_run):
     ):
         assert files[name].is_file() and files[name].stat().st_size > 0
     assert files["fig12_costs"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the evaluation's procedure has the fallback on (issue 25): how often it answered is
+    # under the table and in the learned row's JSON; no other row records it
+    sac = ev.records["sac"]
+    answered = sum(
+        bool(ok) and who == "rrt_connect" for who, ok in zip(sac.answered_by, sac.success, strict=True)
+    )
+    text = files["markdown"].read_text()
+    assert "fallback=rrt_connect, fallback_time_limit=1.0" in text
+    assert f"Queries answered by the fallback (no learned rollout valid; OMPL): sac {answered} of 5" in text
+    assert json.loads(files["sac"].read_text())["fallback_answered"] == answered
+    assert ev.records["prm"].answered_by is None
     # the command line wins over conf/evaluate.yaml, whose values win over the run's; null
     # keeps the run's own (its config.yaml: trained with the defaults)
     own = OmegaConf.load(run / "config.yaml").eval
@@ -249,7 +260,7 @@ def test_evaluate_command_writes_table_and_figures(tmp_path, tiny_run):
             "attempts=3, shortcut=False, final_approach=True, exact_moves=True",
         ),
         (
-            ["attempts=null", "final_approach=false", "exact_moves=null"],
+            ["attempts=null", "final_approach=false", "exact_moves=null", "fallback=false"],
             f"attempts={own.attempts}, shortcut=False, final_approach=False, exact_moves={own.exact_moves}",
         ),
     ]:
@@ -261,6 +272,9 @@ def test_evaluate_command_writes_table_and_figures(tmp_path, tiny_run):
             )
         listed, out = run_evaluation(again, tmp_path / f"eval-{overrides[0]}")
         assert f"- sac: {expected}, sampling=stuck" in out["markdown"].read_text()
+        off = "fallback=false" in overrides
+        assert ("fallback=None" in out["markdown"].read_text()) == off
+        assert ("Queries answered by the fallback" in out["markdown"].read_text()) != off
         if "shortcut=true" in overrides:  # the same planner beside it, its chosen paths shortcut
             short = expected.replace("shortcut=False", "shortcut=True")
             assert f"- sac+shortcut: {short}, sampling=stuck" in out["markdown"].read_text()
