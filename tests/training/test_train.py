@@ -111,7 +111,7 @@ def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
     from mammrl.envs import QuerySet
     from mammrl.training.loop import evaluate
 
-    planner = PolicyPlanner.from_run(run_dir)
+    planner = PolicyPlanner.from_run(run_dir, fallback=None)  # training's metric: the policy alone
     again = evaluate(planner, QuerySet.load(queries, planner.scene))
     assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
     for key in ("eval/success_rate", "eval/path_cost", "eval/success_rate_deterministic"):
@@ -132,7 +132,7 @@ def test_other_algorithms_share_the_loop(tmp_path, algo):
 
     queries = _mixed_queries(tmp_path / "mixed.npz")
     metrics = train(config(f"algo={algo}", "train.max_frames=256", f"eval.query_file={queries}"), tmp_path)
-    planner = PolicyPlanner.from_run(tmp_path)
+    planner = PolicyPlanner.from_run(tmp_path, fallback=None)  # training's metric: the policy alone
     assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
     assert (
         evaluate(planner, QuerySet.load(queries, planner.scene))["eval/success_rate"]
