@@ -37,11 +37,12 @@ def curve(run_dir: Path, metric: str = "eval/success_rate") -> list[tuple[int, f
 
 def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50, **options) -> tuple[float, float]:
     """Median seconds per query planned one at a time, and seconds per query in one batch, by
-    the run's planner (``options`` override its procedure)."""
+    the run's planner, the policy alone (``options`` override its procedure; no fallback
+    unless they give one)."""
     from mammrl.planners import PolicyPlanner
     from mammrl.problem import make_query_set
 
-    planner = PolicyPlanner.from_run(run_dir, **options)
+    planner = PolicyPlanner.from_run(run_dir, **{"fallback": None, **options})
     qs = make_query_set(planner.scene, queries, seed=123, min_distance=planner.env_config.goal_tolerance)
     planner.plan(qs.start[:1], qs.goal[:1])
     single = statistics.median(
