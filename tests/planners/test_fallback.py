@@ -13,6 +13,7 @@ from mammrl.envs import EnvConfig, make_query_set
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
 from mammrl.problem.procedure import PAPER, Procedure, configured, given_options
 from mammrl.scene import load_scene
+from tests.planners.test_policy import StraightLine
 
 pytest.importorskip("ompl")
 
@@ -22,17 +23,6 @@ class Zero(nn.Module):
 
     def forward(self, q, goal):
         return torch.zeros_like(q)
-
-
-class StraightLine(nn.Module):
-    """Heads straight for the goal: it solves the queries whose straight segment is free."""
-
-    def __init__(self, alpha):
-        super().__init__()
-        self.alpha = alpha
-
-    def forward(self, q, goal):
-        return (goal - q) / self.alpha
 
 
 def make(scene, module=None, **options):
