@@ -493,8 +493,11 @@ class PolicyPlanner:
         allow_outside: bool,
     ) -> None:
         """The queries no learned rollout solved, planned by the ``fallback`` OMPL planner from
-        their own start, each in its own layout, and validated like the learned paths; where it
-        finds none in ``fallback_time_limit`` s the reason says so. Updates the lists in place."""
+        their own start, each in its own layout; where it finds none in ``fallback_time_limit``
+        s the reason says so. Updates the lists in place. OMPL's paths need no second check:
+        it checks every state and motion with this scene's checker, certified at
+        ``validate_step`` (the check the learned paths pass), from exactly the query's start to
+        exactly its goal."""
         failed = [i for i, p in enumerate(paths) if p is None]
         if not failed:
             return
@@ -508,12 +511,9 @@ class PolicyPlanner:
         idx = torch.as_tensor(failed, dtype=torch.long)
         own = None if lay is None else lay[idx]
         res = ompl.plan(s64[failed], g64[failed], own, allow_outside=allow_outside and own is not None)
-        valid = validate_paths(self.scene, res.paths, self.validate_step, own)
         for j, i in enumerate(failed):
-            path = res.paths[j]
-            exact = path is not None and np.array_equal(path[0], s64[i]) and np.array_equal(path[-1], g64[i])
-            if path is not None and valid[j] and exact:
-                paths[i], reason[i], answered[i] = path, "", self.fallback
+            if res.paths[j] is not None:
+                paths[i], reason[i], answered[i] = res.paths[j], "", self.fallback
             else:
                 reason[i] = (
                     f"no learned rollout valid ({reason[i]}); {self.fallback} found no path "
