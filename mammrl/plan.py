@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from mammrl.planners import PolicyPlanner
     from mammrl.problem import QuerySet
+    from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT, fallback_name
 
     p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
     p.add_argument("run", help="a training run directory or a checkpoint file")
@@ -87,12 +88,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--fallback",
-        default="rrt_connect",
+        default=DEFAULT_FALLBACK,
         help="the OMPL planner for queries no learned rollout solves (rrt_connect, bit_star, "
-        "prm_star; none: off; default rrt_connect)",
+        f"prm_star; none: off; default {DEFAULT_FALLBACK})",
     )
     p.add_argument(
-        "--fallback-time-limit", type=float, default=1.0, help="the fallback's seconds per query (default 1)"
+        "--fallback-time-limit",
+        type=float,
+        default=FALLBACK_TIME_LIMIT,
+        help=f"the fallback's seconds per query (default {FALLBACK_TIME_LIMIT:g})",
     )
     p.add_argument("--device", default="cpu")
     a = p.parse_args(argv)
@@ -107,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     _check_paths(a)  # before the run is read: nothing is planned for an output that cannot be written
 
-    fallback = None if a.fallback.lower() in ("none", "off") else a.fallback
+    fallback = fallback_name(a.fallback)  # none, off: no fallback, as in a config
     planner = PolicyPlanner.from_run(
         a.run, device=a.device, fallback=fallback, fallback_time_limit=a.fallback_time_limit
     )

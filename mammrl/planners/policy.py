@@ -72,7 +72,7 @@ from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.ompl import OMPL_PLANNERS, OMPLPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
-from mammrl.problem.procedure import PAPER, PAPER_KEYS
+from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT, PAPER, PAPER_KEYS
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
@@ -82,8 +82,6 @@ __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 SAMPLING = ("stuck", "always")
 _INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
 ROLLOUTS = ("fast", "env")
-#: the fallback :meth:`PolicyPlanner.from_run` gives unless told otherwise
-DEFAULT_FALLBACK = "rrt_connect"
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 #: the network sees its rows in blocks of this many (padded): a row's numbers are then the same
 #: whatever the batch's size (BLAS picks other kernels for other sizes; measured on CPU)
@@ -119,7 +117,7 @@ class PolicyPlanner:
         action_noise: float | None = PAPER.action_noise,
         rollout: str = "fast",
         fallback: str | None = PAPER.fallback,
-        fallback_time_limit: float = 1.0,
+        fallback_time_limit: float = FALLBACK_TIME_LIMIT,
     ):
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
@@ -207,8 +205,9 @@ class PolicyPlanner:
         ``eval`` settings are the default procedure; keyword arguments override. ``scene`` (a
         scene config) plans on another scene than the run's: weights of ``network.arch=arms``
         carry over to another number of arms (``restore_actor``). The fallback is on
-        (:data:`DEFAULT_FALLBACK`, or the run's ``eval.fallback`` where it names one) unless
-        ``fallback=None`` is given: a user's planner is complete as far as the fallback is."""
+        (:data:`~mammrl.problem.procedure.DEFAULT_FALLBACK`, or the run's ``eval.fallback``
+        where it names one) unless ``fallback=None`` is given: a user's planner is complete as
+        far as the fallback is."""
         actor, scene, env_config, options = restore_actor(path, device, scene)
         options["fallback"] = options.get("fallback") or DEFAULT_FALLBACK
         return cls(actor, scene, env_config, **{**options, **kwargs})

@@ -15,7 +15,22 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-__all__ = ["CONFIG_KEYS", "PAPER", "PAPER_KEYS", "Procedure", "configured", "fallback_name", "given_options"]
+__all__ = [
+    "CONFIG_KEYS",
+    "DEFAULT_FALLBACK",
+    "FALLBACK_TIME_LIMIT",
+    "PAPER",
+    "PAPER_KEYS",
+    "Procedure",
+    "configured",
+    "fallback_name",
+    "given_options",
+]
+
+
+#: The fallback a user's planner gets unless told otherwise (``PolicyPlanner.from_run``,
+#: ``python -m mammrl.plan``), and the seconds it may take per query.
+DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT = "rrt_connect", 1.0
 
 
 def fallback_name(value: Any) -> str | None:
