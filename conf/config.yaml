@@ -63,6 +63,8 @@ eval:
   every_frames: 100000
   noise_std: null         # env noise during evaluation rollouts; null: the env's
   attempts: 4             # the mean's rollout + 3 that sample while stuck; 1 = the paper's procedure
+  lazy_attempts: true     # one attempt after another, the first valid path wins; false: the shortest of all
+  give_up: 10             # the mean's rollout ends after 10 steps without progress (samples take over); 0: never
   final_approach: true    # the last step lands on the goal once it is within alpha and visible
   exact_moves: true       # moves that clip an obstacle between check points are refused
   action_noise: null      # std of a sampled move's noise on the mean; null: SAC samples its own policy

@@ -14,6 +14,8 @@ sweep: null               # a sweep directory: each finished job is added as <gr
 # every run; null: each run's own eval setting. attempts: 1, final_approach: false,
 # exact_moves: false is the paper's procedure (one deterministic rollout).
 attempts: 8               # rollouts per query: the mean, then 7 that sample while stuck
+lazy_attempts: true       # one attempt after another, the first valid path wins; false: the shortest of all
+give_up: 10               # the mean's rollout ends after 10 steps without progress (samples take over); 0: never
 final_approach: true      # the last step lands on the goal once it is within alpha and visible
 exact_moves: true         # planning moves checked at validate_step (refused if they clip)
 action_noise: null        # std of a sampled move's noise on the mean action (null: the run's own)
@@ -32,7 +34,7 @@ reference:                # near-optimal: straight segment, else dense PRM* + sh
   seed: 0
   lazy: null              # as prm.lazy: a layout sweep rebuilds the roadmap per layout
 ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row named ompl_<planner>
-  planners: []            # some of rrt_connect, prm_star, bit_star
+  planners: []            # some of rrt_connect, prm_star, bit_star, aorrtc (make run: the first, third, fourth)
   time_limit: null        # seconds per query; null: each planner's default (rrt_connect 1, the others 0.1)
   simplify: true          # OMPL's path simplification
   seed: 0

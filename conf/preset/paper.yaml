@@ -21,6 +21,8 @@ train:
 eval:
   every_frames: 500000
   attempts: 1             # the paper's procedure: one deterministic rollout
+  lazy_attempts: false
+  give_up: 0
   final_approach: false
   exact_moves: false
 checkpoint:

@@ -19,6 +19,7 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -249,15 +250,21 @@ def table3_markdown(
 
 
 def plan_one_at_a_time(
-    planner: Planner, start: np.ndarray, goal: np.ndarray, answered: list[str] | None = None
+    planner: Planner,
+    start: np.ndarray,
+    goal: np.ndarray,
+    answered: list[str] | None = None,
+    obstacles: Any = None,
 ) -> tuple[list[np.ndarray | None], list[str], list[float]]:
-    """Each query (rows of start and goal) in a call of its own: the paths, the reasons and
-    each call's wall time in seconds; ``answered`` (a list) gets each query's
-    ``PlanResult.planner`` entry where the planner records one."""
+    """Each query (rows of start and goal, and of ``obstacles``, their layouts, if given) in a
+    call of its own: the paths, the reasons and each call's wall time in seconds;
+    ``answered`` (a list) gets each query's ``PlanResult.planner`` entry where the planner
+    records one."""
     paths, reason, times = [], [], []
     for i in range(len(start)):
+        own = {} if obstacles is None else {"obstacles": obstacles[i : i + 1]}
         t0 = time.perf_counter()
-        res = planner.plan(start[i : i + 1], goal[i : i + 1])
+        res = planner.plan(start[i : i + 1], goal[i : i + 1], **own)
         times.append(time.perf_counter() - t0)
         paths.append(res.paths[0])
         reason.append(res.reason[0] if res.reason else "")

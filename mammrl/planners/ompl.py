@@ -35,6 +35,7 @@ OMPL_PLANNERS: dict[str, tuple[str, float]] = {
     "rrt_connect": ("RRTConnect", 1.0),
     "prm_star": ("PRMstar", 0.1),
     "bit_star": ("BITstar", 0.1),
+    "aorrtc": ("AORRTC", 0.1),  # OMPL 2's asymptotically optimal RRT-Connect
 }
 
 

@@ -41,11 +41,15 @@ fixed size (``ROW_BLOCK``), so that its numbers do not depend on how many rows i
 a query gets the same path planned alone, in any batch and in any order, and on every call.
 The global random state is left as it was.
 
-Rollouts run on plain tensors (``rollout="fast"``, the default): the actor's network without
+By default (``rollout="compiled"``) a query's whole procedure, rollouts, validation and
+shortcut, runs in one compiled kernel (:mod:`mammrl.planners.compiled`) where the actor is an
+MLP it computes (SAC's or TD3's) and the scene has its compiled checker on a CPU; else, and
+with ``rollout="fast"``, rollouts run on plain tensors: the actor's network without
 TensorDicts, the MDP's step rules of :class:`~mammrl.envs.MAMEnv` with the same noise
 stream, moves checked by the scene's compiled checker, and finished rows left alone.
-``rollout="env"`` steps the TorchRL environment itself (the training interface); both give
-the same paths (``tests/planners/test_policy.py``). Of a query's candidate paths only the
+``rollout="env"`` steps the TorchRL environment itself (the training interface); all three give
+the same paths (``tests/planners/test_policy.py``, ``tests/planners/test_compiled.py``: the
+compiled network's float32 sums to rounding). Of a query's candidate paths only the
 shortest ones are validated, in order of length, until one passes: the same answer as
 validating them all.
 """
@@ -68,6 +72,7 @@ from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
+from mammrl.planners.compiled import INVALID, NOT_REACHED, CompiledPolicy, compile_policy, plan_compiled
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.ompl import OMPL_PLANNERS, OMPLPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
@@ -81,7 +86,7 @@ __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
 SAMPLING = ("stuck", "always")
 _INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
-ROLLOUTS = ("fast", "env")
+ROLLOUTS = ("compiled", "fast", "env")
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 #: the network sees its rows in blocks of this many (padded): a row's numbers are then the same
 #: whatever the batch's size (BLAS picks other kernels for other sizes; measured on CPU)
@@ -109,13 +114,15 @@ class PolicyPlanner:
         validate_step: float = 0.01,
         seed: int = 0,
         attempts: int = PAPER.attempts,
+        lazy_attempts: bool = PAPER.lazy_attempts,
+        give_up: int = PAPER.give_up,
         shortcut: bool = PAPER.shortcut,
         final_approach: bool = PAPER.final_approach,
         exact_moves: bool = PAPER.exact_moves,
         sampling: str = "stuck",
         patience: int = 3,
         action_noise: float | None = PAPER.action_noise,
-        rollout: str = "fast",
+        rollout: str = "compiled",
         fallback: str | None = PAPER.fallback,
         fallback_time_limit: float = FALLBACK_TIME_LIMIT,
     ):
@@ -137,15 +144,21 @@ class PolicyPlanner:
         self.actor, self.scene, self.env_config = actor, scene, env_config
         self.validate_step, self.seed, self.attempts = float(validate_step), seed, attempts
         self.shortcut, self.final_approach = bool(shortcut), bool(final_approach)
+        if not (isinstance(give_up, int) and give_up >= 0):
+            raise ValueError(f"give_up must be an integer >= 0 (steps; 0: off), got {give_up!r}")
+        self.lazy_attempts, self.give_up = bool(lazy_attempts), give_up
         self.exact_moves = bool(exact_moves)
         self._envs: dict[tuple[int, bool], MAMEnv] = {}
         self._fixed: LayoutScenes | None = None  # the fixed scenes of outside layouts
+        self._kernel_policy: Any = False  # the compiled rollout's arrays (None: not compilable)
 
     @property
     def options(self) -> dict[str, Any]:
         """The procedure's settings, as keyword arguments of the constructor."""
         keys = (
             "attempts",
+            "lazy_attempts",
+            "give_up",
             "shortcut",
             "final_approach",
             "exact_moves",
@@ -272,6 +285,7 @@ class PolicyPlanner:
         done = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=int)
         snapped = np.zeros(n, dtype=bool)  # reached by the final approach's exact step
+        gave = np.zeros(n, dtype=bool)  # mean rows that gave up (``give_up``)
         best = torch.linalg.vector_norm(s - g, dim=-1)  # closest approach to the goal so far
         stall = torch.zeros(n, dtype=torch.long, device=s.device)
         stuck = torch.full((n,), self.sampling == "always", dtype=torch.bool, device=s.device)
@@ -294,6 +308,10 @@ class PolicyPlanner:
                 hit = out["terminated"].reshape(-1).cpu().numpy() & ~done
                 steps[~done] += 1
                 done |= hit
+                if self.give_up and not sample:  # a mean row without progress ends unreached
+                    quit = (stall >= self.give_up).cpu().numpy() & ~done
+                    gave |= quit
+                    done |= quit
                 if self.sampling == "stuck":
                     stuck = out["blocked"].reshape(-1) | (stall >= self.patience)
                 stuck = stuck & torch.as_tensor(~done, device=stuck.device)  # finished rows never sample
@@ -308,7 +326,7 @@ class PolicyPlanner:
                     "desired_goal",
                     *(("obstacles",) if lay is not None else ()),
                 )
-        return [_points(traj, i, steps, snapped) if done[i] else None for i in range(n)]
+        return [_points(traj, i, steps, snapped) if done[i] and not gave[i] else None for i in range(n)]
 
     def _rollout_fast(
         self,
@@ -392,6 +410,10 @@ class PolicyPlanner:
                 hit = goal_reached(q, goal, cfg.goal_tolerance).cpu().numpy() & running
                 steps[running] += 1
                 running &= ~hit
+                if self.give_up:  # a mean row without progress for give_up steps ends unreached
+                    quit = running & ~sampled & (stall >= self.give_up)
+                    pruned |= quit
+                    running &= ~quit
                 if self.sampling == "stuck":
                     stuck = (~ok | (stall >= self.patience)) & sampled
                 stuck &= running
@@ -469,8 +491,12 @@ class PolicyPlanner:
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
         s, g, s64, g64 = checked.start, checked.goal, checked.start64, checked.goal64
         lay, outside = checked.obstacles, checked.outside
-        candidates, known = self._candidates(s, g, s64, g64, lay)
-        paths, reason = self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
+        if self._compiled_policy(s) is not None:
+            paths, reason = self._plan_compiled(s, g, s64, g64, lay)
+        elif self.lazy_attempts and self.attempts > 1:
+            paths, reason = self._plan_lazily(s, g, s64, g64, lay)
+        else:
+            paths, reason = self._plan_rollouts(s, g, s64, g64, lay)
         if outside is not None and outside.any():
             self._validate_outside(paths, reason, lay, outside)
         answered = ["learned" if p is not None else "" for p in paths]
@@ -480,6 +506,97 @@ class PolicyPlanner:
         return PlanResult(
             success, paths, path_costs(paths), time.perf_counter() - t0, reason, outside, planner=answered
         )
+
+    def _plan_rollouts(
+        self,
+        s: torch.Tensor,
+        g: torch.Tensor,
+        s64: np.ndarray,
+        g64: np.ndarray,
+        lay: torch.Tensor | None,
+        attempts: list[int] | None = None,
+    ) -> tuple[list[np.ndarray | None], list[str]]:
+        """The procedure by the fast or the env rollout: candidates (of ``attempts``, default
+        all), validation, the choice."""
+        candidates, known = self._candidates(s, g, s64, g64, lay, attempts)
+        return self._select(candidates, self._validate_shortest(candidates, known, lay), lay)
+
+    def _plan_lazily(
+        self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray, lay: torch.Tensor | None
+    ) -> tuple[list[np.ndarray | None], list[str]]:
+        """``lazy_attempts`` by the fast or the env rollout: attempt a (the mean's first) only
+        for the queries no earlier attempt solved; the first valid path wins."""
+        n = s.shape[0]
+        paths: list[np.ndarray | None] = [None] * n
+        reason = [""] * n
+        todo = np.arange(n)
+        for a in range(self.attempts):
+            idx = torch.from_numpy(todo)
+            found, why = self._plan_rollouts(
+                s[idx], g[idx], s64[todo], g64[todo], None if lay is None else lay[idx], [a]
+            )
+            for j, i in enumerate(todo):
+                paths[i] = found[j]
+                if found[j] is None and not reason[i].startswith("path failed"):
+                    reason[i] = why[j]  # a path that reached the goal and failed says so
+            todo = todo[[p is None for p in found]]
+            if not len(todo):
+                break
+        return paths, reason
+
+    def _compiled_policy(self, s: torch.Tensor) -> CompiledPolicy | None:
+        """The actor's arrays for the compiled rollout, or None where it does not apply: another
+        rollout chosen, a device other than the CPU, a scene without the compiled checker, or
+        an actor the kernel does not compute (which then plans by the ``fast`` rollout)."""
+        if self.rollout != "compiled" or s.device.type != "cpu" or not self.scene.use_compiled:
+            return None
+        if self._kernel_policy is False:
+            self._kernel_policy = compile_policy(self._policy)
+        return self._kernel_policy
+
+    def _plan_compiled(
+        self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray, lay: torch.Tensor | None
+    ) -> tuple[list[np.ndarray | None], list[str]]:
+        """Every query's procedure in the compiled kernel (:mod:`mammrl.planners.compiled`);
+        a goal that already holds at the start is the straight segment, validated."""
+        cfg, n = self.env_config, s.shape[0]
+        paths: list[np.ndarray | None] = [None] * n
+        reason = [""] * n
+        trivial = goal_reached(s, g, cfg.goal_tolerance).cpu().numpy()
+        for i in np.nonzero(trivial)[0]:
+            own = None if lay is None else lay[i : i + 1]
+            straight = np.stack([s64[i], g64[i]])
+            if validate_paths(self.scene, [straight], self.validate_step, own)[0]:
+                paths[i] = straight
+            else:
+                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
+        todo = np.nonzero(~trivial)[0]
+        if not len(todo):
+            return paths, reason
+        own_lay = None if lay is None else lay[torch.as_tensor(todo)].cpu().double().numpy()
+        keys = row_keys(
+            np.repeat(query_keys(self.seed, s64[todo], g64[todo], own_lay)[:, None], self.attempts, 1),
+            np.arange(self.attempts)[None, :],  # attempt a of each query: sub-stream a
+        )
+        noise = self.action_noise
+        if noise is None and not self._kernel_policy.sac:
+            noise = DETERMINISTIC_NOISE
+        found, status, _ = plan_compiled(
+            self._kernel_policy, self.scene.compiled, s64[todo], g64[todo], keys, own_lay,
+            alpha=cfg.alpha, noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance,
+            max_steps=cfg.max_steps, substeps=cfg.substeps, exact_step=self._exact_step,
+            validate_step=self.validate_step, final_approach=self.final_approach,
+            sampling_always=self.sampling == "always", patience=self.patience, action_noise=noise,
+            give_up=self.give_up,
+            attempts=self.attempts, lazy_attempts=self.lazy_attempts, shortcut=self.shortcut,
+        )  # fmt: skip
+        for j, i in enumerate(todo):
+            paths[i] = found[j]
+            if status[j] == NOT_REACHED:
+                reason[i] = f"goal not reached in {cfg.max_steps} steps"
+            elif status[j] == INVALID:
+                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
+        return paths, reason
 
     def _fall_back(
         self,
@@ -539,11 +656,13 @@ class PolicyPlanner:
         s64: np.ndarray,
         g64: np.ndarray,
         lay: torch.Tensor | None = None,
+        attempts: list[int] | None = None,
     ) -> tuple[list[list[np.ndarray]], dict[int, bool]]:
         """Per query, the paths to validate: the straight segment where the goal test already
         holds at the start, else every rollout that reached the goal (the mean's first, then
-        ``attempts - 1`` sampled ones), each from exactly s64[i] to exactly g64[i]; and the
-        queries whose first candidate is already validated (query -> valid).
+        ``attempts - 1`` sampled ones; ``attempts``: only these, 0 being the mean's), each from
+        exactly s64[i] to exactly g64[i]; and the queries whose first candidate is already
+        validated (query -> valid).
 
         The fast rollout runs all of them as one batch and validates each mean path as it
         reaches the goal: a sampled rollout of a query whose mean path is valid stops once it
@@ -556,25 +675,31 @@ class PolicyPlanner:
         todo = np.nonzero(~trivial)[0]
         if len(todo) == 0:
             return candidates, known
+        ids = list(range(self.attempts)) if attempts is None else list(attempts)
+        n_mean = len(todo) if 0 in ids else 0
+        if n_mean and ids[0] != 0:
+            raise ValueError(f"attempts {ids}: the mean's (0) comes first")
         idx = torch.as_tensor(todo, device=s.device)
-        rep = idx.repeat(self.attempts)  # the mean's rollout, then attempts - 1 sampled ones
+        rep = idx.repeat(len(ids))  # the mean's rollout, then the sampled ones
         rows = rep.cpu().numpy()
         own_lay = None if lay is None else lay[todo].cpu().numpy()
         keys = row_keys(
-            np.tile(query_keys(self.seed, s64[todo], g64[todo], own_lay), self.attempts),
-            np.repeat(np.arange(self.attempts), len(todo)),  # attempt a of each query: sub-stream a
+            np.tile(query_keys(self.seed, s64[todo], g64[todo], own_lay), len(ids)),
+            np.repeat(np.array(ids), len(todo)),  # attempt a of each query: sub-stream a
         )
-        if self.rollout == "fast":
+        if self.rollout != "env":  # "compiled" where the kernel does not apply: the fast rollout
             own = None if lay is None else lay[rep]
-            rollouts, done = self._rollout_fast(s[rep], g[rep], len(todo), s64[rows], g64[rows], keys, own)
+            rollouts, done = self._rollout_fast(s[rep], g[rep], n_mean, s64[rows], g64[rows], keys, own)
             known = {int(todo[r]): v for r, v in done.items()}
         else:
-            first = keys[: len(todo)]
-            rollouts = self._rollout(s[idx], g[idx], False, first, None if lay is None else lay[idx])
-            if self.attempts > 1:
-                more = rep[len(todo) :]
+            rollouts = []
+            if n_mean:
+                first = keys[: len(todo)]
+                rollouts = self._rollout(s[idx], g[idx], False, first, None if lay is None else lay[idx])
+            if len(ids) > (1 if n_mean else 0):
+                more = rep[n_mean:]
                 rollouts += self._rollout(
-                    s[more], g[more], True, keys[len(todo) :], None if lay is None else lay[more]
+                    s[more], g[more], True, keys[n_mean:], None if lay is None else lay[more]
                 )
         for j, pts in enumerate(rollouts):
             if pts is not None:

@@ -45,6 +45,8 @@ def fallback_name(value: Any) -> str | None:
 #: the function each value is cast by.
 CONFIG_KEYS: dict[str, Callable[[Any], Any]] = {
     "attempts": int,
+    "lazy_attempts": bool,
+    "give_up": int,
     "final_approach": bool,
     "exact_moves": bool,
     "action_noise": float,
@@ -52,20 +54,24 @@ CONFIG_KEYS: dict[str, Callable[[Any], Any]] = {
 }
 #: The settings that make a procedure the paper's; ``action_noise`` acts only on samples,
 #: which one attempt never draws.
-PAPER_KEYS = ("attempts", "shortcut", "final_approach", "exact_moves", "fallback")
+PAPER_KEYS = ("attempts", "give_up", "shortcut", "final_approach", "exact_moves", "fallback")
 
 
 @dataclass(frozen=True)
 class Procedure:
     """How the learned planner plans a query (``mammrl.planners.policy``, docs/planning.md):
     ``attempts`` rollouts (the mean's, then samples while stuck), the shortest valid path
-    kept, optionally ``shortcut``; ``final_approach`` lands on a visible goal within one step;
+    kept (``lazy_attempts``: one after another, the first valid one), optionally ``shortcut``;
+    ``give_up``: the mean's rollout ends unreached after this many steps without a new
+    closest approach to the goal (0: never); ``final_approach`` lands on a visible goal within one step;
     ``exact_moves`` refuses moves that clip an obstacle between check points; ``action_noise``
     is a sampled move's noise on the mean (None: a stochastic actor samples its own policy);
     ``fallback`` is the OMPL planner that answers a query no learned rollout solves (None:
     off, the paper's)."""
 
     attempts: int = 1
+    lazy_attempts: bool = False
+    give_up: int = 0
     final_approach: bool = False
     exact_moves: bool = False
     action_noise: float | None = None

@@ -61,7 +61,7 @@ def check_queries(
             )
         if obstacles is not None and len(obstacles) != len(q):
             raise ValueError(f"{source}: expected {len(q)} layouts (one per query), got {len(obstacles)}")
-        hit = scene.in_collision(q, obstacles)
+        hit = ~scene.is_valid(q, obstacles)  # inside the limits by now: in collision (compiled when few)
         if hit.any():
             rows = _rows(hit)
             own = None if obstacles is None else obstacles[rows[0]]

@@ -14,8 +14,10 @@ or in any order.
 from __future__ import annotations
 
 import hashlib
+import math
 from enum import IntEnum
 
+import numba
 import numpy as np
 import torch
 
@@ -23,6 +25,7 @@ from mammrl.scene import Scene
 
 __all__ = [
     "Stream",
+    "keyed_draw",
     "keyed_normal",
     "query_keys",
     "row_keys",
@@ -87,34 +90,51 @@ def row_keys(keys: np.ndarray, index: int | np.ndarray) -> np.ndarray:
     ``keys``."""
     with np.errstate(over="ignore"):
         idx = np.asarray(index, dtype=np.uint64)
-        return _mix64(np.asarray(keys, dtype=np.uint64) ^ _mix64(idx * _GOLDEN + _GOLDEN))
+        return _mix64(np.asarray(keys, dtype=np.uint64) ^ _mix64(idx * _GOLDEN + _GOLDEN))  # elementwise
 
 
 def keyed_normal(keys: np.ndarray, counter: int | np.ndarray, dof: int) -> np.ndarray:
     """float64 (len(keys), dof) standard normal draws: draw ``counter`` (an int, or one per
     key) of each key's own stream. Counter-based (SplitMix64 mixing, Box-Muller): the same key
-    and counter give the same numbers whatever else is drawn, before or beside them."""
-    keys = np.asarray(keys, dtype=np.uint64).reshape(-1, 1)
-    with np.errstate(over="ignore"):
-        c = np.asarray(counter, dtype=np.uint64).reshape(-1, 1) * np.uint64(dof) + np.arange(
-            dof, dtype=np.uint64
-        )
-        base = _mix64(keys ^ _mix64(c * np.uint64(2) * _GOLDEN + _GOLDEN))
-        u1 = ((_mix64(base) >> np.uint64(11)).astype(np.float64) + 1.0) * 2.0**-53  # (0, 1]
-        u2 = (_mix64(base + _GOLDEN) >> np.uint64(11)).astype(np.float64) * 2.0**-53  # [0, 1)
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+    and counter give the same numbers whatever else is drawn, before or beside them; element
+    j of draw c is :func:`keyed_draw` (key, c, dof, j), which compiled code calls itself."""
+    keys = np.ascontiguousarray(keys, dtype=np.uint64).reshape(-1)
+    counters = np.broadcast_to(np.asarray(counter, dtype=np.int64).reshape(-1), keys.shape)
+    out = np.empty((len(keys), dof))
+    _keyed_normal(keys, np.ascontiguousarray(counters), dof, out)
+    return out
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+_S11, _S27, _S30, _S31 = np.uint64(11), np.uint64(27), np.uint64(30), np.uint64(31)
 
 
-def _mix64(x: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser, elementwise on uint64 (wrapping arithmetic)."""
-    x = x ^ (x >> np.uint64(30))
-    x = x * np.uint64(0xBF58476D1CE4E5B9)
-    x = x ^ (x >> np.uint64(27))
-    x = x * np.uint64(0x94D049BB133111EB)
-    return x ^ (x >> np.uint64(31))
+@numba.njit(cache=True)
+def _mix64(x):
+    """SplitMix64's finaliser on a uint64 (wrapping arithmetic)."""
+    x = x ^ (x >> _S30)
+    x = x * _M1
+    x = x ^ (x >> _S27)
+    x = x * _M2
+    return x ^ (x >> _S31)
+
+
+@numba.njit(cache=True)
+def keyed_draw(key, counter, dof, j):
+    """Element j of draw ``counter`` of the stream ``key`` (uint64): a standard normal number."""
+    c = np.uint64(counter) * np.uint64(dof) + np.uint64(j)
+    base = _mix64(key ^ _mix64(c * np.uint64(2) * _GOLDEN + _GOLDEN))
+    u1 = (np.float64(_mix64(base) >> _S11) + 1.0) * 2.0**-53  # (0, 1]
+    u2 = np.float64(_mix64(base + _GOLDEN) >> _S11) * 2.0**-53  # [0, 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@numba.njit(cache=True)
+def _keyed_normal(keys, counters, dof, out):
+    for i in range(keys.shape[0]):
+        for j in range(dof):
+            out[i, j] = keyed_draw(keys[i], counters[i], dof, j)
 
 
 def sample_valid(

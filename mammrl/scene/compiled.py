@@ -163,13 +163,13 @@ def _workspace(geo, dof):
 def _hits(q, geo, work, half, margin, pa, pb, eps):
     """Whether configuration q, its moving boxes inflated by ``margin``, has a checked pair
     that intersects."""
-    pos, rot, bc, br, ha, hb, _ = work
+    pos, rot, bc, br, ha, hb = work[0], work[1], work[2], work[3], work[4], work[5]
     _boxes(q, geo, pos, rot, bc, br)
     return _collides(bc, br, half, margin, pa, pb, eps, ha, hb)
 
 
 @numba.njit(cache=True)
-def _set_layout(n, geo, half, lay):
+def set_layout(n, geo, half, lay):
     """Row n's randomised obstacles into the static boxes (``geo``'s and ``half``'s own copies):
     ``lay`` = (their box indices (R,), layouts (N, R, 9) or (1, R, 9) for every row: centre,
     full size, URDF rpy, whose rotation is Rz(yaw) Ry(pitch) Rx(roll))."""
@@ -203,7 +203,7 @@ def _valid_many(qs, low, high, geo, half, pa, pb, eps, lay, out):
     margin = np.zeros(geo[5].shape[0])
     for n in range(qs.shape[0]):
         if lay[0].shape[0]:
-            _set_layout(n, geo, half, lay)
+            set_layout(n, geo, half, lay)
         out[n] = _inside(qs[n], low, high) and not _hits(qs[n], geo, work, half, margin, pa, pb, eps)
 
 
@@ -215,75 +215,126 @@ def _point_at(a, b, t, q):
 
 
 @numba.njit(cache=True)
+def _segment(a, b, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, work, depth):
+    """``Scene.segment_valid`` of one segment a -> b: the certified rule depth first (an
+    interval stack), or the evenly spaced points coarse to fine; each stops at its first
+    failure. ``work``: :func:`kernel_workspace`'s scratch arrays."""
+    b_static = geo[7]
+    nb, dof = b_static.shape[0], a.shape[0]
+    q, margin, sweep, stack = work[6], work[7], work[8], work[9]
+    if not (_inside(a, low, high) and _inside(b, low, high)):  # then every point is (convexity)
+        return False
+    norm = 0.0
+    for j in range(dof):
+        norm += (b[j] - a[j]) ** 2
+    length = math.sqrt(norm)
+    if certified:
+        for k in range(nb):
+            sweep[k] = 0.0
+            for j in range(dof):
+                sweep[k] += lever[k, j] * abs(b[j] - a[j])
+        top = 0
+        stack[0, 0], stack[0, 1] = 0.0, 1.0
+        while top >= 0:
+            t0, t1 = stack[top, 0], stack[top, 1]
+            top -= 1
+            width = t1 - t0
+            most = 0.0
+            for k in range(nb):
+                margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
+                most = max(most, margin[k])
+            if most <= cap:
+                if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
+                    continue
+                if width * length <= max_step:
+                    return False
+            if top + 2 >= depth:  # deeper than any float resolution needs: refuse
+                return False
+            half_t = (t0 + t1) / 2
+            stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
+            stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
+            top += 2
+        return True
+    for k in range(nb):
+        margin[k] = 0.0  # the points alone: no inflation
+    n = max(1, int(math.ceil(length / max_step)))
+    stride = 1
+    while stride * 2 <= n:
+        stride *= 2
+    first = True
+    while stride >= 1:  # coarse to fine: every point once
+        for i in range(0, n + 1, stride):
+            if not first and i % (2 * stride) == 0:
+                continue  # checked at a coarser level
+            if _hits(_point_at(a, b, i / n, q), geo, work, half, margin, pa, pb, eps):
+                return False
+        if first and n % stride != 0:  # the end point, off the coarsest grid
+            if _hits(_point_at(a, b, 1.0, q), geo, work, half, margin, pa, pb, eps):
+                return False
+        first = False
+        stride //= 2
+    return True
+
+
+@numba.njit(cache=True)
+def kernel_workspace(geo, dof):
+    """Scratch arrays of one thread's checks: :func:`_workspace`'s, then the margins and
+    sweeps per box, the certified rule's interval stack and a zero margin per box."""
+    nb = geo[5].shape[0]
+    pos, rot, bc, br, ha, hb, q = _workspace(geo, dof)
+    return pos, rot, bc, br, ha, hb, q, np.zeros(nb), np.zeros(nb), np.empty((STACK_DEPTH, 2)), np.zeros(nb)
+
+
+@numba.njit(cache=True)
+def kernel_segment(a, b, max_step, certified, tables, geo, half, work):
+    """One segment a -> b (float64) by the scene's rule (:meth:`CompiledChecker.segment_valid`),
+    for compiled callers: ``tables`` from :meth:`CompiledChecker.kernel_tables`, ``geo`` and
+    ``half`` its geometry (or a copy holding a layout), ``work`` from :func:`kernel_workspace`."""
+    _, _, low, high, pa, pb, cpa, cpb, eps, lever, cap, rounding = tables
+    if certified:
+        return _segment(
+            a, b, max_step, True, cap, rounding, lever, low, high, geo, half, cpa, cpb, eps, work, STACK_DEPTH
+        )
+    return _segment(
+        a, b, max_step, False, cap, rounding, lever, low, high, geo, half, pa, pb, eps, work, STACK_DEPTH
+    )
+
+
+@numba.njit(cache=True)
+def kernel_valid(q, tables, geo, half, work):
+    """One configuration (float64) inside the limits and free (:meth:`CompiledChecker.is_valid`),
+    for compiled callers (arguments as :func:`kernel_segment`'s)."""
+    _, _, low, high, pa, pb, _, _, eps, _, _, _ = tables
+    return _inside(q, low, high) and not _hits(q, geo, work, half, work[10], pa, pb, eps)
+
+
+@numba.njit(cache=True)
 def _segments(
     q0, q1, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, lay, depth, out
 ):
-    """``Scene.segment_valid`` per segment: the certified rule depth first (an interval stack),
-    or the evenly spaced points coarse to fine; each stops at its first failure."""
-    b_static = geo[7]
-    nb, dof = b_static.shape[0], q0.shape[1]
-    work = _workspace(geo, dof)
-    q = work[6]
-    margin, sweep = np.zeros(nb), np.zeros(nb)  # margin stays 0 for the points alone
-    stack = np.empty((depth, 2))
+    """``Scene.segment_valid`` per segment (:func:`_segment`), each in its row's layout."""
+    work = kernel_workspace(geo, q0.shape[1])
     for s in range(q0.shape[0]):
-        a, b = q0[s], q1[s]
         if lay[0].shape[0]:
-            _set_layout(s, geo, half, lay)
-        if not (_inside(a, low, high) and _inside(b, low, high)):  # then every point is (convexity)
-            out[s] = False
-            continue
-        norm = 0.0
-        for j in range(dof):
-            norm += (b[j] - a[j]) ** 2
-        length = math.sqrt(norm)
-        ok = True
-        if certified:
-            for k in range(nb):
-                sweep[k] = 0.0
-                for j in range(dof):
-                    sweep[k] += lever[k, j] * abs(b[j] - a[j])
-            top = 0
-            stack[0, 0], stack[0, 1] = 0.0, 1.0
-            while top >= 0:
-                t0, t1 = stack[top, 0], stack[top, 1]
-                top -= 1
-                width = t1 - t0
-                most = 0.0
-                for k in range(nb):
-                    margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
-                    most = max(most, margin[k])
-                if most <= cap:
-                    if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
-                        continue
-                    if width * length <= max_step:
-                        ok = False
-                        break
-                if top + 2 >= stack.shape[0]:  # deeper than any float resolution needs: refuse
-                    ok = False
-                    break
-                half_t = (t0 + t1) / 2
-                stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
-                stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
-                top += 2
-        else:
-            n = max(1, int(math.ceil(length / max_step)))
-            stride = 1
-            while stride * 2 <= n:
-                stride *= 2
-            first = True
-            while ok and stride >= 1:  # coarse to fine: every point once
-                for i in range(0, n + 1, stride):
-                    if not first and i % (2 * stride) == 0:
-                        continue  # checked at a coarser level
-                    if _hits(_point_at(a, b, i / n, q), geo, work, half, margin, pa, pb, eps):
-                        ok = False
-                        break
-                if first and ok and n % stride != 0:  # the end point, off the coarsest grid
-                    ok = not _hits(_point_at(a, b, 1.0, q), geo, work, half, margin, pa, pb, eps)
-                first = False
-                stride //= 2
-        out[s] = ok
+            set_layout(s, geo, half, lay)
+        out[s] = _segment(
+            q0[s],
+            q1[s],
+            max_step,
+            certified,
+            cap,
+            rounding,
+            lever,
+            low,
+            high,
+            geo,
+            half,
+            pa,
+            pb,
+            eps,
+            work,
+            depth,
+        )
 
 
 class CheckedScene(Protocol):
@@ -374,6 +425,20 @@ class CompiledChecker:
         if not np.isfinite(arr).all():
             raise ValueError(f"{name} contains NaN or inf")
         return arr, batched
+
+    @property
+    def layout_boxes(self) -> np.ndarray:
+        """The box indices of the randomised obstacles, in a layout's row order."""
+        return self._layout_boxes
+
+    def kernel_tables(self) -> tuple:
+        """The checker's tables for compiled callers (:func:`kernel_segment`,
+        :func:`kernel_valid`): geometry, half sizes, limits, the pairs checked at points and
+        when certified, eps, lever arms and the margins of the certified rule."""
+        return (
+            self._geo, self._half, self._low, self._high, *self._pairs, *self._certified_pairs,
+            self._eps, self._lever, MAX_SWEEP_MARGIN, ROUNDING_MARGIN,
+        )  # fmt: skip
 
     def is_valid(self, q, obstacles=None) -> np.ndarray:
         """bool (N,) (or a bool for one (dof,) configuration): inside the limits and free;

@@ -71,6 +71,8 @@ SECTIONS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
         "every_frames": _int(1),
         "noise_std": _optional(_number(positive=False)),
         "attempts": _int(1),
+        "lazy_attempts": _BOOL,
+        "give_up": _int(0),
         "final_approach": _BOOL,
         "exact_moves": _BOOL,
         "action_noise": _optional(_number()),

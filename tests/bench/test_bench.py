@@ -243,8 +243,8 @@ def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, ti
     measured = []
     real = latency.plan_one_at_a_time
 
-    def spy(planner, start, goal):
-        out = real(planner, start, goal)
+    def spy(planner, start, goal, *rest):
+        out = real(planner, start, goal, *rest)
         measured.append(np.array(out[2]) * 1e3)
         return out
 
@@ -254,12 +254,12 @@ def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, ti
         cache_dir=str(tmp_path / "cache"), ompl_time_limit=0.05,
     )  # fmt: skip
     out = capsys.readouterr().out
-    rows = [f"learned, {p}, {r}" for p in ("paper", "evaluation") for r in ("fast", "env")]
-    rows += ["prm", "reference", "ompl rrt_connect", "ompl prm_star", "ompl bit_star"]
+    rows = ["learned", "learned, raw", "learned, paper", "learned, fast", "learned, env"]
+    rows += ["prm", "reference", "ompl rrt_connect", "ompl bit_star", "ompl aorrtc"]
     for name in rows:
         assert f"| {name} |" in out and np.isfinite(figures[name]["median_ms"])
     looped = [name for name in figures if name in rows and not name.startswith("ompl")]
-    assert len(looped) == len(measured) == 6
+    assert len(looped) == len(measured) == 7
     for name, times in zip(looped, measured, strict=True):
         assert len(times) == (2 if name.endswith(", env") or name == "reference" else 3), name
         assert figures[name]["median_ms"] == pytest.approx(np.median(times))
@@ -268,7 +268,8 @@ def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, ti
     assert figures["prm"]["success"] == 1.0 and figures["ompl rrt_connect"]["batched_ms"] is None
     assert figures["checker_us"]["compiled (numba)"] > 0
     assert "validate a reference path at 0.01 rad, certified" in out
-    assert "- one query, median <= 3 ms:" in out and "- checker <= 20 us at batch 1:" in out
+    assert "- one query, median <= 1.5 ms:" in out and "- median <= 1/3 of RRT-Connect's:" in out
+    assert "- compiled = env rollout: success within 0.2 points:" in out
 
 
 @pytest.mark.parametrize("has_reference", [False, True])

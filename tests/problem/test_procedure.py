@@ -16,10 +16,9 @@ def test_the_paper_procedure_is_the_paper_presets():
 
 def test_the_configured_procedures_are_read_from_the_yaml(tmp_path, monkeypatch):
     """What a shipped file sets, and after an edit of it the edited values."""
-    assert configured() == Procedure(
-        attempts=8, final_approach=True, exact_moves=True, fallback="rrt_connect"
-    )
-    assert configured("config.yaml", "eval") == Procedure(attempts=4, final_approach=True, exact_moves=True)
+    fast = {"lazy_attempts": True, "give_up": 10, "final_approach": True, "exact_moves": True}
+    assert configured() == Procedure(attempts=8, fallback="rrt_connect", **fast)
+    assert configured("config.yaml", "eval") == Procedure(attempts=4, **fast)
     import shutil
 
     shutil.copytree(CONF, tmp_path / "conf")

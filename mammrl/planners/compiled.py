@@ -1,0 +1,523 @@
+"""The learned planner's whole query compiled: rollouts, validation and shortcut in one loop.
+
+:class:`~mammrl.planners.policy.PolicyPlanner` with ``rollout="compiled"`` hands each query to
+:func:`_plan_queries`, a numba kernel that runs the procedure without returning to Python:
+
+1. the mean's rollout: the actor's MLP (float32, as the torch network computes it), the
+   MDP's step (:mod:`mammrl.envs.transition`: the action on the unit ball, q + alpha * a +
+   noise from the row's own stream, the move refused unless its points, or with
+   ``exact_moves`` its certified segment, are valid), the final approach, the goal test;
+2. then ``attempts - 1`` rollouts that sample while stuck (or always), each stopped once its
+   length so far plus the straight distance to the goal exceeds the shortest valid path yet
+   (it could only end longer: the shortest valid candidate wins, as in the other rollouts);
+3. each candidate validated as ``validate_paths`` validates it, skipping the segments the
+   rollout already certified at the same spacing with the same checker (exact moves, the
+   final approach), then the shortest valid one shortcut greedily (the reference planner's
+   rule: from each kept waypoint the farthest valid later one).
+
+The kernel runs without the GIL: a batch is split over torch's number of threads. The checks are the scene's
+compiled checker's (:mod:`mammrl.scene.compiled`), the random draws the planning stream's
+(:func:`mammrl.problem.sampling.keyed_draw`), so a query's path does not depend on its batch.
+The network's float32 sums run in another order than torch's BLAS, so paths agree with the
+TorchRL environment's rollout to float32 rounding (``tests/planners/test_compiled.py``).
+
+Supported actors: SAC's (tanh-squashed Gaussian) and TD3's (tanh) over a goal-conditioned MLP
+with ReLU (:class:`~mammrl.agents.networks.GoalInput`), the network's layout input included;
+:func:`compile_policy` returns None for any other, which then plans by ``rollout="fast"``.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+import torch
+
+from mammrl.problem.sampling import keyed_draw
+from mammrl.scene.compiled import kernel_segment, kernel_valid, kernel_workspace, set_layout
+
+__all__ = ["CompiledPolicy", "compile_policy", "plan_compiled"]
+
+#: the status of a query in the kernel's output
+SOLVED, NOT_REACHED, INVALID = 0, 1, 2
+_FEATURES = {"q": 0, "goal": 1, "delta": 2}
+#: a batch is split over threads (as many as torch's) only with at least this many queries each
+_MIN_PER_THREAD = 4
+
+
+@dataclass(frozen=True)
+class CompiledPolicy:
+    """An actor's MLP as arrays for the kernel: weights transposed (in, out), float32."""
+
+    weights: tuple[np.ndarray, ...]
+    biases: tuple[np.ndarray, ...]
+    features: np.ndarray  # int64 codes of GoalInput.features (q 0, goal 1, delta 2)
+    centre: np.ndarray
+    radius: np.ndarray
+    alpha: np.float32  # the network's delta feature divides by it
+    sac: bool  # SAC's loc/scale head (else TD3's tanh)
+    clamp: float  # |mean| is clamped to this (SAC: safe tanh; TD3: its TanhModule's clamp)
+    softplus_bias: np.float32  # SAC's scale = softplus(x + bias) + min, clamped to >= lb
+    softplus_min: np.float32
+    scale_lb: np.float32
+    layout: Any  # (layout_index, centre, radius) of the network's layout input, or None
+
+
+def compile_policy(plain: Any) -> CompiledPolicy | None:
+    """The :class:`CompiledPolicy` of a ``_PlainPolicy`` whose actor the kernel computes (SAC or
+    TD3 over a GoalInput MLP of Linear and ReLU); else None."""
+    from tensordict.nn.utils import biased_softplus
+
+    if plain.kind not in ("sac", "td3") or plain._layers is None:
+        return None
+    net, f32 = plain.net, np.float32
+    sp_bias = sp_min = lb = f32(0.0)
+    if plain.kind == "sac":
+        head = plain._head
+        mapping = getattr(head, "scale_mapping", None)
+        if not isinstance(mapping, biased_softplus):
+            return None
+        sp_bias, sp_min, lb = f32(mapping.bias), f32(mapping.min_val), f32(head.scale_lb)
+        clamp = 1.0 - float(torch.finfo(torch.float32).resolution)
+    else:
+        squash = plain._squash
+        trivial = squash.non_trivial
+        if any(bool(v) for v in trivial.values()) if isinstance(trivial, dict) else bool(trivial):
+            return None  # an action box other than [-1, 1]
+        clamp = 1.0 - float(torch.finfo(torch.float32).resolution) if squash.clamp else 1.0
+    if any(w.dtype != torch.float32 for w, _ in plain._layers):
+        return None
+
+    def arr(x):
+        return np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
+
+    layout = None
+    if net.takes_layout:
+        layout = (net.layout_index.cpu().numpy(), arr(net.layout_centre), arr(net.layout_radius))
+    return CompiledPolicy(
+        weights=tuple(np.ascontiguousarray(arr(w).T) for w, _ in plain._layers),
+        biases=tuple(arr(b) for _, b in plain._layers),
+        features=np.array([_FEATURES[f] for f in net.features], dtype=np.int64),
+        centre=arr(net.centre),
+        radius=arr(net.radius),
+        alpha=f32(net.alpha),
+        sac=plain.kind == "sac",
+        clamp=clamp,
+        softplus_bias=sp_bias,
+        softplus_min=sp_min,
+        scale_lb=lb,
+        layout=layout,
+    )
+
+
+def plan_compiled(
+    policy: CompiledPolicy,
+    checker: Any,
+    start64: np.ndarray,
+    goal64: np.ndarray,
+    keys: np.ndarray,
+    layouts: np.ndarray | None,
+    *,
+    alpha: float,
+    noise_std: float,
+    tolerance: float,
+    max_steps: int,
+    substeps: int,
+    exact_step: float | None,
+    validate_step: float,
+    final_approach: bool,
+    sampling_always: bool,
+    patience: int,
+    action_noise: float | None,
+    give_up: int,
+    attempts: int,
+    lazy_attempts: bool,
+    shortcut: bool,
+) -> tuple[list[np.ndarray | None], np.ndarray, np.ndarray]:
+    """Plan queries from exactly start64 to exactly goal64 ((B, dof) float64; the rollouts and
+    the checks start from their float32 values, as the environment and ``validate_paths`` do);
+    ``keys`` (B, attempts): each attempt's stream; ``layouts`` (B, K, 9) or None. Returns the
+    paths, the status per query (SOLVED, NOT_REACHED, INVALID) and the attempt that gave the
+    path (-1: none)."""
+    n, dof = start64.shape
+    start32, goal32 = start64.astype(np.float32), goal64.astype(np.float32)
+    f32 = np.float32
+    extra = np.zeros((n, 0), dtype=np.float32)
+    if layouts is None:
+        boxes, lay = np.zeros(0, dtype=np.int64), np.zeros((n, 0, 9))
+    else:
+        boxes, lay = checker.layout_boxes, np.ascontiguousarray(layouts, dtype=np.float64)
+        if policy.layout is not None:
+            index, centre, radius = policy.layout
+            flat = lay.reshape(n, -1)[:, index].astype(np.float32)
+            extra = np.ascontiguousarray((flat - centre) / radius, dtype=np.float32)
+    tables = checker.kernel_tables()
+    out = np.zeros((n, max_steps + 2, dof))
+    length = np.zeros(n, dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    which = np.full(n, -1, dtype=np.int64)
+    args = (
+        np.ascontiguousarray(start32, dtype=np.float32),
+        np.ascontiguousarray(goal32, dtype=np.float32),
+        np.ascontiguousarray(start64, dtype=np.float64),
+        np.ascontiguousarray(goal64, dtype=np.float64),
+        np.ascontiguousarray(keys, dtype=np.uint64),
+        extra,
+        policy.weights,
+        policy.biases,
+        policy.features,
+        policy.centre,
+        policy.radius,
+        policy.alpha,
+        policy.sac,
+        f32(policy.clamp),
+        policy.softplus_bias,
+        policy.softplus_min,
+        policy.scale_lb,
+        f32(alpha),
+        f32(noise_std),
+        f32(tolerance),
+        int(max_steps),
+        int(substeps),
+        -1.0 if exact_step is None else float(exact_step),
+        float(validate_step),
+        bool(final_approach),
+        bool(sampling_always),
+        int(patience),
+        f32(-1.0 if action_noise is None else action_noise),
+        int(give_up),
+        int(attempts),
+        bool(lazy_attempts),
+        bool(shortcut),
+        tables,
+        boxes,
+        lay,
+        out,
+        length,
+        status,
+        which,
+    )
+    threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
+    bounds = np.linspace(0, n, threads + 1).astype(int)
+    if threads == 1:
+        _plan_queries(0, n, *args)
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(lambda k: _plan_queries(bounds[k], bounds[k + 1], *args), range(threads)))
+    paths = []
+    for i in range(n):
+        path = None
+        if status[i] == SOLVED:
+            path = out[i, : length[i]].copy()
+            path[0], path[-1] = start64[i], goal64[i]
+        paths.append(path)
+    return paths, status, which
+
+
+@numba.njit(cache=True, fastmath=False)
+def _mlp(x, weights, biases, hidden, y):
+    """y = the MLP's output for input x: ReLU between the layers, float32 sums over the inputs
+    in order (weights (in, out)); ``hidden``: two scratch rows as wide as the widest layer."""
+    src = x
+    for layer in range(len(weights)):
+        w, b = weights[layer], biases[layer]
+        last = layer == len(weights) - 1
+        dst = y if last else hidden[layer % 2, : w.shape[1]]
+        for j in range(w.shape[1]):
+            dst[j] = np.float32(0.0)
+        for k in range(w.shape[0]):
+            xk = src[k]
+            if xk != 0:
+                for j in range(w.shape[1]):
+                    dst[j] += xk * w[k, j]
+        for j in range(w.shape[1]):
+            v = dst[j] + b[j]
+            dst[j] = v if last or v > 0 else np.float32(0.0)
+        src = dst
+
+
+@numba.njit(cache=True, fastmath=False)
+def _softplus(x):
+    return x if x > np.float32(20.0) else np.float32(math.log1p(math.exp(x)))
+
+
+@numba.njit(cache=True, fastmath=False)
+def _norm32(v):
+    s = np.float32(0.0)
+    for j in range(v.shape[0]):
+        s += v[j] * v[j]
+    return np.float32(math.sqrt(s))
+
+
+@numba.njit(cache=True, fastmath=False)
+def _dist32(a, b):
+    s = np.float32(0.0)
+    for j in range(a.shape[0]):
+        d = a[j] - b[j]
+        s += d * d
+    return np.float32(math.sqrt(s))
+
+
+@numba.njit(cache=True, fastmath=False)
+def _dist64(a, b):
+    s = 0.0
+    for j in range(a.shape[0]):
+        d = a[j] - b[j]
+        s += d * d
+    return math.sqrt(s)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _segment(a32, b32, step, certified, tables, geo, half, work, a64, b64):
+    """The checker's segment rule on two float32 configurations (as float64)."""
+    for j in range(a32.shape[0]):
+        a64[j], b64[j] = a32[j], b32[j]
+    return kernel_segment(a64, b64, step, certified, tables, geo, half, work)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _rollout(
+    s, g, key, sample, bound, s64, g64, x_extra, net, mdp, tables, geo, half, work, pts, snapped_out, scratch
+):
+    """One rollout from s to g (float32): its waypoints into ``pts`` (float64 values of the
+    float32 states); returns how many (0: the goal was not reached, or the row was stopped
+    once it could not end within ``bound``). ``snapped_out[0]``: the last step was the final
+    approach's, so the path's last point is the goal itself."""
+    (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb) = net
+    (alpha, noise_std, tol, max_steps, substeps, exact, vstep, approach, always, patience, noise, give_up) = (
+        mdp
+    )
+    dof = s.shape[0]
+    x, hidden, y, q, qh, a, a64, b64, p32 = scratch
+    nf = features.shape[0]
+    for j in range(dof):
+        q[j] = s[j]
+        pts[0, j] = s[j]
+    npts = 1
+    best = _dist32(q, g)
+    stall = 0
+    stuck = sample and always
+    length, last = 0.0, s64.copy()  # a sampled row's length so far, from the query's own start
+    snapped_out[0] = False
+    for t in range(max_steps):
+        # the network's input, then its output
+        for f in range(nf):
+            for j in range(dof):
+                code = features[f]
+                if code == 0:
+                    x[f * dof + j] = (q[j] - centre[j]) / radius[j]
+                elif code == 1:
+                    x[f * dof + j] = (g[j] - centre[j]) / radius[j]
+                else:
+                    x[f * dof + j] = (g[j] - q[j]) / nalpha
+        for e in range(x_extra.shape[0]):
+            x[nf * dof + e] = x_extra[e]
+        _mlp(x, weights, biases, hidden, y)
+        for j in range(dof):
+            m = math.tanh(y[j])
+            m = np.float32(m)
+            a[j] = min(max(m, -clamp), clamp)
+        if stuck:
+            for j in range(dof):
+                eps = np.float32(keyed_draw(key, 2 * t + 1, dof, j))
+                if noise >= 0:
+                    a[j] = min(max(a[j] + noise * eps, np.float32(-1.0)), np.float32(1.0))
+                else:
+                    scale = max(_softplus(y[dof + j] + sp_bias) + sp_min, lb)
+                    v = np.float32(math.tanh(y[j] + eps * scale))
+                    a[j] = min(max(v, -clamp), clamp)
+        near = False
+        if approach and _dist32(g, q) <= alpha:
+            if _segment(q, g, vstep, True, tables, geo, half, work, a64, b64):
+                near = True
+                for j in range(dof):
+                    a[j] = (g[j] - q[j]) / alpha
+        # the MDP's step: project, propose, check, settle
+        norm = _norm32(a)
+        div = norm if norm > np.float32(1.0) else np.float32(1.0)
+        for j in range(dof):
+            qh[j] = q[j] + alpha * (a[j] / div)
+            if noise_std > 0:
+                qh[j] = qh[j] + noise_std * np.float32(keyed_draw(key, 2 * t, dof, j))
+        if exact > 0:
+            ok = _segment(q, qh, exact, True, tables, geo, half, work, a64, b64)
+        else:
+            ok = True
+            for k in range(1, substeps + 1):
+                frac = np.float32(k) / np.float32(substeps)
+                for j in range(dof):
+                    p32[j] = q[j] + frac * (qh[j] - q[j])
+                    a64[j] = p32[j]
+                if not kernel_valid(a64, tables, geo, half, work):
+                    ok = False
+                    break
+        if ok:
+            for j in range(dof):
+                q[j] = qh[j]
+        dist = _dist32(q, g)
+        if dist < best - np.float32(1e-3):
+            stall = 0
+        else:
+            stall += 1
+        best = min(best, dist)
+        moved = False
+        if ok:  # a refused move (or none at all) repeats the point: the path keeps it once
+            for j in range(dof):
+                pts[npts, j] = q[j]
+                moved |= pts[npts, j] != pts[npts - 1, j]
+            npts += moved
+        if dist <= tol:
+            if near:  # the final approach was commanded to the exact goal: its point is dropped
+                npts -= 1
+                snapped_out[0] = True
+            return npts
+        if sample:
+            stuck = always or (not ok) or stall >= patience
+            if moved:
+                length += _dist64(pts[npts - 1], last)
+                for j in range(dof):
+                    last[j] = pts[npts - 1, j]
+            if length + _dist64(g64, last) > bound + 1e-9:
+                return 0
+        elif give_up > 0 and stall >= give_up:
+            return 0  # the mean made no progress for give_up steps: it ends unreached, samples take over
+    return 0
+
+
+@numba.njit(cache=True, fastmath=False)
+def _path_cost(pts, n, s64, g64):
+    """The cost of the path from exactly s64 through pts[1:n] to exactly g64 (float64)."""
+    if n == 1:
+        return _dist64(g64, s64)
+    c = _dist64(pts[1], s64)
+    for i in range(2, n):
+        c += _dist64(pts[i], pts[i - 1])
+    return c + _dist64(g64, pts[n - 1])
+
+
+@numba.njit(cache=True, fastmath=False)
+def _candidate_valid(pts, n, snapped, g32, certified_moves, vstep, tables, geo, half, work, a64, b64):
+    """``validate_paths`` of the path pts[:n] then the goal: both ends valid and every segment
+    certified at ``vstep``, the moves' segments (and the final approach's) skipped where the
+    rollout already certified them at that spacing."""
+    dof = g32.shape[0]
+    for j in range(dof):
+        a64[j] = pts[0, j]
+    if not kernel_valid(a64, tables, geo, half, work):
+        return False
+    for j in range(dof):
+        a64[j] = g32[j]
+    if not kernel_valid(a64, tables, geo, half, work):
+        return False
+    if not certified_moves:
+        for i in range(1, n):
+            if not kernel_segment(pts[i - 1], pts[i], vstep, True, tables, geo, half, work):
+                return False
+    if certified_moves and snapped:
+        return True
+    for j in range(dof):
+        a64[j], b64[j] = pts[n - 1, j], g32[j]
+    return kernel_segment(a64, b64, vstep, True, tables, geo, half, work)
+
+
+@numba.njit(cache=True, nogil=True)
+def _plan_queries(
+    lo, hi, start, goal, start64, goal64, keys, extra, weights, biases, features, centre, radius, nalpha,
+    sac, clamp, sp_bias, sp_min, lb, alpha, noise_std, tol, max_steps, substeps, exact, vstep,
+    approach, always, patience, noise, give_up, attempts, lazy, shortcut, tables, boxes, lay, out,
+    out_len, status, which,
+):  # fmt: skip
+    """The procedure (module docstring) of queries lo .. hi - 1; without the GIL, so that
+    threads plan other queries beside it."""
+    n, dof = start.shape
+    net = (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb)
+    mdp = (
+        alpha,
+        noise_std,
+        tol,
+        max_steps,
+        substeps,
+        exact,
+        vstep,
+        approach,
+        always,
+        patience,
+        noise,
+        give_up,
+    )
+    width = 0
+    for layer in range(len(weights)):
+        width = max(width, weights[layer].shape[1])
+    certified_moves = exact > 0 and exact == vstep
+    for i in range(lo, hi):
+        geo, half = tables[0], tables[1]
+        if boxes.shape[0]:
+            base = geo
+            geo = (base[0], base[1], base[2], base[3], base[4], base[5], base[6], base[7],
+                   base[8].copy(), base[9].copy())  # fmt: skip
+            half = half.copy()
+            set_layout(0, geo, half, (boxes, lay[i : i + 1]))
+        work = kernel_workspace(geo, dof)
+        scratch = (
+            np.zeros(weights[0].shape[0], dtype=np.float32),
+            np.zeros((2, width), dtype=np.float32),
+            np.zeros(weights[len(weights) - 1].shape[1], dtype=np.float32),
+            np.zeros(dof, dtype=np.float32),
+            np.zeros(dof, dtype=np.float32),
+            np.zeros(dof, dtype=np.float32),
+            np.zeros(dof),
+            np.zeros(dof),
+            np.zeros(dof, dtype=np.float32),
+        )
+        a64, b64 = scratch[6], scratch[7]
+        s64, g64 = start64[i], goal64[i]
+        pts = np.zeros((max_steps + 2, dof))
+        best = np.zeros((max_steps + 2, dof))
+        best_n, best_cost, reached = 0, np.inf, False
+        snapped = np.zeros(1, dtype=np.bool_)
+        for att in range(attempts):
+            if lazy and best_n > 0:
+                break  # the mean's path is valid: no sampled attempts
+            sample = att > 0
+            m = _rollout(
+                start[i], goal[i], keys[i, att], sample, best_cost, s64, g64, extra[i], net, mdp,
+                tables, geo, half, work, pts, snapped, scratch,
+            )  # fmt: skip
+            if m == 0:
+                continue
+            # the path's points, repeated ones (refused moves) already left out, then the goal
+            for j in range(dof):
+                pts[m, j] = g64[j]
+            m += 1
+            reached = True
+            cost = _path_cost(pts, m - 1, s64, g64)
+            if cost < best_cost and _candidate_valid(
+                pts, m - 1, snapped[0], goal[i], certified_moves, vstep, tables, geo, half, work, a64, b64
+            ):
+                best_cost, best_n, which[i] = cost, m, att
+                best[:m] = pts[:m]
+        if best_n == 0:
+            status[i] = INVALID if reached else NOT_REACHED
+            continue
+        status[i] = SOLVED
+        if not shortcut:
+            out[i, :best_n] = best[:best_n]
+            out_len[i] = best_n
+            continue
+        # greedy shortcut: from each kept waypoint the farthest later one in sight
+        k, cur = 0, 0
+        out[i, 0] = best[0]
+        while cur < best_n - 1:
+            nxt = cur + 1
+            for j in range(best_n - 1, cur, -1):
+                if j == cur + 1 or kernel_segment(best[cur], best[j], vstep, True, tables, geo, half, work):
+                    nxt = j
+                    break
+            k += 1
+            out[i, k] = best[nxt]
+            cur = nxt
+        out_len[i] = k + 1

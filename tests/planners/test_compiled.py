@@ -1,0 +1,202 @@
+"""The compiled planner (``rollout="compiled"``) against the TorchRL environment's rollout."""
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from mammrl.envs import EnvConfig, make_query_set
+from mammrl.planners import PolicyPlanner, validate_paths
+from mammrl.planners.compiled import compile_policy
+from mammrl.planners.policy import _PlainPolicy
+from mammrl.scene import load_scene
+from tests.planners.test_policy import noisy_straight_actor, straight_mlp_actor
+
+EVALUATION = {"attempts": 4, "final_approach": True, "exact_moves": True}
+
+
+def straight_td3_mlp(scene, seed=0):
+    """TD3's actor (an MLP, then tanh) with weights that head for the goal through ReLU pairs,
+    plus small random weights everywhere (as ``straight_mlp_actor``)."""
+    from mammrl.agents.networks import NetworkConfig, make_deterministic_actor
+    from mammrl.envs import MAMEnv
+
+    actor = make_deterministic_actor(scene, 0.3813, NetworkConfig(), MAMEnv(scene, 1).action_spec)
+    d = scene.dof
+    linear = [m for m in actor.modules() if isinstance(m, nn.Linear)]
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for m in linear:
+            m.weight.copy_(0.02 * torch.randn(m.weight.shape, generator=g) / m.weight.shape[1] ** 0.5)
+            m.bias.zero_()
+        eye = torch.eye(d)
+        first, second, last = linear
+        first.weight[:d, 2 * d : 3 * d] += eye
+        first.weight[d : 2 * d, 2 * d : 3 * d] -= eye
+        second.weight[: 2 * d, : 2 * d] += torch.eye(2 * d)
+        last.weight[:, :d] += eye
+        last.weight[:, d : 2 * d] -= eye
+    return actor
+
+
+def same_paths(a, b, atol=1e-5):
+    """The same success, and the same paths to float32 rounding (the network's sums run in
+    another order than torch's BLAS)."""
+    assert a.success.tolist() == b.success.tolist()
+    for x, y in zip(a.paths, b.paths, strict=True):
+        assert (x is None) == (y is None)
+        if x is not None:
+            assert x.shape == y.shape and np.allclose(x, y, atol=atol, rtol=0)
+
+
+def compare(scene, actor, noise_std, options, queries=40, seed=5, obstacles=None, starts=None):
+    cfg = EnvConfig.from_file(noise_std=noise_std)
+    qs = make_query_set(scene, queries, seed=seed, min_distance=cfg.goal_tolerance)
+    lay = getattr(qs, "obstacles", None) if obstacles is None else obstacles
+    compiled = PolicyPlanner(actor, scene, cfg, rollout="compiled", **options)
+    assert compiled._compiled_policy(qs.start) is not None  # the kernel plans, not the fallback rollout
+    got = compiled.plan(qs.start, qs.goal, lay)
+    env = PolicyPlanner(actor, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal, lay)
+    same_paths(got, env)
+    assert 0 < got.success.mean() < 1  # obstacles block some of the straight lines
+    return got
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("dual_arm")
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.002])
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+@pytest.mark.parametrize("procedure", ["paper", "evaluation"])
+def test_compiled_planner_plans_the_env_rollouts_paths(scene, noise_std, kind, procedure):
+    """The same moves refused, the same noise, the same samples while stuck (SAC sampling its
+    own distribution, TD3 its fixed noise), the same choice of the shortest valid path."""
+    actor = straight_mlp_actor(scene) if kind == "sac" else straight_td3_mlp(scene)
+    compare(scene, actor, noise_std, {"attempts": 1} if procedure == "paper" else EVALUATION)
+
+
+@pytest.mark.parametrize(
+    ("name", "noise_std", "procedure"),
+    [("triple_arm", 0.002, "paper"), ("triple_arm", 0.0, "evaluation"), ("quad_arm", 0.002, "evaluation")],
+)
+def test_compiled_planner_on_more_arms(name, noise_std, procedure):
+    """Every arm count: the same paths on three arms (9-D) and four (12-D)."""
+    options = {"attempts": 1} if procedure == "paper" else {**EVALUATION, "action_noise": 0.5}
+    compare(load_scene(name), straight_mlp_actor(load_scene(name)), noise_std, options, queries=24)
+
+
+def test_compiled_planner_in_layouts_reads_each_querys_layout():
+    """On a scene with randomised obstacles the network reads each query's layout and every
+    move is checked in it: the same paths as the environment's rollout in those layouts."""
+    scene = load_scene("dual_arm_layouts")
+    qs = make_query_set(scene, 30, seed=2, min_distance=0.08)
+    assert qs.obstacles is not None and len(torch.unique(qs.obstacles, dim=0)) > 1
+    compare(scene, straight_mlp_actor(scene), 0.002, {**EVALUATION, "action_noise": 0.5}, queries=30, seed=2)
+
+
+def test_shortcut_paths_are_valid_and_never_longer(scene):
+    """The kernel skips the checks the rollout already made (exact moves certify each segment
+    at validate_step); every path it returns still passes the full validation, and its
+    shortcut never lengthens the path."""
+    cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 60, seed=8, min_distance=cfg.goal_tolerance)
+    actor = straight_mlp_actor(scene)
+    raw = PolicyPlanner(actor, scene, cfg, rollout="compiled", **EVALUATION).plan(qs.start, qs.goal)
+    short = PolicyPlanner(actor, scene, cfg, rollout="compiled", shortcut=True, **EVALUATION)
+    res = short.plan(qs.start, qs.goal)
+    assert res.success.tolist() == raw.success.tolist() and res.success.sum() > 20
+    assert validate_paths(scene, res.paths, 0.01).tolist() == res.success.tolist()
+    ok = res.success
+    assert np.all(res.cost[ok] <= raw.cost[ok] + 1e-12) and np.any(res.cost[ok] < raw.cost[ok] - 1e-3)
+    fast = PolicyPlanner(actor, scene, cfg, rollout="fast", shortcut=True, **EVALUATION).plan(
+        qs.start, qs.goal
+    )
+    same_paths(res, fast)  # the same greedy rule as the reference planner's shortcut
+
+
+def test_a_batch_split_over_threads_gives_every_query_its_own_answer(scene):
+    """Threads plan parts of a batch: the answers do not depend on how many, nor on the batch."""
+    cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 24, seed=4, min_distance=cfg.goal_tolerance)
+    p = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, **EVALUATION, action_noise=0.5)
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = p.plan(qs.start, qs.goal)
+        torch.set_num_threads(3)
+        three = p.plan(qs.start, qs.goal)
+    finally:
+        torch.set_num_threads(threads)
+    same_paths(one, three, atol=0)
+    alone = [p.plan(qs.start[i], qs.goal[i]) for i in (0, 7, 23)]
+    for i, r in zip((0, 7, 23), alone, strict=True):
+        assert r.success[0] == one.success[i]
+        assert (r.paths[0] is None and one.paths[i] is None) or np.array_equal(r.paths[0], one.paths[i])
+
+
+def test_an_actor_the_kernel_does_not_compute_plans_by_the_fast_rollout(scene):
+    """Not an MLP: compile_policy declines, and the planner plans as rollout="fast" would."""
+    actor = noisy_straight_actor(0.5)
+    assert compile_policy(_PlainPolicy(actor)) is None
+    assert compile_policy(_PlainPolicy(straight_mlp_actor(scene))) is not None
+    cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 16, seed=3, min_distance=cfg.goal_tolerance)
+    got = PolicyPlanner(actor, scene, cfg, rollout="compiled", **EVALUATION).plan(qs.start, qs.goal)
+    fast = PolicyPlanner(actor, scene, cfg, rollout="fast", **EVALUATION).plan(qs.start, qs.goal)
+    same_paths(got, fast, atol=0)
+
+
+@pytest.mark.parametrize("rollout", ["compiled", "fast", "env"])
+def test_lazy_attempts_take_the_first_valid_path(scene, rollout):
+    """``lazy_attempts``: attempt a only where attempts 0 .. a - 1 found no valid path, so a
+    query the mean solves keeps the mean's path; the others get the first valid sampled one,
+    never a shorter later one. Every rollout implements the same rule."""
+    cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 40, seed=5, min_distance=cfg.goal_tolerance)
+    actor = straight_mlp_actor(scene)
+    options = {**EVALUATION, "action_noise": 0.5}
+    mean = PolicyPlanner(actor, scene, cfg, rollout=rollout, attempts=1, **_but(options, "attempts"))
+    lazy = PolicyPlanner(actor, scene, cfg, rollout=rollout, lazy_attempts=True, **options)
+    every = PolicyPlanner(actor, scene, cfg, rollout=rollout, **options)
+    m, got, best = (p.plan(qs.start, qs.goal) for p in (mean, lazy, every))
+    assert got.success.tolist() == best.success.tolist()  # the same queries solved
+    assert got.success.sum() > m.success.sum()  # samples save some the mean does not
+    for i in np.nonzero(m.success)[0]:
+        assert np.array_equal(got.paths[i], m.paths[i])
+    saved = got.success & ~m.success
+    assert np.all(got.cost[saved] >= best.cost[saved] - 1e-12)
+    if rollout == "compiled":
+        same_paths(
+            got,
+            PolicyPlanner(actor, scene, cfg, rollout="env", lazy_attempts=True, **options).plan(
+                qs.start, qs.goal
+            ),
+        )
+
+
+def test_a_mean_rollout_gives_up_after_give_up_steps_without_progress(scene):
+    """``give_up=k``: the mean's rollout ends unreached once k steps pass without a new closest
+    approach; with one attempt such a query fails (the reason says the goal was not reached),
+    with more the samples take over. A rollout that keeps approaching never gives up."""
+    cfg = EnvConfig.from_file(noise_std=0.0)
+    qs = make_query_set(scene, 40, seed=5, min_distance=cfg.goal_tolerance)
+    actor = straight_mlp_actor(scene)
+    for rollout in ("compiled", "env"):
+        plain = PolicyPlanner(actor, scene, cfg, rollout=rollout, **EVALUATION).plan(qs.start, qs.goal)
+        eager = PolicyPlanner(actor, scene, cfg, rollout=rollout, give_up=1, **EVALUATION).plan(
+            qs.start, qs.goal
+        )
+        same_paths(plain, eager)  # a blocked straight line never comes closer again: the same answers
+    one = PolicyPlanner(actor, scene, cfg, attempts=1, give_up=1, final_approach=True, exact_moves=True)
+    res = one.plan(qs.start, qs.goal)
+    assert (~res.success).any() and all(
+        "not reached" in r for r, ok in zip(res.reason, res.success, strict=True) if not ok
+    )
+    with pytest.raises(ValueError, match="give_up must be an integer >= 0"):
+        PolicyPlanner(actor, scene, cfg, give_up=-1)
+
+
+def _but(options, key):
+    return {k: v for k, v in options.items() if k != key}
