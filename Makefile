@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh machine (each builds .venv when it is missing):
 #   make run    the main job on the default scene: train the default preset (30 min on a
-#               2-core CPU), evaluate it against PRM and OMPL's RRT-Connect, BIT* and AORRTC on
+#               2-core CPU), evaluate it against PRM and OMPL's RRT-Connect and BIT* on
 #               100 queries (the learned rows raw and shortcut), print Table 3
 #   make test   the test suite
 # make bench runs the speed benchmarks (collision checker, environment).
@@ -28,7 +28,7 @@ RUN_DIR ?= outputs/main/sac
 
 run: $(STAMP)
 	$(PY) -m mammrl.train hydra.run.dir=$(RUN_DIR)
-	$(PY) -m mammrl.evaluate runs.sac=$(RUN_DIR) shortcut=true 'ompl.planners=[rrt_connect,bit_star,aorrtc]' \
+	$(PY) -m mammrl.evaluate runs.sac=$(RUN_DIR) shortcut=true 'ompl.planners=[rrt_connect,bit_star]' \
 		hydra.run.dir=outputs/main/evaluate
 
 test: $(STAMP)

@@ -34,7 +34,7 @@ reference:                # near-optimal: straight segment, else dense PRM* + sh
   seed: 0
   lazy: null              # as prm.lazy: a layout sweep rebuilds the roadmap per layout
 ompl:                     # OMPL's planners (mammrl.planners.ompl), each a row named ompl_<planner>
-  planners: []            # some of rrt_connect, prm_star, bit_star, aorrtc (make run: the first, third, fourth)
+  planners: []            # some of rrt_connect, prm_star, bit_star, aorrtc (make run: rrt_connect, bit_star)
   time_limit: null        # seconds per query; null: each planner's default (rrt_connect 1, the others 0.1)
   simplify: true          # OMPL's path simplification
   seed: 0

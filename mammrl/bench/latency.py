@@ -2,8 +2,8 @@
 
 One trained run plans the queries (the evaluation stream of the seed, as ``python -m
 mammrl.evaluate``; on a scene with randomised obstacles, in held-out layouts) beside
-OMPL's RRT-Connect, BIT* and AORRTC (each with OMPL's simplification), PRM and the
-near-optimal reference. The learned rows:
+OMPL's RRT-Connect and BIT* (each with OMPL's simplification; ``--ompl`` names others),
+PRM and the near-optimal reference. The learned rows:
 
 - ``learned``: the planner as a user runs it (``PolicyPlanner.from_run``): the evaluation's
   procedure (``conf/evaluate.yaml``: attempts, final approach, exact moves), its shortcut, and
@@ -40,8 +40,10 @@ from mammrl.planners.registry import baseline_rows, get
 from mammrl.problem import make_query_set
 from mammrl.problem.procedure import DEFAULT_FALLBACK, configured
 
-#: OMPL's planners in the table (each with its simplification), RRT-Connect first: the target
-OMPL_ROWS = ("rrt_connect", "bit_star", "aorrtc")
+#: OMPL's planners in the table by default (each with its simplification), RRT-Connect first:
+#: the target. AORRTC is one ``--ompl`` away: in ompl 2.0.1 its solve() can run far past its
+#: time limit on a query (minutes, on dual_arm), so it is not in the default rows.
+OMPL_ROWS = ("rrt_connect", "bit_star")
 TARGET = "ompl rrt_connect"
 
 
@@ -57,6 +59,7 @@ def run(
     ompl_time_limit: float | None = None,
     scene_name: str | None = None,
     roadmaps: bool = True,
+    ompl_planners: tuple[str, ...] = OMPL_ROWS,
 ) -> dict[str, dict[str, float]]:
     """Print the tables and the verdicts; return per planner its success, cost and times."""
     actor, scene, env_cfg, options = restore_actor(run_dir)
@@ -83,7 +86,7 @@ def run(
     sections = {
         "prm": {"n_samples": n_samples, "enabled": roadmaps and not layouts},
         "reference": {"n_samples": n_samples, "enabled": roadmaps and not layouts},
-        "ompl": {"planners": list(OMPL_ROWS) if ompl else [], "time_limit": ompl_time_limit},
+        "ompl": {"planners": list(ompl_planners) if ompl else [], "time_limit": ompl_time_limit},
     }
     planners = {}  # one query at a time is how OMPL plans: those times are its own
     for row, entry, section in baseline_rows(sections, sep=" "):
@@ -253,6 +256,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--run", required=True, help="a training run directory (or checkpoint)")
     p.add_argument("--scene", default=None, help="the run's scene (checked; default: the run's)")
     p.add_argument("--no-roadmaps", action="store_true", help="leave out PRM and the reference")
+    p.add_argument(
+        "--ompl", default=",".join(OMPL_ROWS), help="OMPL's planners, comma-separated (also aorrtc, prm_star)"
+    )
     p.add_argument("--queries", type=int, default=1000)
     p.add_argument("--single", type=int, default=1000, help="queries timed one at a time")
     p.add_argument(
@@ -268,5 +274,5 @@ def main(argv: list[str] | None = None) -> None:
     run(
         a.run, a.queries, a.single, a.baseline_single, a.seed, a.samples,
         ompl=not a.no_ompl, ompl_time_limit=a.ompl_time_limit, scene_name=a.scene,
-        roadmaps=not a.no_roadmaps,
+        roadmaps=not a.no_roadmaps, ompl_planners=tuple(x for x in a.ompl.split(",") if x),
     )  # fmt: skip

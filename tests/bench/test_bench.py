@@ -255,7 +255,7 @@ def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, ti
     )  # fmt: skip
     out = capsys.readouterr().out
     rows = ["learned", "learned, raw", "learned, paper", "learned, fast", "learned, env"]
-    rows += ["prm", "reference", "ompl rrt_connect", "ompl bit_star", "ompl aorrtc"]
+    rows += ["prm", "reference", "ompl rrt_connect", "ompl bit_star"]
     for name in rows:
         assert f"| {name} |" in out and np.isfinite(figures[name]["median_ms"])
     looped = [name for name in figures if name in rows and not name.startswith("ompl")]

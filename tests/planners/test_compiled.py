@@ -3,14 +3,13 @@
 import numpy as np
 import pytest
 import torch
-from torch import nn
 
 from mammrl.envs import EnvConfig, make_query_set
 from mammrl.planners import PolicyPlanner, validate_paths
 from mammrl.planners.compiled import compile_policy
 from mammrl.planners.policy import _PlainPolicy
 from mammrl.scene import load_scene
-from tests.planners.test_policy import noisy_straight_actor, straight_mlp_actor
+from tests.planners.test_policy import noisy_straight_actor, straight_mlp_actor, straight_weights
 
 EVALUATION = {"attempts": 4, "final_approach": True, "exact_moves": True}
 
@@ -22,21 +21,7 @@ def straight_td3_mlp(scene, seed=0):
     from mammrl.envs import MAMEnv
 
     actor = make_deterministic_actor(scene, 0.3813, NetworkConfig(), MAMEnv(scene, 1).action_spec)
-    d = scene.dof
-    linear = [m for m in actor.modules() if isinstance(m, nn.Linear)]
-    g = torch.Generator().manual_seed(seed)
-    with torch.no_grad():
-        for m in linear:
-            m.weight.copy_(0.02 * torch.randn(m.weight.shape, generator=g) / m.weight.shape[1] ** 0.5)
-            m.bias.zero_()
-        eye = torch.eye(d)
-        first, second, last = linear
-        first.weight[:d, 2 * d : 3 * d] += eye
-        first.weight[d : 2 * d, 2 * d : 3 * d] -= eye
-        second.weight[: 2 * d, : 2 * d] += torch.eye(2 * d)
-        last.weight[:, :d] += eye
-        last.weight[:, d : 2 * d] -= eye
-    return actor
+    return straight_weights(actor, scene.dof, seed)
 
 
 def same_paths(a, b, atol=1e-5):

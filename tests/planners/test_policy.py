@@ -607,7 +607,13 @@ def straight_mlp_actor(scene, seed=0):
     from mammrl.envs import MAMEnv
 
     actor = make_stochastic_actor(scene, 0.3813, NetworkConfig(), MAMEnv(scene, 1).action_spec)
-    d = scene.dof
+    return straight_weights(actor, scene.dof, seed, scale_bias=-1.0)
+
+
+def straight_weights(actor, d, seed=0, scale_bias=None):
+    """``actor``'s three Linear layers set to head for the goal through ReLU pairs (output
+    j ~ (goal - q)_j / alpha), plus small random weights everywhere; ``scale_bias``: the bias
+    of a SAC head's scale half, None for an actor without one (TD3's)."""
     linear = [m for m in actor.modules() if isinstance(m, nn.Linear)]
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
@@ -621,7 +627,8 @@ def straight_mlp_actor(scene, seed=0):
         second.weight[: 2 * d, : 2 * d] += torch.eye(2 * d)
         last.weight[:d, :d] += eye
         last.weight[:d, d : 2 * d] -= eye
-        last.bias[d:] = -1.0  # the scale's pre-activation
+        if scale_bias is not None:
+            last.bias[d:] = scale_bias  # the scale's pre-activation
     return actor
 
 
