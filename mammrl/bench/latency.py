@@ -38,7 +38,7 @@ from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner, validate_paths
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.planners.registry import baseline_rows, get
 from mammrl.problem import make_query_set
-from mammrl.problem.procedure import DEFAULT_FALLBACK, configured
+from mammrl.problem.procedure import CONFIG_KEYS, DEFAULT_FALLBACK, configured
 
 #: OMPL's planners in the table by default (each with its simplification), RRT-Connect first:
 #: the target. AORRTC is one ``--ompl`` away: in ompl 2.0.1 its solve() can run far past its
@@ -67,8 +67,8 @@ def run(
         raise ValueError(f"--scene {scene_name!r}: run {run_dir!r} was trained on scene {scene.name!r}")
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     noise = {"action_noise": options.get("action_noise")}
-    keys = ("attempts", "lazy_attempts", "give_up", "final_approach", "exact_moves")
-    evaluation = configured().as_options(keys) | noise
+    # the evaluation's procedure (every config key of it), the policy alone; then as a user runs it
+    evaluation = configured().as_options(CONFIG_KEYS) | noise | {"fallback": None}
     user = evaluation | {"shortcut": True, "fallback": DEFAULT_FALLBACK}
     procedures = {
         "learned": ("compiled", user),

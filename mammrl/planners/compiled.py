@@ -51,7 +51,9 @@ _MIN_PER_THREAD = 4
 
 @dataclass(frozen=True)
 class CompiledPolicy:
-    """An actor's MLP as arrays for the kernel: weights transposed (in, out), float32."""
+    """An actor's MLP for the kernel. ``weights`` (out, in) and ``biases`` are float32 views of
+    the network's own parameters, not copies: a training run's in-place updates between its
+    evaluations are what the next plan computes with."""
 
     weights: tuple[np.ndarray, ...]
     biases: tuple[np.ndarray, ...]
@@ -89,8 +91,9 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         if any(bool(v) for v in trivial.values()) if isinstance(trivial, dict) else bool(trivial):
             return None  # an action box other than [-1, 1]
         clamp = 1.0 - float(torch.finfo(torch.float32).resolution) if squash.clamp else 1.0
-    if any(w.dtype != torch.float32 for w, _ in plain._layers):
-        return None
+    tensors = [t for layer in plain._layers for t in layer]
+    if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
+        return None  # the kernel reads float32 CPU memory in place
 
     def arr(x):
         return np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
@@ -99,8 +102,8 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
     if net.takes_layout:
         layout = (net.layout_index.cpu().numpy(), arr(net.layout_centre), arr(net.layout_radius))
     return CompiledPolicy(
-        weights=tuple(np.ascontiguousarray(arr(w).T) for w, _ in plain._layers),
-        biases=tuple(arr(b) for _, b in plain._layers),
+        weights=tuple(w.detach().numpy() for w, _ in plain._layers),  # views: no copy
+        biases=tuple(b.detach().numpy() for _, b in plain._layers),
         features=np.array([_FEATURES[f] for f in net.features], dtype=np.int64),
         centre=arr(net.centre),
         radius=arr(net.radius),
@@ -137,12 +140,11 @@ def plan_compiled(
     attempts: int,
     lazy_attempts: bool,
     shortcut: bool,
-) -> tuple[list[np.ndarray | None], np.ndarray, np.ndarray]:
+) -> tuple[list[np.ndarray | None], np.ndarray]:
     """Plan queries from exactly start64 to exactly goal64 ((B, dof) float64; the rollouts and
     the checks start from their float32 values, as the environment and ``validate_paths`` do);
     ``keys`` (B, attempts): each attempt's stream; ``layouts`` (B, K, 9) or None. Returns the
-    paths, the status per query (SOLVED, NOT_REACHED, INVALID) and the attempt that gave the
-    path (-1: none)."""
+    paths and the status per query (SOLVED, NOT_REACHED, INVALID)."""
     n, dof = start64.shape
     start32, goal32 = start64.astype(np.float32), goal64.astype(np.float32)
     f32 = np.float32
@@ -159,7 +161,6 @@ def plan_compiled(
     out = np.zeros((n, max_steps + 2, dof))
     length = np.zeros(n, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
-    which = np.full(n, -1, dtype=np.int64)
     args = (
         np.ascontiguousarray(start32, dtype=np.float32),
         np.ascontiguousarray(goal32, dtype=np.float32),
@@ -199,7 +200,6 @@ def plan_compiled(
         out,
         length,
         status,
-        which,
     )
     threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
     bounds = np.linspace(0, n, threads + 1).astype(int)
@@ -215,27 +215,25 @@ def plan_compiled(
             path = out[i, : length[i]].copy()
             path[0], path[-1] = start64[i], goal64[i]
         paths.append(path)
-    return paths, status, which
+    return paths, status
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
 def _mlp(x, weights, biases, hidden, y):
-    """y = the MLP's output for input x: ReLU between the layers, float32 sums over the inputs
-    in order (weights (in, out)); ``hidden``: two scratch rows as wide as the widest layer."""
+    """y = the MLP's output for input x: ReLU between the layers, each output a float32 dot
+    product over torch's (out, in) weight rows (summed in vector lanes: reassociation is allowed
+    here alone; a row's numbers still do not depend on the others); ``hidden``: two scratch
+    rows as wide as the widest layer."""
     src = x
     for layer in range(len(weights)):
         w, b = weights[layer], biases[layer]
         last = layer == len(weights) - 1
-        dst = y if last else hidden[layer % 2, : w.shape[1]]
-        for j in range(w.shape[1]):
-            dst[j] = np.float32(0.0)
-        for k in range(w.shape[0]):
-            xk = src[k]
-            if xk != 0:
-                for j in range(w.shape[1]):
-                    dst[j] += xk * w[k, j]
-        for j in range(w.shape[1]):
-            v = dst[j] + b[j]
+        dst = y if last else hidden[layer % 2, : w.shape[0]]
+        for j in range(w.shape[0]):
+            acc = np.float32(0.0)
+            for k in range(w.shape[1]):
+                acc += w[j, k] * src[k]
+            v = acc + b[j]
             dst[j] = v if last or v > 0 else np.float32(0.0)
         src = dst
 
@@ -429,11 +427,11 @@ def _plan_queries(
     lo, hi, start, goal, start64, goal64, keys, extra, weights, biases, features, centre, radius, nalpha,
     sac, clamp, sp_bias, sp_min, lb, alpha, noise_std, tol, max_steps, substeps, exact, vstep,
     approach, always, patience, noise, give_up, attempts, lazy, shortcut, tables, boxes, lay, out,
-    out_len, status, which,
+    out_len, status,
 ):  # fmt: skip
     """The procedure (module docstring) of queries lo .. hi - 1; without the GIL, so that
     threads plan other queries beside it."""
-    n, dof = start.shape
+    dof = start.shape[1]
     net = (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb)
     mdp = (
         alpha,
@@ -451,7 +449,7 @@ def _plan_queries(
     )
     width = 0
     for layer in range(len(weights)):
-        width = max(width, weights[layer].shape[1])
+        width = max(width, weights[layer].shape[0])
     certified_moves = exact > 0 and exact == vstep
     for i in range(lo, hi):
         geo, half = tables[0], tables[1]
@@ -463,9 +461,9 @@ def _plan_queries(
             set_layout(0, geo, half, (boxes, lay[i : i + 1]))
         work = kernel_workspace(geo, dof)
         scratch = (
-            np.zeros(weights[0].shape[0], dtype=np.float32),
+            np.zeros(weights[0].shape[1], dtype=np.float32),
             np.zeros((2, width), dtype=np.float32),
-            np.zeros(weights[len(weights) - 1].shape[1], dtype=np.float32),
+            np.zeros(weights[len(weights) - 1].shape[0], dtype=np.float32),
             np.zeros(dof, dtype=np.float32),
             np.zeros(dof, dtype=np.float32),
             np.zeros(dof, dtype=np.float32),
@@ -498,7 +496,7 @@ def _plan_queries(
             if cost < best_cost and _candidate_valid(
                 pts, m - 1, snapped[0], goal[i], certified_moves, vstep, tables, geo, half, work, a64, b64
             ):
-                best_cost, best_n, which[i] = cost, m, att
+                best_cost, best_n = cost, m
                 best[:m] = pts[:m]
         if best_n == 0:
             status[i] = INVALID if reached else NOT_REACHED

@@ -537,7 +537,7 @@ class PolicyPlanner:
             )
             for j, i in enumerate(todo):
                 paths[i] = found[j]
-                if found[j] is None and not reason[i].startswith("path failed"):
+                if found[j] is None and reason[i] != self._no_path(reached=True):
                     reason[i] = why[j]  # a path that reached the goal and failed says so
             todo = todo[[p is None for p in found]]
             if not len(todo):
@@ -545,9 +545,10 @@ class PolicyPlanner:
         return paths, reason
 
     def _compiled_policy(self, s: torch.Tensor) -> CompiledPolicy | None:
-        """The actor's arrays for the compiled rollout, or None where it does not apply: another
-        rollout chosen, a device other than the CPU, a scene without the compiled checker, or
-        an actor the kernel does not compute (which then plans by the ``fast`` rollout)."""
+        """The actor's arrays for the compiled rollout (views of its weights), or None where it
+        does not apply: another rollout chosen, a device other than the CPU, a scene without the
+        compiled checker, or an actor the kernel does not compute (which then plans by the
+        ``fast`` rollout)."""
         if self.rollout != "compiled" or s.device.type != "cpu" or not self.scene.use_compiled:
             return None
         if self._kernel_policy is False:
@@ -569,19 +570,17 @@ class PolicyPlanner:
             if validate_paths(self.scene, [straight], self.validate_step, own)[0]:
                 paths[i] = straight
             else:
-                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
+                reason[i] = self._no_path(reached=True)
         todo = np.nonzero(~trivial)[0]
         if not len(todo):
             return paths, reason
         own_lay = None if lay is None else lay[torch.as_tensor(todo)].cpu().double().numpy()
-        keys = row_keys(
-            np.repeat(query_keys(self.seed, s64[todo], g64[todo], own_lay)[:, None], self.attempts, 1),
-            np.arange(self.attempts)[None, :],  # attempt a of each query: sub-stream a
-        )
+        keys = self._attempt_keys(s64[todo], g64[todo], own_lay, range(self.attempts))
+        keys = keys.reshape(self.attempts, len(todo)).T  # (query, attempt)
         noise = self.action_noise
         if noise is None and not self._kernel_policy.sac:
             noise = DETERMINISTIC_NOISE
-        found, status, _ = plan_compiled(
+        found, status = plan_compiled(
             self._kernel_policy, self.scene.compiled, s64[todo], g64[todo], keys, own_lay,
             alpha=cfg.alpha, noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance,
             max_steps=cfg.max_steps, substeps=cfg.substeps, exact_step=self._exact_step,
@@ -592,11 +591,16 @@ class PolicyPlanner:
         )  # fmt: skip
         for j, i in enumerate(todo):
             paths[i] = found[j]
-            if status[j] == NOT_REACHED:
-                reason[i] = f"goal not reached in {cfg.max_steps} steps"
-            elif status[j] == INVALID:
-                reason[i] = f"path failed validation at spacing {self.validate_step} rad"
+            if status[j] in (NOT_REACHED, INVALID):
+                reason[i] = self._no_path(reached=status[j] == INVALID)
         return paths, reason
+
+    def _no_path(self, reached: bool) -> str:
+        """Why a query has no path: a rollout reached the goal but no path passed validation,
+        or none reached it."""
+        if reached:
+            return f"path failed validation at spacing {self.validate_step} rad"
+        return f"goal not reached in {self.env_config.max_steps} steps"
 
     def _fall_back(
         self,
@@ -647,7 +651,7 @@ class PolicyPlanner:
                 self._fixed = LayoutScenes(self.scene)
             own = self._fixed[lay[i]]
             if paths[i] is not None and not validate_paths(own, [paths[i]], self.validate_step)[0]:
-                paths[i], reason[i] = None, f"path failed validation at spacing {self.validate_step} rad"
+                paths[i], reason[i] = None, self._no_path(reached=True)
 
     def _candidates(
         self,
@@ -683,10 +687,7 @@ class PolicyPlanner:
         rep = idx.repeat(len(ids))  # the mean's rollout, then the sampled ones
         rows = rep.cpu().numpy()
         own_lay = None if lay is None else lay[todo].cpu().numpy()
-        keys = row_keys(
-            np.tile(query_keys(self.seed, s64[todo], g64[todo], own_lay), len(ids)),
-            np.repeat(np.array(ids), len(todo)),  # attempt a of each query: sub-stream a
-        )
+        keys = self._attempt_keys(s64[todo], g64[todo], own_lay, ids)
         if self.rollout != "env":  # "compiled" where the kernel does not apply: the fast rollout
             own = None if lay is None else lay[rep]
             rollouts, done = self._rollout_fast(s[rep], g[rep], n_mean, s64[rows], g64[rows], keys, own)
@@ -706,6 +707,13 @@ class PolicyPlanner:
                 i = int(todo[j % len(todo)])
                 candidates[i].append(_exact_ends(pts, s64[i], g64[i]))
         return candidates, known
+
+    def _attempt_keys(self, s64: np.ndarray, g64: np.ndarray, lay: np.ndarray | None, ids) -> np.ndarray:
+        """uint64 (len(ids) * B,), attempt-major: each query's stream (:func:`query_keys` of its
+        start, goal and layout), sub-stream a for attempt a of ``ids``."""
+        ids = np.asarray(list(ids))
+        keys = query_keys(self.seed, s64, g64, lay)
+        return row_keys(np.tile(keys, len(ids)), np.repeat(ids, len(keys)))
 
     def _validate_shortest(
         self,
@@ -756,11 +764,7 @@ class PolicyPlanner:
                 reason.append("")
             else:
                 paths.append(None)
-                reason.append(
-                    f"path failed validation at spacing {self.validate_step} rad"
-                    if cands
-                    else f"goal not reached in {self.env_config.max_steps} steps"
-                )
+                reason.append(self._no_path(reached=bool(cands)))
         return paths, reason
 
     def _shorten(self, path: np.ndarray, layout: torch.Tensor | None = None) -> np.ndarray:

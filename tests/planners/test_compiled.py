@@ -121,6 +121,25 @@ def test_a_batch_split_over_threads_gives_every_query_its_own_answer(scene):
         assert (r.paths[0] is None and one.paths[i] is None) or np.array_equal(r.paths[0], one.paths[i])
 
 
+def test_weights_updated_in_place_are_the_ones_planned_with(scene):
+    """Training evaluates with one planner while its optimiser updates the actor in place: every
+    plan uses the weights as they are then, not a copy taken at the first plan."""
+    cfg = EnvConfig.from_file()
+    qs = make_query_set(scene, 16, seed=6, min_distance=cfg.goal_tolerance)
+    actor = straight_mlp_actor(scene)
+    planner = PolicyPlanner(actor, scene, cfg, **EVALUATION)
+    before = planner.plan(qs.start, qs.goal)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.mul_(0.5)  # a step that changes every output
+    after = planner.plan(qs.start, qs.goal)
+    same_paths(after, PolicyPlanner(actor, scene, cfg, **EVALUATION).plan(qs.start, qs.goal), atol=0)
+    assert any(
+        (a is None) != (b is None) or (a is not None and not np.array_equal(a, b))
+        for a, b in zip(before.paths, after.paths, strict=True)
+    )
+
+
 def test_an_actor_the_kernel_does_not_compute_plans_by_the_fast_rollout(scene):
     """Not an MLP: compile_policy declines, and the planner plans as rollout="fast" would."""
     actor = noisy_straight_actor(0.5)
