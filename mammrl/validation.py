@@ -44,18 +44,37 @@ def as_batch(
                 f"{name} must be numeric (a tensor, array or nested list of numbers), "
                 f"got {type(x).__name__} with dtype {arr.dtype}"
             )
+        if dtype in _NUMPY and torch.device(device).type == "cpu":  # numpy's checks: microseconds
+            arr = np.ascontiguousarray(arr, dtype=_NUMPY[dtype])
+            _check_shape(arr.shape, dim, name)
+            batched = arr.ndim == 2
+            t = torch.from_numpy(arr if batched else arr[None])
+            if not np.isfinite(arr).all():
+                _non_finite(t, name)
+            return t, batched
         t = torch.from_numpy(np.ascontiguousarray(arr))
-    if t.ndim not in (1, 2) or t.shape[-1] != dim:
-        raise ValueError(f"{name} must have shape (B, {dim}) or ({dim},), got {tuple(t.shape)}")
+    _check_shape(tuple(t.shape), dim, name)
     batched = t.ndim == 2
     t = t.to(device=device, dtype=dtype)
     if not batched:
         t = t.unsqueeze(0)
-    finite = torch.isfinite(t).all(-1)
-    if not bool(finite.all()):
-        rows = torch.nonzero(~finite).flatten()[:5].tolist()
-        raise ValueError(f"{name} contains NaN or inf (rows {rows}, first: {t[rows[0]].tolist()})")
+    cpu = t.device.type == "cpu" and dtype in _NUMPY
+    if not (np.isfinite(t.detach().numpy()).all() if cpu else bool(torch.isfinite(t).all())):
+        _non_finite(t, name)
     return t, batched
+
+
+_NUMPY = {torch.float64: np.float64, torch.float32: np.float32, torch.float16: np.float16}
+
+
+def _check_shape(shape: tuple[int, ...], dim: int, name: str) -> None:
+    if len(shape) not in (1, 2) or shape[-1] != dim:
+        raise ValueError(f"{name} must have shape (B, {dim}) or ({dim},), got {tuple(shape)}")
+
+
+def _non_finite(t: torch.Tensor, name: str) -> None:
+    rows = torch.nonzero(~torch.isfinite(t).all(-1)).flatten()[:5].tolist()
+    raise ValueError(f"{name} contains NaN or inf (rows {rows}, first: {t[rows[0]].tolist()})")
 
 
 def check_segments(max_step: Any, start_shape: tuple, end_shape: tuple) -> None:

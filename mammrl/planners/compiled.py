@@ -37,7 +37,7 @@ import numba
 import numpy as np
 import torch
 
-from mammrl.problem.sampling import keyed_draw
+from mammrl.problem.sampling import keyed_draw, row_key
 from mammrl.scene.compiled import kernel_segment, kernel_valid, kernel_workspace, set_layout
 
 __all__ = ["CompiledPolicy", "compile_policy", "plan_compiled"]
@@ -143,8 +143,9 @@ def plan_compiled(
 ) -> tuple[list[np.ndarray | None], np.ndarray]:
     """Plan queries from exactly start64 to exactly goal64 ((B, dof) float64; the rollouts and
     the checks start from their float32 values, as the environment and ``validate_paths`` do);
-    ``keys`` (B, attempts): each attempt's stream; ``layouts`` (B, K, 9) or None. Returns the
-    paths and the status per query (SOLVED, NOT_REACHED, INVALID)."""
+    ``keys`` (B,): each query's stream (attempt a plans from its sub-stream a); ``layouts``
+    (B, K, 9) or None. Returns the paths and the status per query (SOLVED, NOT_REACHED,
+    INVALID)."""
     n, dof = start64.shape
     start32, goal32 = start64.astype(np.float32), goal64.astype(np.float32)
     f32 = np.float32
@@ -202,10 +203,10 @@ def plan_compiled(
         status,
     )
     threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
-    bounds = np.linspace(0, n, threads + 1).astype(int)
     if threads == 1:
         _plan_queries(0, n, *args)
     else:
+        bounds = np.linspace(0, n, threads + 1).astype(int)
         with ThreadPoolExecutor(threads) as pool:
             list(pool.map(lambda k: _plan_queries(bounds[k], bounds[k + 1], *args), range(threads)))
     paths = []
@@ -482,7 +483,7 @@ def _plan_queries(
                 break  # the mean's path is valid: no sampled attempts
             sample = att > 0
             m = _rollout(
-                start[i], goal[i], keys[i, att], sample, best_cost, s64, g64, extra[i], net, mdp,
+                start[i], goal[i], row_key(keys[i], att), sample, best_cost, s64, g64, extra[i], net, mdp,
                 tables, geo, half, work, pts, snapped, scratch,
             )  # fmt: skip
             if m == 0:

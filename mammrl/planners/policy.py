@@ -575,8 +575,7 @@ class PolicyPlanner:
         if not len(todo):
             return paths, reason
         own_lay = None if lay is None else lay[torch.as_tensor(todo)].cpu().double().numpy()
-        keys = self._attempt_keys(s64[todo], g64[todo], own_lay, range(self.attempts))
-        keys = keys.reshape(self.attempts, len(todo)).T  # (query, attempt)
+        keys = query_keys(self.seed, s64[todo], g64[todo], own_lay)  # attempt a: sub-stream a
         noise = self.action_noise
         if noise is None and not self._kernel_policy.sac:
             noise = DETERMINISTIC_NOISE

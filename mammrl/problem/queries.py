@@ -43,31 +43,7 @@ def check_queries(
     """
     s, _ = as_batch(start, scene.dof, name=f"{source}: start", device=scene.device, dtype=scene.dtype)
     g, _ = as_batch(goal, scene.dof, name=f"{source}: goal", device=scene.device, dtype=scene.dtype)
-    if s.shape != g.shape:
-        raise ValueError(
-            f"{source}: start and goal must have the same shape, got {tuple(s.shape)} and {tuple(g.shape)}"
-        )
-    if s.shape[0] == 0:
-        raise ValueError(
-            f"{source}: no queries (start and goal of shape {tuple(s.shape)}); expected at least one"
-        )
-    for name, q in (("start", s), ("goal", g)):
-        outside = ~scene.within_limits(q)
-        if outside.any():
-            rows = _rows(outside)
-            raise ValueError(
-                f"{source}: {name} rows {rows} are outside the joint limits (strict) "
-                f"[{scene.joint_low.tolist()}, {scene.joint_high.tolist()}]; first: {q[rows[0]].tolist()}"
-            )
-        if obstacles is not None and len(obstacles) != len(q):
-            raise ValueError(f"{source}: expected {len(q)} layouts (one per query), got {len(obstacles)}")
-        hit = ~scene.is_valid(q, obstacles)  # inside the limits by now: in collision (compiled when few)
-        if hit.any():
-            rows = _rows(hit)
-            own = None if obstacles is None else obstacles[rows[0]]
-            pairs = scene.colliding_pairs(q[rows[0]], own)[0]
-            where = "" if obstacles is None else " with their layouts"
-            raise ValueError(f"{source}: {name} rows {rows} are in collision{where} (row {rows[0]}: {pairs})")
+    _check_rows(scene, s, g, source, obstacles)
     if min_distance > 0:
         close = torch.linalg.vector_norm(s - g, dim=-1) <= min_distance
         if close.any():
@@ -76,6 +52,40 @@ def check_queries(
                 "(already solved at reset)"
             )
     return s, g
+
+
+def _check_rows(scene: Scene, s: torch.Tensor, g: torch.Tensor, source: str, obstacles: torch.Tensor | None):
+    """(B, dof) starts and goals in the scene's dtype: alike, at least one, inside the limits and
+    free (each in its layout): one validity check, then, if it fails, which rows and why."""
+    if s.shape != g.shape:
+        raise ValueError(
+            f"{source}: start and goal must have the same shape, got {tuple(s.shape)} and {tuple(g.shape)}"
+        )
+    if s.shape[0] == 0:
+        raise ValueError(
+            f"{source}: no queries (start and goal of shape {tuple(s.shape)}); expected at least one"
+        )
+    if obstacles is not None and len(obstacles) != len(s):
+        raise ValueError(f"{source}: expected {len(s)} layouts (one per query), got {len(obstacles)}")
+    both = None if obstacles is None else torch.cat([obstacles, obstacles])
+    if not bool(scene.is_valid(torch.cat([s, g]), both).all()):  # one check; then which rows, and why
+        for name, q in (("start", s), ("goal", g)):
+            outside = ~scene.within_limits(q)
+            if outside.any():
+                rows = _rows(outside)
+                raise ValueError(
+                    f"{source}: {name} rows {rows} are outside the joint limits (strict) "
+                    f"[{scene.joint_low.tolist()}, {scene.joint_high.tolist()}]; first: {q[rows[0]].tolist()}"
+                )
+            hit = ~scene.is_valid(q, obstacles)  # inside the limits by now: in collision
+            if hit.any():
+                rows = _rows(hit)
+                own = None if obstacles is None else obstacles[rows[0]]
+                pairs = scene.colliding_pairs(q[rows[0]], own)[0]
+                where = "" if obstacles is None else " with their layouts"
+                raise ValueError(
+                    f"{source}: {name} rows {rows} are in collision{where} (row {rows[0]}: {pairs})"
+                )
 
 
 @dataclass(frozen=True)
@@ -109,21 +119,21 @@ def check_plan_inputs(
     the scene as it is and take no layout. Raises ``ValueError`` (or ``TypeError`` for
     non-numeric input) naming what is wrong, before anything is planned.
     """
+    # the path's end points are exactly the caller's start and goal, in float64
+    s64 = as_batch(start, scene.dof, name="plan: start", dtype=torch.float64)[0]
+    g64 = as_batch(goal, scene.dof, name="plan: goal", dtype=torch.float64)[0]
     lay = outside = None
     space = scene.layouts if layouts else None
     if space is None:
         if obstacles is not None:
             raise ValueError(f"plan: scene {scene.name!r} has no randomised obstacles: it takes no layout")
     else:
-        batch = as_batch(start, scene.dof, name="start")[0].shape[0]
         given = space.nominal if obstacles is None else obstacles
-        lay, outside = space.check(given, allow_outside, "plan: obstacles", batch)
+        lay, outside = space.check(given, allow_outside, "plan: obstacles", s64.shape[0])
         lay = lay.to(device=scene.device)  # float64: validation in the caller's numbers
-    s, g = check_queries(scene, start, goal, 0.0, source="plan", obstacles=lay)
-    # the path's end points are exactly the caller's start and goal, in float64
-    s64 = as_batch(start, scene.dof, name="start", dtype=torch.float64)[0].numpy()
-    g64 = as_batch(goal, scene.dof, name="goal", dtype=torch.float64)[0].numpy()
-    return PlanInputs(s, g, s64, g64, lay, outside)
+    s, g = (q.to(device=scene.device, dtype=scene.dtype) for q in (s64, g64))
+    _check_rows(scene, s, g, "plan", lay)
+    return PlanInputs(s, g, s64.numpy(), g64.numpy(), lay, outside)
 
 
 @dataclass

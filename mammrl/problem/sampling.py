@@ -28,6 +28,7 @@ __all__ = [
     "keyed_draw",
     "keyed_normal",
     "query_keys",
+    "row_key",
     "row_keys",
     "sample_queries",
     "sample_valid",
@@ -87,10 +88,11 @@ def query_keys(
 
 def row_keys(keys: np.ndarray, index: int | np.ndarray) -> np.ndarray:
     """uint64: the independent sub-streams ``index`` (for instance a query's attempts) of
-    ``keys``."""
-    with np.errstate(over="ignore"):
-        idx = np.asarray(index, dtype=np.uint64)
-        return _mix64(np.asarray(keys, dtype=np.uint64) ^ _mix64(idx * _GOLDEN + _GOLDEN))  # elementwise
+    ``keys``: :func:`row_key` elementwise (broadcast)."""
+    k, i = np.broadcast_arrays(np.asarray(keys, dtype=np.uint64), np.asarray(index, dtype=np.uint64))
+    out = np.empty(k.shape, dtype=np.uint64)
+    _row_keys(np.ascontiguousarray(k).reshape(-1), np.ascontiguousarray(i).reshape(-1), out.reshape(-1))
+    return out
 
 
 def keyed_normal(keys: np.ndarray, counter: int | np.ndarray, dof: int) -> np.ndarray:
@@ -118,6 +120,18 @@ def _mix64(x):
     x = x ^ (x >> _S27)
     x = x * _M2
     return x ^ (x >> _S31)
+
+
+@numba.njit(cache=True)
+def row_key(key, index):
+    """Sub-stream ``index`` of the stream ``key`` (uint64 each), which compiled code calls itself."""
+    return _mix64(key ^ _mix64(np.uint64(index) * _GOLDEN + _GOLDEN))
+
+
+@numba.njit(cache=True)
+def _row_keys(keys, index, out):
+    for n in range(keys.shape[0]):
+        out[n] = row_key(keys[n], index[n])
 
 
 @numba.njit(cache=True)

@@ -32,6 +32,9 @@ __all__ = ["CompiledChecker"]
 #: meet), so only one towards t = 0 (a segment that starts in contact, or within rounding of
 #: one) can fill it; a segment that would need more is refused.
 STACK_DEPTH = 128
+#: the certified rule's coarsest checked level is at most this deep (2**12 intervals): beyond
+#: it, intervals are halved depth first as usual
+_MAX_LEVEL = 12
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -229,31 +232,51 @@ def _segment(a, b, max_step, certified, cap, rounding, lever, low, high, geo, ha
         norm += (b[j] - a[j]) ** 2
     length = math.sqrt(norm)
     if certified:
+        most = 0.0
         for k in range(nb):
             sweep[k] = 0.0
             for j in range(dof):
                 sweep[k] += lever[k, j] * abs(b[j] - a[j])
-        top = 0
-        stack[0, 0], stack[0, 1] = 0.0, 1.0
-        while top >= 0:
-            t0, t1 = stack[top, 0], stack[top, 1]
-            top -= 1
-            width = t1 - t0
+            most = max(most, sweep[k] / 2 + (0.0 if b_static[k] else rounding))
+        # The rule halves every interval whose inflation would exceed cap before checking it: the
+        # intervals of the first level within cap are checked in bit-reversed order (spread over
+        # the segment first, so a blocked segment fails within a few checks), each then depth first
+        # from the stack height the rule's own left-first walk would have (its halvings towards
+        # the left above it): the same answer, the depth limit included.
+        level = 0
+        while most > cap and level < _MAX_LEVEL:
+            level += 1
             most = 0.0
             for k in range(nb):
-                margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
-                most = max(most, margin[k])
-            if most <= cap:
-                if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
-                    continue
-                if width * length <= max_step:
+                most = max(most, sweep[k] * (0.5**level / 2) + (0.0 if b_static[k] else rounding))
+        if level >= depth:  # the walk down its leftmost interval would pass the depth limit
+            return False
+        for r in range(1 << level):
+            node, pending = 0, 0
+            for bit in range(level):  # node: r's bits reversed; pending: its left turns
+                node = (node << 1) | ((r >> bit) & 1)
+                pending += 1 - ((r >> bit) & 1)
+            top = pending
+            stack[top, 0], stack[top, 1] = node * 0.5**level, (node + 1) * 0.5**level
+            while top >= pending:
+                t0, t1 = stack[top, 0], stack[top, 1]
+                top -= 1
+                width = t1 - t0
+                most = 0.0
+                for k in range(nb):
+                    margin[k] = sweep[k] * (width / 2) + (0.0 if b_static[k] else rounding)
+                    most = max(most, margin[k])
+                if most <= cap:
+                    if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
+                        continue
+                    if width * length <= max_step:
+                        return False
+                if top + 2 >= depth:  # deeper than any float resolution needs: refuse
                     return False
-            if top + 2 >= depth:  # deeper than any float resolution needs: refuse
-                return False
-            half_t = (t0 + t1) / 2
-            stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
-            stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
-            top += 2
+                half_t = (t0 + t1) / 2
+                stack[top + 1, 0], stack[top + 1, 1] = half_t, t1
+                stack[top + 2, 0], stack[top + 2, 1] = t0, half_t
+                top += 2
         return True
     for k in range(nb):
         margin[k] = 0.0  # the points alone: no inflation
