@@ -94,6 +94,10 @@ def run(
         kinds[row] = entry.kind
     reference = next((name for name, kind in kinds.items() if kind == "reference"), None)
     baseline = "prm" if "prm" in kinds else None
+    for name, planner in batching.items():  # numba's compile (or cache load) is not a query's time
+        if kinds[name] == get("learned").kind:
+            own = {} if qs.obstacles is None else {"obstacles": qs.obstacles[:1]}
+            planner.plan(qs.start[:1], qs.goal[:1], **own)
     ev = evaluate_planners(batching, scene, qs, batched=True, reference=reference, baseline=baseline)
     single_times = {}
     if planners:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mammrl.planners.layouts import needs_layouts, plan_in_layouts
+from mammrl.planners.layouts import plan_in_layouts
 from mammrl.planners.result import PlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.scene import Scene
@@ -101,7 +101,9 @@ class OMPLPlanner:
         finally:
             util.setLogLevel(util.LogLevel.LOG_WARN)
 
-    def _setup(self):
+    def _setup(self, layout: np.ndarray | None = None):
+        """A fresh OMPL problem whose checks are the scene's in ``layout`` ((1, K, 9); None: the
+        scene's own obstacles)."""
         ob, og = self._base, self._geometric
         dof, scene, step = self.scene.dof, self.scene, self.params.validate_step
         space = ob.RealVectorStateSpace(dof)
@@ -116,11 +118,11 @@ class OMPLPlanner:
         def state(s) -> np.ndarray:
             return np.array(s[0:dof], dtype=np.float64)
 
-        setup.setStateValidityChecker(lambda s: bool(checker.is_valid(state(s))))
+        setup.setStateValidityChecker(lambda s: bool(checker.is_valid(state(s), layout)))
 
         class Motion(ob.MotionValidator):
             def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
-                return bool(checker.segment_valid(state(s1), state(s2), step))
+                return bool(checker.segment_valid(state(s1), state(s2), step, obstacles=layout))
 
         si = setup.getSpaceInformation()
         motion = Motion(si)
@@ -131,18 +133,22 @@ class OMPLPlanner:
 
     def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
         """Plan B queries (start and goal (B, dof) or (dof,)), one OMPL problem each;
-        ``obstacles``: each query's layout, planned in its fixed scene
+        ``obstacles``: on a scene with randomised obstacles each query's layout ((K, 9) or
+        (B, K, 9)), which the checks take as the learned planner's do; a layout outside the
+        distribution (``allow_outside``) is planned in its own fixed scene
         (:func:`~mammrl.planners.layouts.plan_in_layouts`)."""
-        if needs_layouts(self.scene, obstacles, allow_outside):
-            return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         t0 = time.perf_counter()
-        checked = check_plan_inputs(self.scene, start, goal, layouts=False)
+        checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
+        if checked.outside is not None and checked.outside.any():
+            return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         s64, g64 = checked.start64, checked.goal64
+        lay = None if obstacles is None else checked.obstacles.cpu().numpy()  # None: the nominal
         paths: list[np.ndarray | None] = []
         reason: list[str] = []
-        for a, b in zip(s64, g64, strict=True):
+        for i, (a, b) in enumerate(zip(s64, g64, strict=True)):
             self._seed()  # before anything of the query draws
-            setup, space, state, motion = self._setup()  # a fresh problem: no state kept between queries
+            # a fresh problem: no state kept between queries
+            setup, space, state, motion = self._setup(None if lay is None else lay[i : i + 1])
             st, gl = space.allocState(), space.allocState()
             for j in range(self.scene.dof):
                 st[j], gl[j] = float(a[j]), float(b[j])

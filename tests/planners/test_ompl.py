@@ -62,8 +62,8 @@ def by_work(monkeypatch):
     calls: list[str] = []
     real = OMPLPlanner._setup
 
-    def setup(self):
-        s, *rest = real(self)
+    def setup(self, layout=None):
+        s, *rest = real(self, layout)
         return (_Setup(s, self.params.planner, calls), *rest)
 
     monkeypatch.setattr(OMPLPlanner, "_setup", setup)
