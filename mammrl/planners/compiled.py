@@ -223,20 +223,40 @@ def plan_compiled(
 def _mlp(x, weights, biases, hidden, y):
     """y = the MLP's output for input x: ReLU between the layers, each output a float32 dot
     product over torch's (out, in) weight rows (summed in vector lanes: reassociation is allowed
-    here alone; a row's numbers still do not depend on the others); ``hidden``: two scratch
-    rows as wide as the widest layer."""
+    here alone; a row's numbers still do not depend on the others), four rows at a time so that
+    each input is loaded once per four; ``hidden``: two scratch rows as wide as the widest
+    layer."""
     src = x
     for layer in range(len(weights)):
         w, b = weights[layer], biases[layer]
         last = layer == len(weights) - 1
         dst = y if last else hidden[layer % 2, : w.shape[0]]
-        for j in range(w.shape[0]):
+        n_out, n_in = w.shape
+        j = 0
+        while j + 4 <= n_out:
+            a0 = a1 = a2 = a3 = np.float32(0.0)
+            for k in range(n_in):
+                s = src[k]
+                a0 += w[j, k] * s
+                a1 += w[j + 1, k] * s
+                a2 += w[j + 2, k] * s
+                a3 += w[j + 3, k] * s
+            _relu_out(dst, j, a0 + b[j], last)
+            _relu_out(dst, j + 1, a1 + b[j + 1], last)
+            _relu_out(dst, j + 2, a2 + b[j + 2], last)
+            _relu_out(dst, j + 3, a3 + b[j + 3], last)
+            j += 4
+        for r in range(j, n_out):
             acc = np.float32(0.0)
-            for k in range(w.shape[1]):
-                acc += w[j, k] * src[k]
-            v = acc + b[j]
-            dst[j] = v if last or v > 0 else np.float32(0.0)
+            for k in range(n_in):
+                acc += w[r, k] * src[k]
+            _relu_out(dst, r, acc + b[r], last)
         src = dst
+
+
+@numba.njit(cache=True, inline="always")
+def _relu_out(dst, j, v, last):
+    dst[j] = v if last or v > 0 else np.float32(0.0)
 
 
 @numba.njit(cache=True, fastmath=False)
