@@ -172,10 +172,11 @@ def plan_in_layouts(
     obstacles: Any,
     allow_outside: bool = False,
 ) -> PlanResult:
-    """The ``obstacles=`` branch of a planner of one fixed workcell (PRM, the reference,
-    OMPL): on a scene with randomised obstacles each query is planned by ``make(fixed_scene)``
-    in its own layout (:class:`PerLayoutPlanner`); on any other scene a layout is refused
-    with the planners' one message (:func:`~mammrl.problem.queries.check_plan_inputs`)."""
+    """The ``obstacles=`` branch of a planner of one fixed workcell (PRM, the reference; OMPL
+    for layouts outside the distribution): on a scene with randomised obstacles each query is
+    planned by ``make(fixed_scene)`` in its own layout (:class:`PerLayoutPlanner`); on any other
+    scene a layout is refused with the planners' one message
+    (:func:`~mammrl.problem.queries.check_plan_inputs`)."""
     if scene.layouts is None:
         from mammrl.problem.queries import check_plan_inputs
 
