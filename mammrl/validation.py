@@ -13,7 +13,10 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["as_batch", "check_device", "check_segments", "read_json"]
+__all__ = ["NUMPY_DTYPES", "as_array", "as_batch", "check_device", "check_segments", "read_json"]
+
+#: torch float dtypes and their numpy twins
+NUMPY_DTYPES = {torch.float64: np.float64, torch.float32: np.float32, torch.float16: np.float16}
 
 
 def as_batch(
@@ -30,41 +33,54 @@ def as_batch(
     non-numeric input and ``ValueError`` for a wrong shape or non-finite values, each
     naming ``name``, the offending value and what was expected.
     """
-    if isinstance(x, torch.Tensor):
-        if x.dtype == torch.bool or x.is_complex():
-            raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
-        t = x
-    else:
-        try:
-            arr = np.asarray(x)
-        except (TypeError, ValueError) as e:
-            raise TypeError(f"{name} must be numeric (a tensor, array or nested list), got {e}") from None
-        if arr.dtype == np.bool_ or arr.dtype.kind not in "fiu":
-            raise TypeError(
-                f"{name} must be numeric (a tensor, array or nested list of numbers), "
-                f"got {type(x).__name__} with dtype {arr.dtype}"
-            )
-        if dtype in _NUMPY and torch.device(device).type == "cpu":  # numpy's checks: microseconds
-            arr = np.ascontiguousarray(arr, dtype=_NUMPY[dtype])
-            _check_shape(arr.shape, dim, name)
-            batched = arr.ndim == 2
-            t = torch.from_numpy(arr if batched else arr[None])
-            if not np.isfinite(arr).all():
-                _non_finite(t, name)
-            return t, batched
-        t = torch.from_numpy(np.ascontiguousarray(arr))
-    _check_shape(tuple(t.shape), dim, name)
-    batched = t.ndim == 2
-    t = t.to(device=device, dtype=dtype)
+    if not isinstance(x, torch.Tensor):
+        if dtype in NUMPY_DTYPES and torch.device(device).type == "cpu":  # numpy's checks: microseconds
+            arr, batched = as_array(x, dim, name=name, dtype=NUMPY_DTYPES[dtype])
+            return torch.from_numpy(arr), batched
+        x = torch.from_numpy(np.ascontiguousarray(_numeric(x, name)))
+    elif x.dtype == torch.bool or x.is_complex():
+        raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
+    _check_shape(tuple(x.shape), dim, name)
+    batched = x.ndim == 2
+    t = x.to(device=device, dtype=dtype)
     if not batched:
         t = t.unsqueeze(0)
-    cpu = t.device.type == "cpu" and dtype in _NUMPY
+    cpu = t.device.type == "cpu" and dtype in NUMPY_DTYPES
     if not (np.isfinite(t.detach().numpy()).all() if cpu else bool(torch.isfinite(t).all())):
         _non_finite(t, name)
     return t, batched
 
 
-_NUMPY = {torch.float64: np.float64, torch.float32: np.float32, torch.float16: np.float16}
+def as_array(x: Any, dim: int, *, name: str = "q", dtype: Any = np.float64) -> tuple[np.ndarray, bool]:
+    """:func:`as_batch` without tensors: ``x`` (a CPU tensor, array or nested list) as a
+    finite contiguous (B, dim) array of ``dtype``, and whether it was batched; the same
+    errors. Where a caller needs no tensor, this costs microseconds instead of torch calls."""
+    if isinstance(x, torch.Tensor):
+        if x.dtype == torch.bool or x.is_complex():
+            raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
+        x = x.detach().cpu().numpy()
+    arr = np.ascontiguousarray(_numeric(x, name), dtype=dtype)
+    _check_shape(arr.shape, dim, name)
+    batched = arr.ndim == 2
+    if not batched:
+        arr = arr[None]
+    if not np.isfinite(arr).all():
+        _non_finite(torch.from_numpy(arr), name)
+    return arr, batched
+
+
+def _numeric(x: Any, name: str) -> np.ndarray:
+    """``x`` as an array of real numbers, else a ``TypeError`` naming ``name``."""
+    try:
+        arr = np.asarray(x)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{name} must be numeric (a tensor, array or nested list), got {e}") from None
+    if arr.dtype == np.bool_ or arr.dtype.kind not in "fiu":
+        raise TypeError(
+            f"{name} must be numeric (a tensor, array or nested list of numbers), "
+            f"got {type(x).__name__} with dtype {arr.dtype}"
+        )
+    return arr
 
 
 def _check_shape(shape: tuple[int, ...], dim: int, name: str) -> None:

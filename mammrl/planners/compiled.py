@@ -3,6 +3,8 @@
 :class:`~mammrl.planners.policy.PolicyPlanner` with ``rollout="compiled"`` hands each query to
 :func:`_plan_queries`, a numba kernel that runs the procedure without returning to Python:
 
+0. a goal that holds at the start (the goal test, within eta * alpha) is the straight segment,
+   validated; the other steps are skipped;
 1. the mean's rollout: the actor's MLP (float32, as the torch network computes it), the
    MDP's step (:mod:`mammrl.envs.transition`: the action on the unit ball, q + alpha * a +
    noise from the row's own stream, the move refused unless its points, or with
@@ -498,7 +500,16 @@ def _plan_queries(
         best = np.zeros((max_steps + 2, dof))
         best_n, best_cost, reached = 0, np.inf, False
         snapped = np.zeros(1, dtype=np.bool_)
-        for att in range(attempts):
+        if _dist32(start[i], goal[i]) <= tol:  # the goal holds at the start: the straight segment
+            for j in range(dof):
+                pts[0, j], pts[1, j] = start[i, j], g64[j]
+            reached, attempts_left = True, 0
+            if _candidate_valid(pts, 1, False, goal[i], False, vstep, tables, geo, half, work, a64, b64):
+                best_n = 2
+                best[:2] = pts[:2]
+        else:
+            attempts_left = attempts
+        for att in range(attempts_left):
             if lazy and best_n > 0:
                 break  # the mean's path is valid: no sampled attempts
             sample = att > 0

@@ -72,7 +72,7 @@ from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
-from mammrl.planners.compiled import INVALID, NOT_REACHED, CompiledPolicy, compile_policy, plan_compiled
+from mammrl.planners.compiled import INVALID, SOLVED, CompiledPolicy, compile_policy, plan_compiled
 from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.ompl import OMPL_PLANNERS, OMPLPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
@@ -489,14 +489,13 @@ class PolicyPlanner:
         """
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
-        s, g, s64, g64 = checked.start, checked.goal, checked.start64, checked.goal64
-        lay, outside = checked.obstacles, checked.outside
-        if self._compiled_policy(s) is not None:
-            paths, reason = self._plan_compiled(s, g, s64, g64, lay)
+        s64, g64, lay, outside = checked.start64, checked.goal64, checked.obstacles, checked.outside
+        if self._compiled_policy() is not None:
+            paths, reason = self._plan_compiled(s64, g64, lay)
         elif self.lazy_attempts and self.attempts > 1:
-            paths, reason = self._plan_lazily(s, g, s64, g64, lay)
+            paths, reason = self._plan_lazily(checked.start, checked.goal, s64, g64, lay)
         else:
-            paths, reason = self._plan_rollouts(s, g, s64, g64, lay)
+            paths, reason = self._plan_rollouts(checked.start, checked.goal, s64, g64, lay)
         if outside is not None and outside.any():
             self._validate_outside(paths, reason, lay, outside)
         answered = ["learned" if p is not None else "" for p in paths]
@@ -544,43 +543,30 @@ class PolicyPlanner:
                 break
         return paths, reason
 
-    def _compiled_policy(self, s: torch.Tensor) -> CompiledPolicy | None:
+    def _compiled_policy(self) -> CompiledPolicy | None:
         """The actor's arrays for the compiled rollout (views of its weights), or None where it
         does not apply: another rollout chosen, a device other than the CPU, a scene without the
         compiled checker, or an actor the kernel does not compute (which then plans by the
         ``fast`` rollout)."""
-        if self.rollout != "compiled" or s.device.type != "cpu" or not self.scene.use_compiled:
+        if self.rollout != "compiled" or self.scene.device.type != "cpu" or not self.scene.use_compiled:
             return None
         if self._kernel_policy is False:
             self._kernel_policy = compile_policy(self._policy)
         return self._kernel_policy
 
     def _plan_compiled(
-        self, s: torch.Tensor, g: torch.Tensor, s64: np.ndarray, g64: np.ndarray, lay: torch.Tensor | None
+        self, s64: np.ndarray, g64: np.ndarray, lay: torch.Tensor | None
     ) -> tuple[list[np.ndarray | None], list[str]]:
-        """Every query's procedure in the compiled kernel (:mod:`mammrl.planners.compiled`);
-        a goal that already holds at the start is the straight segment, validated."""
-        cfg, n = self.env_config, s.shape[0]
-        paths: list[np.ndarray | None] = [None] * n
-        reason = [""] * n
-        trivial = goal_reached(s, g, cfg.goal_tolerance).cpu().numpy()
-        for i in np.nonzero(trivial)[0]:
-            own = None if lay is None else lay[i : i + 1]
-            straight = np.stack([s64[i], g64[i]])
-            if validate_paths(self.scene, [straight], self.validate_step, own)[0]:
-                paths[i] = straight
-            else:
-                reason[i] = self._no_path(reached=True)
-        todo = np.nonzero(~trivial)[0]
-        if not len(todo):
-            return paths, reason
-        own_lay = None if lay is None else lay[torch.as_tensor(todo)].cpu().double().numpy()
-        keys = query_keys(self.seed, s64[todo], g64[todo], own_lay)  # attempt a: sub-stream a
+        """Every query's procedure in the compiled kernel (:mod:`mammrl.planners.compiled`), a
+        goal that already holds at the start included (the straight segment, validated)."""
+        cfg = self.env_config
+        own_lay = None if lay is None else lay.cpu().double().numpy()
+        keys = query_keys(self.seed, s64, g64, own_lay)  # attempt a: sub-stream a
         noise = self.action_noise
         if noise is None and not self._kernel_policy.sac:
             noise = DETERMINISTIC_NOISE
-        found, status = plan_compiled(
-            self._kernel_policy, self.scene.compiled, s64[todo], g64[todo], keys, own_lay,
+        paths, status = plan_compiled(
+            self._kernel_policy, self.scene.compiled, s64, g64, keys, own_lay,
             alpha=cfg.alpha, noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance,
             max_steps=cfg.max_steps, substeps=cfg.substeps, exact_step=self._exact_step,
             validate_step=self.validate_step, final_approach=self.final_approach,
@@ -588,10 +574,7 @@ class PolicyPlanner:
             give_up=self.give_up,
             attempts=self.attempts, lazy_attempts=self.lazy_attempts, shortcut=self.shortcut,
         )  # fmt: skip
-        for j, i in enumerate(todo):
-            paths[i] = found[j]
-            if status[j] in (NOT_REACHED, INVALID):
-                reason[i] = self._no_path(reached=status[j] == INVALID)
+        reason = ["" if st == SOLVED else self._no_path(reached=st == INVALID) for st in status]
         return paths, reason
 
     def _no_path(self, reached: bool) -> str:

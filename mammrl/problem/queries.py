@@ -18,7 +18,7 @@ import torch
 
 from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
-from mammrl.validation import as_batch
+from mammrl.validation import as_array, as_batch
 
 __all__ = ["PlanInputs", "QuerySet", "check_plan_inputs", "check_queries", "make_query_set"]
 
@@ -54,9 +54,10 @@ def check_queries(
     return s, g
 
 
-def _check_rows(scene: Scene, s: torch.Tensor, g: torch.Tensor, source: str, obstacles: torch.Tensor | None):
-    """(B, dof) starts and goals in the scene's dtype: alike, at least one, inside the limits and
-    free (each in its layout): one validity check, then, if it fails, which rows and why."""
+def _check_rows(scene: Scene, s: Any, g: Any, source: str, obstacles: torch.Tensor | None):
+    """(B, dof) starts and goals, tensors in the scene's dtype or float64 arrays: alike, at least
+    one, inside the limits and free (each in its layout): one validity check, then, if it fails,
+    which rows and why."""
     if s.shape != g.shape:
         raise ValueError(
             f"{source}: start and goal must have the same shape, got {tuple(s.shape)} and {tuple(g.shape)}"
@@ -68,7 +69,8 @@ def _check_rows(scene: Scene, s: torch.Tensor, g: torch.Tensor, source: str, obs
     if obstacles is not None and len(obstacles) != len(s):
         raise ValueError(f"{source}: expected {len(s)} layouts (one per query), got {len(obstacles)}")
     both = None if obstacles is None else torch.cat([obstacles, obstacles])
-    if not bool(scene.is_valid(torch.cat([s, g]), both).all()):  # one check; then which rows, and why
+    both_q = np.concatenate([s, g]) if isinstance(s, np.ndarray) else torch.cat([s, g])
+    if not scene.all_valid(both_q, both):  # one check; then which rows, and why
         for name, q in (("start", s), ("goal", g)):
             outside = ~scene.within_limits(q)
             if outside.any():
@@ -92,12 +94,22 @@ def _check_rows(scene: Scene, s: torch.Tensor, g: torch.Tensor, source: str, obs
 class PlanInputs:
     """A planner's checked queries: what :func:`check_plan_inputs` returns."""
 
-    start: torch.Tensor  #: (B, dof) in the scene's dtype and device, checked
-    goal: torch.Tensor  #: (B, dof) in the scene's dtype and device, checked
     start64: np.ndarray  #: (B, dof) float64: the caller's own numbers, where a path starts
     goal64: np.ndarray  #: (B, dof) float64: the caller's own numbers, where a path ends
     obstacles: torch.Tensor | None = None  #: (B, K, 9) float64 layouts; None without randomised obstacles
     outside: np.ndarray | None = None  #: bool (B,): layouts outside the distribution; None as above
+    device: torch.device = torch.device("cpu")  #: the scene's device and dtype, for ``start`` and ``goal``
+    dtype: torch.dtype = torch.float32
+
+    @property
+    def start(self) -> torch.Tensor:
+        """(B, dof) in the scene's dtype and device (made on demand: a compiled planner needs none)."""
+        return torch.from_numpy(self.start64).to(device=self.device, dtype=self.dtype)
+
+    @property
+    def goal(self) -> torch.Tensor:
+        """(B, dof) in the scene's dtype and device, as ``start``."""
+        return torch.from_numpy(self.goal64).to(device=self.device, dtype=self.dtype)
 
 
 def check_plan_inputs(
@@ -113,15 +125,16 @@ def check_plan_inputs(
     and on a scene with randomised obstacles each query's layout (``obstacles`` (K, 9) for all
     or (B, K, 9); None: the nominal layout), checked by the scene's layout space and
     ``allow_outside`` (:meth:`~mammrl.scene.layouts.LayoutSpace.check`); then every start and
-    goal by :func:`check_queries` in its own layout.
+    goal as :func:`check_queries` checks it, in its own layout, in the scene's precision.
 
     ``layouts=False``: a planner of one fixed workcell (PRM, OMPL): the queries are checked in
     the scene as it is and take no layout. Raises ``ValueError`` (or ``TypeError`` for
-    non-numeric input) naming what is wrong, before anything is planned.
+    non-numeric input) naming what is wrong, before anything is planned. Numpy throughout
+    (tensors only where the scene's checks need them): each query pays this check.
     """
     # the path's end points are exactly the caller's start and goal, in float64
-    s64 = as_batch(start, scene.dof, name="plan: start", dtype=torch.float64)[0]
-    g64 = as_batch(goal, scene.dof, name="plan: goal", dtype=torch.float64)[0]
+    s64 = as_array(start, scene.dof, name="plan: start")[0]
+    g64 = as_array(goal, scene.dof, name="plan: goal")[0]
     lay = outside = None
     space = scene.layouts if layouts else None
     if space is None:
@@ -131,9 +144,8 @@ def check_plan_inputs(
         given = space.nominal if obstacles is None else obstacles
         lay, outside = space.check(given, allow_outside, "plan: obstacles", s64.shape[0])
         lay = lay.to(device=scene.device)  # float64: validation in the caller's numbers
-    s, g = (q.to(device=scene.device, dtype=scene.dtype) for q in (s64, g64))
-    _check_rows(scene, s, g, "plan", lay)
-    return PlanInputs(s, g, s64.numpy(), g64.numpy(), lay, outside)
+    _check_rows(scene, s64, g64, "plan", lay)
+    return PlanInputs(s64, g64, lay, outside, scene.device, scene.dtype)
 
 
 @dataclass

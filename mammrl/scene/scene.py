@@ -22,7 +22,7 @@ from mammrl.scene.segments import certified_segments, point_segments
 from mammrl.scene.spec import SceneSpec, load_scene_spec
 from mammrl.scene.tables import SceneTables
 from mammrl.scene.torch_kernel import LayoutBoxes, TorchKernel
-from mammrl.validation import as_batch, check_segments
+from mammrl.validation import NUMPY_DTYPES, as_batch, check_segments
 
 __all__ = ["Scene", "load_scene"]
 
@@ -201,7 +201,16 @@ class Scene:
             out = self._kernel.valid(q, self._rows_layout(obstacles, q.shape[0]))
         return out if batched else out[0]
 
-    def _layout_array(self, obstacles: Any, q: torch.Tensor) -> np.ndarray | None:
+    def all_valid(self, q: Any, obstacles: Any = None) -> bool:
+        """``bool(is_valid(q, obstacles).all())``, the one check of a planner's inputs: a few
+        rows of a float64 array go to the compiled checker without tensors (each query pays
+        this check), in the scene's precision as :meth:`is_valid` checks them."""
+        if self.use_compiled and isinstance(q, np.ndarray) and q.ndim == 2 and len(q) <= _COMPILED_BATCH:
+            q = q.astype(NUMPY_DTYPES.get(self.dtype, np.float64)).astype(np.float64)
+            return bool(self.compiled.is_valid(q, self._layout_array(obstacles, q)).all())
+        return bool(self.is_valid(q, obstacles).all())
+
+    def _layout_array(self, obstacles: Any, q: Any) -> np.ndarray | None:
         """``obstacles`` as the compiled checker's float64 array: (B, K, 9), or (1, K, 9) for
         every row; None stays None."""
         if obstacles is None:

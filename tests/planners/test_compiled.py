@@ -39,7 +39,7 @@ def compare(scene, actor, noise_std, options, queries=40, seed=5, obstacles=None
     qs = make_query_set(scene, queries, seed=seed, min_distance=cfg.goal_tolerance)
     lay = getattr(qs, "obstacles", None) if obstacles is None else obstacles
     compiled = PolicyPlanner(actor, scene, cfg, rollout="compiled", **options)
-    assert compiled._compiled_policy(qs.start) is not None  # the kernel plans, not the fallback rollout
+    assert compiled._compiled_policy() is not None  # the kernel plans, not the fallback rollout
     got = compiled.plan(qs.start, qs.goal, lay)
     env = PolicyPlanner(actor, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal, lay)
     same_paths(got, env)
@@ -79,6 +79,27 @@ def test_compiled_planner_in_layouts_reads_each_querys_layout():
     qs = make_query_set(scene, 30, seed=2, min_distance=0.08)
     assert qs.obstacles is not None and len(torch.unique(qs.obstacles, dim=0)) > 1
     compare(scene, straight_mlp_actor(scene), 0.002, {**EVALUATION, "action_noise": 0.5}, queries=30, seed=2)
+
+
+def test_a_goal_at_its_start_is_the_straight_segment_in_the_kernel(scene):
+    """The kernel applies the goal test before the first step: a goal within eta * alpha of its
+    start is the two-point path from exactly the start to exactly the goal (as the environment's
+    rollout plans it), beside queries that need steps in the same batch."""
+    cfg = EnvConfig.from_file(noise_std=0.002)
+    qs = make_query_set(scene, 8, seed=3, min_distance=cfg.goal_tolerance)
+    start = qs.start.double()
+    goal = qs.goal.double().clone()
+    goal[::2] = start[::2] + 0.9 * cfg.goal_tolerance / scene.dof**0.5  # within the tolerance
+    assert scene.is_valid(goal).all()
+    options = {**EVALUATION, "final_approach": False}  # a first step would move away from the goal
+    got = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, rollout="compiled", **options).plan(
+        start, goal
+    )
+    env = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, rollout="env", **options).plan(start, goal)
+    same_paths(got, env)
+    for i in range(0, 8, 2):
+        assert got.success[i] and np.array_equal(got.paths[i], np.stack([start[i].numpy(), goal[i].numpy()]))
+    assert any(len(got.paths[i]) > 2 for i in range(1, 8, 2) if got.success[i])
 
 
 def test_shortcut_paths_are_valid_and_never_longer(scene):
