@@ -279,7 +279,7 @@ class PolicyPlanner:
         n = s.shape[0]
         if keys is None:
             own = None if lay is None else lay.cpu().numpy()
-            keys = row_keys(query_keys(self.seed, s.cpu().numpy(), g.cpu().numpy(), own), 0)
+            keys = self._attempt_keys(s.cpu().double().numpy(), g.cpu().double().numpy(), own, [0])
         env = self._env(n)
         td = env.reset_to(s, g, obstacles=lay, allow_outside=True, noise_keys=keys)
         done = np.zeros(n, dtype=bool)

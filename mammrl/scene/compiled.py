@@ -232,19 +232,17 @@ def _segment(a, b, max_step, certified, cap, rounding, lever, low, high, geo, ha
         norm += (b[j] - a[j]) ** 2
     length = math.sqrt(norm)
     if certified:
-        most = 0.0
         for k in range(nb):
             sweep[k] = 0.0
             for j in range(dof):
                 sweep[k] += lever[k, j] * abs(b[j] - a[j])
-            most = max(most, sweep[k] / 2 + (0.0 if b_static[k] else rounding))
         # The rule halves every interval whose inflation would exceed cap before checking it: the
         # intervals of the first level within cap are checked in bit-reversed order (spread over
         # the segment first, so a blocked segment fails within a few checks), each then depth first
         # from the stack height the rule's own left-first walk would have (its halvings towards
         # the left above it): the same answer, the depth limit included.
-        level = 0
-        while most > cap and level < _MAX_LEVEL:
+        level, most = -1, math.inf
+        while most > cap and level < _MAX_LEVEL:  # the first level whose intervals are within cap
             level += 1
             most = 0.0
             for k in range(nb):
