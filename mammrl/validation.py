@@ -1,7 +1,8 @@
 """Input checks shared by the scene, the environment and the planners.
 
-Every public entry point that takes configurations passes them through :func:`as_batch`,
-so that a wrong shape, a non-numeric type or a NaN gets the same clear message everywhere.
+Every public entry point that takes configurations passes them through :func:`as_batch`
+(or :func:`as_array`, its twin without tensors), so that a wrong shape, a non-numeric type or
+a NaN gets the same clear message everywhere.
 """
 
 from __future__ import annotations
@@ -58,12 +59,12 @@ def as_array(x: Any, dim: int, *, name: str = "q", dtype: Any = np.float64) -> t
     if isinstance(x, torch.Tensor):
         if x.dtype == torch.bool or x.is_complex():
             raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
-        x = x.detach().cpu().numpy()
-    arr = np.ascontiguousarray(_numeric(x, name), dtype=dtype)
+        x = x.detach().cpu()
+        x = (x if x.dtype in NUMPY_DTYPES or not x.is_floating_point() else x.double()).numpy()
+    arr = np.asarray(_numeric(x, name), dtype=dtype)
     _check_shape(arr.shape, dim, name)
     batched = arr.ndim == 2
-    if not batched:
-        arr = arr[None]
+    arr = np.ascontiguousarray(arr if batched else arr[None])
     if not np.isfinite(arr).all():
         _non_finite(torch.from_numpy(arr), name)
     return arr, batched

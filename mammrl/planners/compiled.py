@@ -4,7 +4,7 @@
 :func:`_plan_queries`, a numba kernel that runs the procedure without returning to Python:
 
 0. a goal that holds at the start (the goal test, within eta * alpha) is the straight segment,
-   validated; the other steps are skipped;
+   validated; no rollout runs;
 1. the mean's rollout: the actor's MLP (float32, as the torch network computes it), the
    MDP's step (:mod:`mammrl.envs.transition`: the action on the unit ball, q + alpha * a +
    noise from the row's own stream, the move refused unless its points, or with

@@ -7,7 +7,8 @@ computes the same thing in one compiled loop per configuration: forward kinemati
 checked pair an AABB test and the 15-axis separating-axis test (the same eps as the torch
 checker), stopping at the first intersecting pair. Segments follow ``Scene.segment_valid``'s
 rules (the same intervals, margins and pairs when certified, the same points when not), depth
-first, and stop at the first failure.
+first, and stop at the first failure: when certified, also at an interval whose midpoint itself
+collides, which the rule would refuse anyway (:func:`_segment`).
 
 It computes in float64, where a torch scene computes in its own dtype (float32 by default):
 the two can differ on configurations within rounding of touching.
@@ -221,7 +222,11 @@ def _point_at(a, b, t, q):
 def _segment(a, b, max_step, certified, cap, rounding, lever, low, high, geo, half, pa, pb, eps, work, depth):
     """``Scene.segment_valid`` of one segment a -> b: the certified rule depth first (an
     interval stack), or the evenly spaced points coarse to fine; each stops at its first
-    failure. ``work``: :func:`kernel_workspace`'s scratch arrays."""
+    failure. The certified rule stops too where an interval's inflated check fails and its
+    midpoint itself collides (uninflated, SAT without its eps: a real intersection): every
+    interval around that point would fail down to ``max_step`` (their margins cover it, the
+    rounding margin included), so the answer is the same, found within a few checks. ``work``:
+    :func:`kernel_workspace`'s scratch arrays."""
     b_static = geo[7]
     nb, dof = b_static.shape[0], a.shape[0]
     q, margin, sweep, stack = work[6], work[7], work[8], work[9]
@@ -267,7 +272,9 @@ def _segment(a, b, max_step, certified, cap, rounding, lever, low, high, geo, ha
                 if most <= cap:
                     if not _hits(_point_at(a, b, (t0 + t1) / 2, q), geo, work, half, margin, pa, pb, eps):
                         continue
-                    if width * length <= max_step:
+                    if width * length <= max_step or _collides(
+                        work[2], work[3], half, work[10], pa, pb, 0.0, work[4], work[5]
+                    ):  # the midpoint itself collides (exact SAT): no interval around it can pass
                         return False
                 if top + 2 >= depth:  # deeper than any float resolution needs: refuse
                     return False

@@ -206,7 +206,10 @@ class Scene:
         rows of a float64 array go to the compiled checker without tensors (each query pays
         this check), in the scene's precision as :meth:`is_valid` checks them."""
         if self.use_compiled and isinstance(q, np.ndarray) and q.ndim == 2 and len(q) <= _COMPILED_BATCH:
-            q = q.astype(NUMPY_DTYPES.get(self.dtype, np.float64)).astype(np.float64)
+            with np.errstate(over="ignore"):  # beyond the dtype's range: outside the limits
+                q = q.astype(NUMPY_DTYPES.get(self.dtype, np.float64)).astype(np.float64)
+            if not np.isfinite(q).all():
+                return False
             return bool(self.compiled.is_valid(q, self._layout_array(obstacles, q)).all())
         return bool(self.is_valid(q, obstacles).all())
 

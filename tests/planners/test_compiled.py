@@ -9,7 +9,7 @@ from mammrl.planners import PolicyPlanner, validate_paths
 from mammrl.planners.compiled import compile_policy
 from mammrl.planners.policy import _PlainPolicy
 from mammrl.scene import load_scene
-from tests.planners.test_policy import noisy_straight_actor, straight_mlp_actor, straight_weights
+from tests.planners.test_policy import HOME, noisy_straight_actor, straight_mlp_actor, straight_weights
 
 EVALUATION = {"attempts": 4, "final_approach": True, "exact_moves": True}
 
@@ -100,6 +100,18 @@ def test_a_goal_at_its_start_is_the_straight_segment_in_the_kernel(scene):
     for i in range(0, 8, 2):
         assert got.success[i] and np.array_equal(got.paths[i], np.stack([start[i].numpy(), goal[i].numpy()]))
     assert any(len(got.paths[i]) > 2 for i in range(1, 8, 2) if got.success[i])
+
+
+def test_a_goal_at_its_start_behind_an_obstacle_fails_validation(scene):
+    """A tolerance wide enough to hold the goal across the bar at the start: the kernel's straight
+    segment fails the certified check, a failure with the validation's reason, as in the env."""
+    cfg = EnvConfig.from_file(noise_std=0.0, alpha=2.2, eta=1.0)
+    start, goal = [[-0.5] + HOME[1:] + HOME], [[1.6] + HOME[1:] + HOME]
+    got = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, rollout="compiled", **EVALUATION)
+    res = got.plan(start, goal)
+    assert not res.success[0] and "failed validation" in res.reason[0]
+    env = PolicyPlanner(straight_mlp_actor(scene), scene, cfg, rollout="env", **EVALUATION).plan(start, goal)
+    assert res.reason == env.reason
 
 
 def test_shortcut_paths_are_valid_and_never_longer(scene):
