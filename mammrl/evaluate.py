@@ -135,9 +135,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
             "no planners to evaluate: give runs.<name>=<run dir> and/or keep prm/reference enabled"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
-    ev = evaluate_planners(
-        planners, scene, queries, float(cfg.validate_step), batched=bool(cfg.queries.batched), scenes=scenes
-    )
+    # layouts: one call per planner, so that a planner of fixed workcells builds each layout once
+    batched = bool(cfg.queries.batched) or queries.obstacles is not None
+    ev = evaluate_planners(planners, scene, queries, float(cfg.validate_step), batched=batched, scenes=scenes)
     procedures = [
         f"- {name}: " + ", ".join(f"{k}={v}" for k, v in p.options.items())
         for name, p in planners.items()

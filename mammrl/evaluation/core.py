@@ -284,10 +284,11 @@ def evaluate_planners(
     scenes: LayoutScenes | None = None,
 ) -> Evaluation:
     """Plan every query with every planner, then validate. Queries are planned one at a time
-    and timed each; with ``batched=True`` (always, for a layout sweep) in one call per
-    planner, each query's time being the call's time divided by the number of queries, or
-    the planner's own per-query account (``PlanResult.query_time_s``). ``scenes``: the fixed
-    scenes of a sweep's layouts, shared with the planners that build on them."""
+    (each in its own layout, where the queries have layouts) and timed each; with
+    ``batched=True`` in one call per planner, each query's time being the call's time divided by
+    the number of queries, or the planner's own per-query account (``PlanResult.query_time_s``).
+    ``scenes``: the fixed scenes of a sweep's layouts, shared with the planners that build on
+    them."""
     start = queries.start.double().cpu().numpy()
     goal = queries.goal.double().cpu().numpy()
     lay = queries.obstacles
@@ -295,7 +296,7 @@ def evaluate_planners(
         scenes = scenes or LayoutScenes(scene)
     records = {}
     for name, planner in planners.items():
-        if batched or lay is not None:
+        if batched:
             t0 = time.perf_counter()
             res = planner.plan(start, goal) if lay is None else planner.plan(start, goal, obstacles=lay)
             elapsed = time.perf_counter() - t0
@@ -306,7 +307,7 @@ def evaluate_planners(
             answered = None if answered is None else list(answered)
         else:
             answered = []
-            paths, reason, times = plan_one_at_a_time(planner, start, goal, answered)
+            paths, reason, times = plan_one_at_a_time(planner, start, goal, answered, lay)
             answered = answered if len(answered) == len(queries) else None
         if getattr(planner, "fallback", None) is None:  # only a planner with a fallback reports it
             answered = None

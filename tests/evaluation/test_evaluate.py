@@ -383,6 +383,34 @@ def test_a_layout_sweep_validates_each_path_in_its_own_layout():
     )
 
 
+def test_one_at_a_time_in_layouts_times_each_query_alone_in_its_own_layout(monkeypatch):
+    """Queries with layouts, not batched: one call per query with its own layout, each timed
+    by its own call (a planner's p95 is then its own, not the batch's mean); batched: one call."""
+    import mammrl.evaluation.core as core
+    from mammrl.envs import EnvConfig, make_query_set
+
+    scene = load_scene("dual_arm_layouts")
+    qs = make_query_set(scene, 6, seed=2, min_distance=EnvConfig.from_file().goal_tolerance, per_layout=3)
+    clock, calls = {"t": 0.0}, []
+    monkeypatch.setattr(core, "time", SimpleNamespace(perf_counter=lambda: clock["t"]))
+
+    class Recording(StraightEach):
+        def plan(self, start, goal, obstacles=None):
+            calls.append((np.array(start), torch.as_tensor(obstacles).numpy().copy()))
+            clock["t"] += 0.01 * len(calls)  # the k-th call takes k hundredths of a second
+            return super().plan(start, goal, obstacles)
+
+    ev = evaluate_planners({"one": Recording()}, scene, qs, 0.01, reference=None, baseline=None)
+    assert len(calls) == 6
+    for i, (start, lay) in enumerate(calls):
+        np.testing.assert_array_equal(start, qs.start[i : i + 1].double().numpy())
+        np.testing.assert_array_equal(lay, qs.obstacles[i : i + 1].numpy())
+    np.testing.assert_allclose(ev.records["one"].time_s, 0.01 * np.arange(1, 7))
+    calls.clear()
+    evaluate_planners({"all": Recording()}, scene, qs, 0.01, reference=None, baseline=None, batched=True)
+    assert len(calls) == 1 and calls[0][0].shape == (6, scene.dof)
+
+
 def test_evaluate_command_sweeps_layouts(tmp_path):
     """A layout policy, a fixed-layout policy of the same arms (planning blind in each layout,
     also timed on its own scene), and PRM and the reference rebuilt per layout."""
