@@ -39,8 +39,8 @@ def as_batch(
             arr, batched = as_array(x, dim, name=name, dtype=NUMPY_DTYPES[dtype])
             return torch.from_numpy(arr), batched
         x = torch.from_numpy(np.ascontiguousarray(_numeric(x, name)))
-    elif x.dtype == torch.bool or x.is_complex():
-        raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
+    else:
+        _check_real(x, name)
     _check_shape(tuple(x.shape), dim, name)
     batched = x.ndim == 2
     t = x.to(device=device, dtype=dtype)
@@ -57,8 +57,7 @@ def as_array(x: Any, dim: int, *, name: str = "q", dtype: Any = np.float64) -> t
     finite contiguous (B, dim) array of ``dtype``, and whether it was batched; the same
     errors. Where a caller needs no tensor, this costs microseconds instead of torch calls."""
     if isinstance(x, torch.Tensor):
-        if x.dtype == torch.bool or x.is_complex():
-            raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
+        _check_real(x, name)
         x = x.detach().cpu()
         x = (x if x.dtype in NUMPY_DTYPES or not x.is_floating_point() else x.double()).numpy()
     arr = np.asarray(_numeric(x, name), dtype=dtype)
@@ -68,6 +67,12 @@ def as_array(x: Any, dim: int, *, name: str = "q", dtype: Any = np.float64) -> t
     if not np.isfinite(arr).all():
         _non_finite(torch.from_numpy(arr), name)
     return arr, batched
+
+
+def _check_real(x: torch.Tensor, name: str) -> None:
+    """A tensor of real numbers, else a ``TypeError`` naming ``name``."""
+    if x.dtype == torch.bool or x.is_complex():
+        raise TypeError(f"{name} must be a real floating-point tensor, got dtype {x.dtype}")
 
 
 def _numeric(x: Any, name: str) -> np.ndarray:

@@ -193,7 +193,7 @@ class Scene:
     def is_valid(self, q: Any, obstacles: Any = None) -> torch.Tensor:
         """bool (B,): within the limits and collision-free."""
         q, batched = self._q(q)
-        if self.use_compiled and q.shape[0] <= _COMPILED_BATCH:
+        if self._compiled_rows(q.shape[0]):
             out = torch.from_numpy(
                 self.compiled.is_valid(q.double().numpy(), self._layout_array(obstacles, q))
             )
@@ -205,13 +205,18 @@ class Scene:
         """``bool(is_valid(q, obstacles).all())``, the one check of a planner's inputs: a few
         rows of a float64 array go to the compiled checker without tensors (each query pays
         this check), in the scene's precision as :meth:`is_valid` checks them."""
-        if self.use_compiled and isinstance(q, np.ndarray) and q.ndim == 2 and len(q) <= _COMPILED_BATCH:
+        if isinstance(q, np.ndarray) and q.ndim == 2 and self._compiled_rows(len(q)):
             with np.errstate(over="ignore"):  # beyond the dtype's range: outside the limits
                 q = q.astype(NUMPY_DTYPES.get(self.dtype, np.float64)).astype(np.float64)
             if not np.isfinite(q).all():
                 return False
             return bool(self.compiled.is_valid(q, self._layout_array(obstacles, q)).all())
         return bool(self.is_valid(q, obstacles).all())
+
+    def _compiled_rows(self, n: int) -> bool:
+        """Whether a point check of n configurations goes to the compiled checker (few rows on
+        a CPU scene) rather than the batched kernel."""
+        return self.use_compiled and n <= _COMPILED_BATCH
 
     def _layout_array(self, obstacles: Any, q: Any) -> np.ndarray | None:
         """``obstacles`` as the compiled checker's float64 array: (B, K, 9), or (1, K, 9) for
