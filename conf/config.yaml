@@ -18,6 +18,7 @@ seed: 0
 device: cpu               # cpu or cuda[:i]: networks, replay and the batched env
 resume: null              # a run directory to continue (same counters, weights, optimisers, replay)
 init_from: null           # a run whose network weights this run starts from (network.arch=arms: any arm count)
+curriculum: []            # stages on other scenes first, one learner through them: [{scene, max_wall_time_s, overrides}] (mammrl.training.curriculum)
 
 network:                  # mammrl.agents.networks.NetworkConfig
   actor: [256, 256]

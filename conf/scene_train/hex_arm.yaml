@@ -1,9 +1,20 @@
 # @package _global_
-# hex_arm (18-D), the stretch scene: a 60-minute budget instead of 30, and the settings of the
-# other scenes beyond the paper's (docs/scaling.md):
+# hex_arm (18-D), the stretch scene: 60 minutes, the first 20 of them on three arms. The small
+# arm network (docs/scaling.md) carries its learner from three arms to six: three arms learn
+# in minutes what six arms alone do not learn in an hour (mammrl.training.curriculum).
 train:
   max_wall_time_s: 3600
+curriculum:
+  - scene: triple_arm
+    max_wall_time_s: 1200
+    overrides: [demos.episodes=2000]   # triple_arm's own: PRM paths start its replay
+network:
+  arch: arms
+  actor: [128]
+  critic: [128]
+  arm_embed: 64
+  attention_layers: 1
 demos:
-  episodes: 2000      # PRM paths start the replay: HER has successes to relabel from the first update
+  episodes: 0         # the learner comes from three arms (18-D PRM demonstrations took 681 s)
 eval:
   action_noise: 0.5   # the learned temperature shrinks SAC's own samples: a fixed noise escapes obstacles

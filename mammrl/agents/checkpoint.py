@@ -34,6 +34,7 @@ __all__ = [
     "build_actor",
     "build_algorithm",
     "checkpoint_path",
+    "continue_learner",
     "load_actor_state",
     "load_algorithm_state",
     "load_checkpoint",
@@ -160,6 +161,23 @@ def transfer_weights(algo: Algorithm, state: dict, source: Path) -> int:
     own = algo.loss_module.state_dict()
     keys = [k for k in own if "_network_params." in k and k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
     algo.loss_module.load_state_dict(_fitted(own, state["algorithm"]["loss_module"], keys, source, algo.name))
+    return len(keys)
+
+
+def continue_learner(algo: Algorithm, state: dict, source: Path) -> int:
+    """Carry a checkpoint's learner into ``algo``, built for a curriculum's next scene: every
+    tensor of its loss module (weights, target networks, temperature) but the scene buffers
+    and the target entropy (the new scene's: it is per action dimension), the states of the
+    optimisers both have, and the update count. Returns the number of tensors loaded."""
+    own = algo.loss_module.state_dict()
+    skip = (*SCENE_BUFFERS, "_target_entropy")
+    keys = [k for k in own if k.rsplit(".", 1)[-1] not in skip]
+    theirs = state["algorithm"]
+    algo.loss_module.load_state_dict(_fitted(own, theirs["loss_module"], keys, source, algo.name))
+    for name, optimizer in algo.optimizers.items():
+        if name in theirs["optimizers"]:
+            optimizer.load_state_dict(theirs["optimizers"][name])
+    algo.num_updates = int(theirs["num_updates"])
     return len(keys)
 
 

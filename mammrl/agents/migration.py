@@ -65,8 +65,13 @@ def _add_limits(scene: dict[str, Any], shipped: Any) -> None:
             joint["velocity"], joint["acceleration"] = frame.joint.velocity, frame.joint.acceleration
 
 
+def _v2_to_v3(config: dict[str, Any]) -> None:
+    """Version 3 has ``curriculum``: a version 2 run trained on its own scene alone."""
+    config.setdefault("curriculum", [])
+
+
 #: ``STEPS[v - 1]`` migrates a config of version v in place.
-STEPS: tuple[Callable[[dict[str, Any]], None], ...] = (_v1_to_v2,)
+STEPS: tuple[Callable[[dict[str, Any]], None], ...] = (_v1_to_v2, _v2_to_v3)
 VERSION = len(STEPS) + 1
 
 

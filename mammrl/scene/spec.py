@@ -42,6 +42,7 @@ __all__ = [
     "SceneSpec",
     "available_arm_types",
     "available_scenes",
+    "load_scene_config",
     "load_scene_spec",
     "parse_scene_spec",
     "scene_differences",
@@ -643,8 +644,8 @@ def available_scenes() -> list[str]:
     return sorted(p.stem for p in (conf_dir() / "scene").glob("*.yaml"))
 
 
-def load_scene_spec(name_or_path: str | Path) -> SceneSpec:
-    """Read a scene by name (``conf/scene/<name>.yaml``) or by path to a YAML file."""
+def _read_scene_file(name_or_path: str | Path) -> tuple[Any, Path]:
+    """A scene file's YAML content, by name (``conf/scene/<name>.yaml``) or by path, and its path."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
         path = conf_dir() / "scene" / f"{name_or_path}.yaml"
@@ -656,10 +657,23 @@ def load_scene_spec(name_or_path: str | Path) -> SceneSpec:
     elif not path.is_file():
         raise SceneError(f"scene file {str(path)!r} does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text()), path
     except yaml.YAMLError as e:
         raise SceneError(f"scene file {path}: not valid YAML: {e}") from None
+
+
+def load_scene_spec(name_or_path: str | Path) -> SceneSpec:
+    """Read a scene by name (``conf/scene/<name>.yaml``) or by path to a YAML file."""
+    data, path = _read_scene_file(name_or_path)
     return parse_scene_spec(data, str(path))
+
+
+def load_scene_config(name_or_path: str | Path) -> dict[str, Any]:
+    """A scene file's mapping with its defaults list resolved: what Hydra composes into a run
+    config's ``scene`` section (``scene=<name>``), checked as a scene."""
+    data, path = _read_scene_file(name_or_path)
+    parse_scene_spec(data, str(path))
+    return _compose(_Ctx(str(path)), data)[0] if _DEFAULTS in data else data
 
 
 def _differences(a: Any, b: Any, where: str, out: list[str], labels: tuple[str, str]) -> None:

@@ -88,7 +88,19 @@ SECTIONS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
         "mode": ((lambda x: x in ("offline", "online", "disabled")), "'offline', 'online' or 'disabled'"),
     },
 }
-TOP_LEVEL = ("seed", "device", "resume", "init_from", "scene", "env", "algo", "network", "her", *SECTIONS)
+TOP_LEVEL = (
+    "seed",
+    "device",
+    "resume",
+    "init_from",
+    "curriculum",
+    "scene",
+    "env",
+    "algo",
+    "network",
+    "her",
+    *SECTIONS,
+)
 #: The stopping limits: a run ends when it reaches the first of them.
 LIMITS = ("max_frames", "max_episodes", "max_wall_time_s")
 # keys the logger section may omit (the none backend needs nothing else)
@@ -131,6 +143,11 @@ def check_config(cfg: DictConfig | Mapping[str, Any]) -> None:
     for key in ("resume", "init_from"):
         if not _STR_OR_NULL[0](data[key]):
             raise ConfigError(f"{key}={data[key]!r} is invalid; expected {_STR_OR_NULL[1]} (a run directory)")
+    if not isinstance(data["curriculum"], list):
+        raise ConfigError(
+            f"curriculum={data['curriculum']!r} is invalid; expected a list of stages "
+            "(mammrl.training.curriculum)"
+        )
     if not (isinstance(data["seed"], int) and not isinstance(data["seed"], bool)):
         raise ConfigError(f"seed={data['seed']!r} is invalid; expected an integer")
     try:

@@ -32,6 +32,7 @@ from mammrl.agents.checkpoint import (
     CheckpointError,
     build_algorithm,
     checkpoint_path,
+    continue_learner,
     load_algorithm_state,
     load_checkpoint,
     planner_options,
@@ -47,6 +48,7 @@ from mammrl.problem import QuerySet, Stream, make_query_set, stream_generator
 from mammrl.runtime import tune_malloc
 from mammrl.scene import Scene
 from mammrl.training.config import LIMITS, SECTIONS, ConfigError, check_config
+from mammrl.training.curriculum import stages
 from mammrl.training.demos import add_demonstrations
 from mammrl.training.logger import RunLogger
 
@@ -324,11 +326,35 @@ class Progress:
 # --------------------------------------------------------------------------- train
 
 
-def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...] = ()) -> dict[str, float]:
+def _train_stages(cfg: DictConfig, run_dir: Path) -> tuple[Path | None, float]:
+    """Train the curriculum's stages in turn (:mod:`mammrl.training.curriculum`), each checked
+    before the first one runs: a finished stage is kept, an unfinished one resumed. Returns
+    the last stage's run directory (None without a curriculum) and their wall time (s)."""
+    previous, seconds = None, 0.0
+    for stage in stages(cfg, run_dir):
+        config, done = stage.config, (stage.run_dir / "done.json").is_file()
+        if (stage.run_dir / "checkpoints" / "last.pt").is_file() and not done:
+            config = config.copy()
+            config.resume, config.init_from = str(stage.run_dir), None
+        log.info("curriculum: stage %s", stage.run_dir.name)
+        train(config, stage.run_dir, learner_from=previous)
+        seconds += json.loads((stage.run_dir / "done.json").read_text())["counters"]["elapsed_s"]
+        previous = stage.run_dir
+    return previous, seconds
+
+
+def train(
+    cfg: DictConfig,
+    run_dir: Path,
+    overrides: list[str] | tuple[str, ...] = (),
+    learner_from: Path | None = None,
+) -> dict[str, float]:
     """Run (or resume) training; returns the last evaluation's metrics.
 
     With ``cfg.resume`` set to a run directory, the run's saved config is used, with the
     command-line ``overrides`` (other than ``resume``) applied on top (:func:`resume_config`).
+    A fresh run trains its curriculum's stages first and continues their learner
+    (``learner_from``: the run whose learner a curriculum stage continues).
     Nothing is written before the config is checked and any checkpoint has loaded.
     """
     tune_malloc()
@@ -344,6 +370,10 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
         log.info("%s is finished (done.json); skipping", run_dir)
         return json.loads((run_dir / "done.json").read_text())["eval"]
     check_config(cfg)
+    staged_s = 0.0
+    if state is None:
+        previous, staged_s = _train_stages(cfg, run_dir)
+        learner_from = previous or learner_from
     config = OmegaConf.to_container(cfg, resolve=True)
 
     seed, device = int(cfg.seed), torch.device(cfg.device)
@@ -363,7 +393,12 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
             load_replay(replay, ckpt_dir / "replay.pt", device)
         _set_rng_state(state["rng"], env, replay)
     else:
-        if cfg.get("init_from"):  # weights only: fresh optimisers, temperature, counters, replay
+        c.elapsed_s = staged_s  # the curriculum's stages count in the run's wall time
+        if learner_from is not None:  # a curriculum's next stage: the learner goes on
+            source = checkpoint_path(learner_from)
+            n = continue_learner(algo, load_checkpoint(source, map_location=device), source)
+            log.info("continued the learner of %s (%d tensors)", source, n)
+        elif cfg.get("init_from"):  # weights only: fresh optimisers, temperature, counters, replay
             source = checkpoint_path(cfg.init_from)
             n = transfer_weights(algo, load_checkpoint(source, map_location=device), source)
             log.info("started from the weights of %s (%d tensors)", source, n)
@@ -371,7 +406,7 @@ def train(cfg: DictConfig, run_dir: Path, overrides: list[str] | tuple[str, ...]
         episodes, shortcut = demos.pop("episodes"), demos.pop("shortcut")
         n = add_demonstrations(replay, scene, env_cfg, episodes, seed, demos, DEFAULT_CACHE_DIR, shortcut)
         if n:  # planning them is part of the run's wall time, so budgets compare fairly
-            c.elapsed_s = time.perf_counter() - t0
+            c.elapsed_s += time.perf_counter() - t0
             log.info(
                 "wrote %d PRM demonstrations into the replay (%d transitions) in %.0f s",
                 n,

@@ -39,6 +39,7 @@ def _joints(scene_cfg: dict) -> list[dict]:
 def _version_1(today: dict) -> dict:
     """A version 1 run's config from before target_entropy, the planner keys and limits."""
     cfg = copy.deepcopy(today)
+    del cfg["curriculum"]
     del cfg["algo"]["target_entropy"]
     for key in PLANNER_KEYS:
         del cfg["eval"][key]
@@ -49,7 +50,8 @@ def _version_1(today: dict) -> dict:
 def test_a_version_1_run_gets_what_it_lacks_with_the_values_it_ran_with(today):
     state = migrate({"version": 1, "config": _version_1(today)})
     cfg = state["config"]
-    assert state["version"] == VERSION == 2
+    assert state["version"] == VERSION == 3
+    assert cfg["curriculum"] == []  # trained on its own scene alone
     assert cfg["algo"]["target_entropy"] is None  # the temperature was fixed then
     assert {k: cfg["eval"][k] for k in PLANNER_KEYS} == {
         "attempts": 1,
@@ -86,6 +88,15 @@ def test_a_scene_of_other_geometry_gets_no_shipped_limits(today):
     assert all("velocity" not in j for j in _joints(cfg["scene"]))
 
 
+def test_a_version_2_run_trained_without_a_curriculum(today):
+    """A version 2 run predates ``curriculum``: it trained on its own scene alone, whatever
+    today's config of its scene starts with."""
+    cfg = copy.deepcopy(today)
+    del cfg["curriculum"]
+    state = migrate({"version": 2, "config": copy.deepcopy(cfg)})
+    assert state["version"] == VERSION and state["config"] == {**cfg, "curriculum": []}
+
+
 def test_a_current_checkpoint_is_not_migrated(tmp_path, today):
     cfg = _version_1(today)
     save_checkpoint(tmp_path / "new.pt", cfg, {}, {}, {})
@@ -96,10 +107,10 @@ def test_a_current_checkpoint_is_not_migrated(tmp_path, today):
     assert load_checkpoint(tmp_path / "old.pt")["config"]["eval"]["attempts"] == 1
 
 
-@pytest.mark.parametrize("version", [0, 3, "1", None])
+@pytest.mark.parametrize("version", [0, 4, "1", None])
 def test_an_unknown_version_is_a_clear_error(tmp_path, version):
     state = {"format": "mammrl-checkpoint", "version": version, "config": {}, "algorithm": {}, "counters": {}}
     torch.save(state, tmp_path / "x.pt")
-    message = rf"x.pt has format version {version!r}; this mammrl reads versions 1 to 2$"
+    message = rf"x.pt has format version {version!r}; this mammrl reads versions 1 to 3$"
     with pytest.raises(CheckpointError, match=message):
         load_checkpoint(tmp_path / "x.pt")
