@@ -24,8 +24,10 @@ The network's float32 sums run in another order than torch's BLAS, so paths agre
 TorchRL environment's rollout to float32 rounding (``tests/planners/test_compiled.py``).
 
 Supported actors: SAC's (tanh-squashed Gaussian) and TD3's (tanh) over a goal-conditioned MLP
-with ReLU (:class:`~mammrl.agents.networks.GoalInput`), the network's layout input included;
-:func:`compile_policy` returns None for any other, which then plans by ``rollout="fast"``.
+with ReLU (:class:`~mammrl.agents.networks.GoalInput`), the network's layout input included, or
+over the arm-attention network with ReLU (:class:`~mammrl.agents.arm_attention.ArmAttentionNet`:
+the encoder per arm, the attention blocks, the per-arm head); :func:`compile_policy` returns
+None for any other, which then plans by ``rollout="fast"``.
 """
 
 from __future__ import annotations
@@ -69,19 +71,107 @@ class CompiledPolicy:
     softplus_min: np.float32
     scale_lb: np.float32
     layout: Any  # (layout_index, centre, radius) of the network's layout input, or None
+    #: the arm-attention body's other arrays (``weights`` and ``biases`` are then its encoder's):
+    #: (arms, heads, LayerNorm eps, base features (arms, 9), then per block tuples of norm1
+    #: weight and bias, qkv weight and bias, out weight and bias, norm2 weight and bias, the
+    #: feed-forward layers' weights and biases, then the head's weight and bias); arms 0: an MLP
+    arms: tuple
+
+
+def _no_arms() -> tuple:
+    """The ``arms`` arrays of an MLP actor: no arms, empty arrays of the same types."""
+    v, w = np.zeros(0, dtype=np.float32), np.zeros((0, 0), dtype=np.float32)
+    return (
+        0,
+        1,
+        np.float32(0.0),
+        w,
+        (v,),
+        (v,),
+        (w,),
+        (v,),
+        (w,),
+        (v,),
+        (v,),
+        (v,),
+        (w,),
+        (v,),
+        (w,),
+        (v,),
+        w,
+        v,
+    )
+
+
+def _arms_arrays(body: Any) -> tuple | None:
+    """The ``arms`` arrays (views) of an ArmAttentionNet actor body with ReLU and a per-arm
+    head, with its encoder's (weights, biases); None for any other network."""
+    from torchrl.modules import MLP
+
+    from mammrl.agents.arm_attention import ArmAttentionNet
+
+    if not (isinstance(body, ArmAttentionNet) and body.per_arm and isinstance(body.head, torch.nn.Linear)):
+        return None
+    enc = list(body.encoder) if isinstance(body.encoder, MLP) else []
+    linear, relu = enc[0::2], enc[1::2]
+    if not (
+        linear
+        and all(isinstance(m, torch.nn.Linear) for m in linear)
+        and all(isinstance(m, torch.nn.ReLU) for m in relu)
+        and len(relu) == len(linear) - 1
+    ):
+        return None
+    blocks = list(body.blocks)
+    for b in blocks:
+        ff = list(b.ff)
+        if not (len(ff) == 3 and isinstance(ff[1], torch.nn.ReLU) and b.norm1.eps == blocks[0].norm1.eps):
+            return None
+        if b.norm2.eps != blocks[0].norm1.eps:
+            return None
+    if not blocks:
+        return None
+
+    def view(t):
+        return t.detach().numpy()
+
+    def each(get):
+        return tuple(view(get(b)) for b in blocks)
+
+    arms = (
+        int(body.arms),
+        int(blocks[0].heads),
+        np.float32(blocks[0].norm1.eps),
+        np.ascontiguousarray(body.base.detach().cpu().numpy(), dtype=np.float32),
+        each(lambda b: b.norm1.weight), each(lambda b: b.norm1.bias),
+        each(lambda b: b.qkv.weight), each(lambda b: b.qkv.bias),
+        each(lambda b: b.out.weight), each(lambda b: b.out.bias),
+        each(lambda b: b.norm2.weight), each(lambda b: b.norm2.bias),
+        each(lambda b: b.ff[0].weight), each(lambda b: b.ff[0].bias),
+        each(lambda b: b.ff[2].weight), each(lambda b: b.ff[2].bias),
+        view(body.head.weight), view(body.head.bias),
+    )  # fmt: skip
+    return arms, [(m.weight, m.bias) for m in linear]
 
 
 def compile_policy(plain: Any) -> CompiledPolicy | None:
     """The :class:`CompiledPolicy` of a ``_PlainPolicy`` whose actor the kernel computes (SAC or
-    TD3 over a GoalInput MLP of Linear and ReLU); else None."""
+    TD3 over a GoalInput MLP of Linear and ReLU, or over an ArmAttentionNet); else None."""
     from tensordict.nn.utils import biased_softplus
 
-    if plain.kind not in ("sac", "td3") or plain._layers is None:
+    if plain.kind not in ("sac", "td3"):
         return None
     net, f32 = plain.net, np.float32
+    layers, head, arms = plain._layers, plain._head, _no_arms()
+    if layers is None:  # an arm-attention body (SAC's with its head after it)
+        body = getattr(net, "body", net) if plain.kind == "sac" else net
+        head = getattr(net, "head", None) if plain.kind == "sac" else None
+        found = _arms_arrays(body)
+        if found is None:
+            return None
+        arms, layers = found
+        net = body
     sp_bias = sp_min = lb = f32(0.0)
     if plain.kind == "sac":
-        head = plain._head
         mapping = getattr(head, "scale_mapping", None)
         if not isinstance(mapping, biased_softplus):
             return None
@@ -93,7 +183,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         if any(bool(v) for v in trivial.values()) if isinstance(trivial, dict) else bool(trivial):
             return None  # an action box other than [-1, 1]
         clamp = 1.0 - float(torch.finfo(torch.float32).resolution) if squash.clamp else 1.0
-    tensors = [t for layer in plain._layers for t in layer]
+    tensors = [t for layer in layers for t in layer] + [p for p in net.parameters()]
     if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
         return None  # the kernel reads float32 CPU memory in place
 
@@ -101,11 +191,11 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         return np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
 
     layout = None
-    if net.takes_layout:
+    if getattr(net, "takes_layout", False):
         layout = (net.layout_index.cpu().numpy(), arr(net.layout_centre), arr(net.layout_radius))
     return CompiledPolicy(
-        weights=tuple(w.detach().numpy() for w, _ in plain._layers),  # views: no copy
-        biases=tuple(b.detach().numpy() for _, b in plain._layers),
+        weights=tuple(w.detach().numpy() for w, _ in layers),  # views: no copy
+        biases=tuple(b.detach().numpy() for _, b in layers),
         features=np.array([_FEATURES[f] for f in net.features], dtype=np.int64),
         centre=arr(net.centre),
         radius=arr(net.radius),
@@ -116,6 +206,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         softplus_min=sp_min,
         scale_lb=lb,
         layout=layout,
+        arms=arms,
     )
 
 
@@ -182,6 +273,7 @@ def plan_compiled(
         policy.softplus_bias,
         policy.softplus_min,
         policy.scale_lb,
+        policy.arms,
         f32(alpha),
         f32(noise_std),
         f32(tolerance),
@@ -262,6 +354,91 @@ def _relu_out(dst, j, v, last):
 
 
 @numba.njit(cache=True, fastmath=False)
+def _layer_norm(x, w, b, eps, y):
+    """torch's LayerNorm of one token (float32, the biased variance)."""
+    d = x.shape[0]
+    mean = np.float32(0.0)
+    for e in range(d):
+        mean += x[e]
+    mean /= np.float32(d)
+    var = np.float32(0.0)
+    for e in range(d):
+        var += (x[e] - mean) * (x[e] - mean)
+    inv = np.float32(1.0) / np.float32(math.sqrt(var / np.float32(d) + eps))
+    for e in range(d):
+        y[e] = (x[e] - mean) * inv * w[e] + b[e]
+
+
+@numba.njit(cache=True, fastmath=False)
+def _arms_forward(x, nf, enc_w, enc_b, arms, y):
+    """y = the arm-attention network's output for the joint features x (feature-major, as the
+    MLP reads them): each arm's token (its joints' features, its base) through the encoder, the
+    attention blocks across the arms, the per-arm head laid out in joint order per output
+    block (:class:`~mammrl.agents.arm_attention.ArmAttentionNet`)."""
+    (m, heads, eps, base, n1w, n1b, qkvw, qkvb, outw, outb, n2w, n2b, f1w, f1b, f2w, f2b, hw, hb) = arms
+    dof = x.shape[0] // nf
+    n = dof // m
+    d = enc_w[len(enc_w) - 1].shape[0]
+    k = hw.shape[0] // n
+    width = max(3 * d, hw.shape[0])
+    for layer in range(len(enc_w)):
+        width = max(width, enc_w[layer].shape[0])
+    for layer in range(len(f1w)):
+        width = max(width, f1w[layer].shape[0])
+    f32 = np.float32
+    tok = np.empty(nf * n + base.shape[1], dtype=f32)
+    hidden = np.empty((2, width), dtype=f32)
+    xs, hs, o = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
+    qkv, t, sc = np.empty((m, 3 * d), dtype=f32), np.empty(width, dtype=f32), np.empty(m, dtype=f32)
+    for i in range(m):
+        for f in range(nf):
+            for jj in range(n):
+                tok[f * n + jj] = x[f * dof + i * n + jj]
+        for c in range(base.shape[1]):
+            tok[nf * n + c] = base[i, c]
+        _mlp(tok, enc_w, enc_b, hidden, xs[i])
+    dh = d // heads
+    root = f32(math.sqrt(dh))
+    for blk in range(len(qkvw)):
+        for i in range(m):
+            _layer_norm(xs[i], n1w[blk], n1b[blk], eps, hs[i])
+            _mlp(hs[i], (qkvw[blk],), (qkvb[blk],), hidden, qkv[i])
+        for h in range(heads):
+            for i in range(m):
+                top = f32(-np.inf)
+                for j in range(m):
+                    acc = f32(0.0)
+                    for e in range(dh):
+                        acc += qkv[i, h * dh + e] * qkv[j, d + h * dh + e]
+                    sc[j] = acc / root
+                    top = max(top, sc[j])
+                total = f32(0.0)
+                for j in range(m):
+                    sc[j] = f32(math.exp(sc[j] - top))
+                    total += sc[j]
+                for j in range(m):
+                    sc[j] = sc[j] / total
+                for e in range(dh):
+                    acc = f32(0.0)
+                    for j in range(m):
+                        acc += sc[j] * qkv[j, 2 * d + h * dh + e]
+                    o[i, h * dh + e] = acc
+        for i in range(m):
+            _mlp(o[i], (outw[blk],), (outb[blk],), hidden, t[:d])
+            for e in range(d):
+                xs[i, e] += t[e]
+            _layer_norm(xs[i], n2w[blk], n2b[blk], eps, hs[i])
+            _mlp(hs[i], (f1w[blk], f2w[blk]), (f1b[blk], f2b[blk]), hidden, t[:d])
+            for e in range(d):
+                xs[i, e] += t[e]
+    for i in range(m):
+        _mlp(xs[i], (hw,), (hb,), hidden, t[: k * n])
+        for kk in range(k):
+            for jj in range(n):
+                y[(kk * m + i) * n + jj] = t[kk * n + jj]
+
+
+@numba.njit(cache=True, fastmath=False)
 def _softplus(x):
     return x if x > np.float32(20.0) else np.float32(math.log1p(math.exp(x)))
 
@@ -308,7 +485,7 @@ def _rollout(
     float32 states); returns how many (0: the goal was not reached, or the row was stopped
     once it could not end within ``bound``). ``snapped_out[0]``: the last step was the final
     approach's, so the path's last point is the goal itself."""
-    (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb) = net
+    (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb, arms) = net
     (alpha, noise_std, tol, max_steps, substeps, exact, vstep, approach, always, patience, noise, give_up) = (
         mdp
     )
@@ -337,7 +514,10 @@ def _rollout(
                     x[f * dof + j] = (g[j] - q[j]) / nalpha
         for e in range(x_extra.shape[0]):
             x[nf * dof + e] = x_extra[e]
-        _mlp(x, weights, biases, hidden, y)
+        if arms[0] > 0:
+            _arms_forward(x, nf, weights, biases, arms, y)
+        else:
+            _mlp(x, weights, biases, hidden, y)
         for j in range(dof):
             m = math.tanh(y[j])
             m = np.float32(m)
@@ -448,14 +628,14 @@ def _candidate_valid(pts, n, snapped, g32, certified_moves, vstep, tables, geo, 
 @numba.njit(cache=True, nogil=True)
 def _plan_queries(
     lo, hi, start, goal, start64, goal64, keys, extra, weights, biases, features, centre, radius, nalpha,
-    sac, clamp, sp_bias, sp_min, lb, alpha, noise_std, tol, max_steps, substeps, exact, vstep,
+    sac, clamp, sp_bias, sp_min, lb, arms, alpha, noise_std, tol, max_steps, substeps, exact, vstep,
     approach, always, patience, noise, give_up, attempts, lazy, shortcut, tables, boxes, lay, out,
     out_len, status,
 ):  # fmt: skip
     """The procedure (module docstring) of queries lo .. hi - 1; without the GIL, so that
     threads plan other queries beside it."""
     dof = start.shape[1]
-    net = (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb)
+    net = (weights, biases, features, centre, radius, nalpha, sac, clamp, sp_bias, sp_min, lb, arms)
     mdp = (
         alpha,
         noise_std,
@@ -483,10 +663,13 @@ def _plan_queries(
             half = half.copy()
             set_layout(0, geo, half, (boxes, lay[i : i + 1]))
         work = kernel_workspace(geo, dof)
+        n_x, n_y = weights[0].shape[1], weights[len(weights) - 1].shape[0]
+        if arms[0] > 0:  # the arm network reads every joint's features, writes its outputs per joint
+            n_x, n_y = features.shape[0] * dof, arms[16].shape[0] * arms[0]
         scratch = (
-            np.zeros(weights[0].shape[1], dtype=np.float32),
+            np.zeros(n_x, dtype=np.float32),
             np.zeros((2, width), dtype=np.float32),
-            np.zeros(weights[len(weights) - 1].shape[0], dtype=np.float32),
+            np.zeros(n_y, dtype=np.float32),
             np.zeros(dof, dtype=np.float32),
             np.zeros(dof, dtype=np.float32),
             np.zeros(dof, dtype=np.float32),

@@ -24,6 +24,34 @@ def straight_td3_mlp(scene, seed=0):
     return straight_weights(actor, scene.dof, seed)
 
 
+def straight_arms_actor(scene, seed=0, layers=1):
+    """SAC's actor over the arm-attention network (``network.arch=arms``), set to head for the
+    goal: each arm's token carries its joints' (goal - q) / alpha, the encoder passes it on
+    through ReLU pairs, the head reads it back as loc; small random weights everywhere else,
+    so that the attention blocks change every output."""
+    from mammrl.agents.networks import NetworkConfig, make_stochastic_actor
+    from mammrl.envs import MAMEnv
+
+    cfg = NetworkConfig(arch="arms", actor=[32], arm_embed=16, attention_layers=layers, attention_heads=2)
+    actor = make_stochastic_actor(scene, 0.3813, cfg, MAMEnv(scene, 1).action_spec)
+    net = actor.module[0].module.body
+    n, g = net.joints, torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for m in actor.modules():
+            if isinstance(m, torch.nn.Linear):
+                m.weight.copy_(0.02 * torch.randn(m.weight.shape, generator=g) / m.weight.shape[1] ** 0.5)
+                m.bias.zero_()
+        first, second = net.encoder[0], net.encoder[2]
+        eye = torch.eye(n)
+        first.weight[:n, 2 * n : 3 * n] += eye  # the token's third feature: delta
+        first.weight[n : 2 * n, 2 * n : 3 * n] -= eye
+        second.weight[:n, :n] += eye
+        second.weight[:n, n : 2 * n] -= eye
+        net.head.weight[:n, :n] += eye
+        net.head.bias[n:] = -1.0  # the scale's pre-activation
+    return actor
+
+
 def same_paths(a, b, atol=1e-5):
     """The same success, and the same paths to float32 rounding (the network's sums run in
     another order than torch's BLAS)."""
@@ -70,6 +98,23 @@ def test_compiled_planner_on_more_arms(name, noise_std, procedure):
     """Every arm count: the same paths on three arms (9-D) and four (12-D)."""
     options = {"attempts": 1} if procedure == "paper" else {**EVALUATION, "action_noise": 0.5}
     compare(load_scene(name), straight_mlp_actor(load_scene(name)), noise_std, options, queries=24)
+
+
+@pytest.mark.parametrize(
+    ("name", "noise_std", "procedure", "layers"),
+    [
+        ("dual_arm", 0.002, "paper", 1),
+        ("triple_arm", 0.0, "evaluation", 2),
+        ("hex_arm", 0.002, "evaluation", 1),
+    ],
+)
+def test_compiled_planner_computes_the_arm_network(name, noise_std, procedure, layers):
+    """The arm-attention actor in the kernel: the paths of the environment's rollout with the
+    torch network, from two arms to six, with one or two attention blocks."""
+    scene = load_scene(name)
+    actor = straight_arms_actor(scene, layers=layers)
+    options = {"attempts": 1} if procedure == "paper" else {**EVALUATION, "action_noise": 0.5}
+    compare(scene, actor, noise_std, options, queries=24)
 
 
 def test_compiled_planner_in_layouts_reads_each_querys_layout():
