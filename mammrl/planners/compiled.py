@@ -369,6 +369,34 @@ def _layer_norm(x, w, b, eps, y):
         y[e] = (x[e] - mean) * inv * w[e] + b[e]
 
 
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _dense(x, w, b, y, relu):
+    """y[i] = w @ x[i] + b for every token i (ReLU'd if ``relu``): four weight rows at a time,
+    read once for all the tokens; each output a float32 dot product (summed in vector lanes)."""
+    n_out, n_in = w.shape
+    r = 0
+    while r + 4 <= n_out:
+        for i in range(x.shape[0]):
+            a0 = a1 = a2 = a3 = np.float32(0.0)
+            for k in range(n_in):
+                s = x[i, k]
+                a0 += w[r, k] * s
+                a1 += w[r + 1, k] * s
+                a2 += w[r + 2, k] * s
+                a3 += w[r + 3, k] * s
+            _relu_out(y[i], r, a0 + b[r], not relu)
+            _relu_out(y[i], r + 1, a1 + b[r + 1], not relu)
+            _relu_out(y[i], r + 2, a2 + b[r + 2], not relu)
+            _relu_out(y[i], r + 3, a3 + b[r + 3], not relu)
+        r += 4
+    for rr in range(r, n_out):
+        for i in range(x.shape[0]):
+            acc = np.float32(0.0)
+            for k in range(n_in):
+                acc += w[rr, k] * x[i, k]
+            _relu_out(y[i], rr, acc + b[rr], not relu)
+
+
 @numba.njit(cache=True, fastmath=False)
 def _arms_forward(x, nf, enc_w, enc_b, arms, y):
     """y = the arm-attention network's output for the joint features x (feature-major, as the
@@ -380,29 +408,30 @@ def _arms_forward(x, nf, enc_w, enc_b, arms, y):
     n = dof // m
     d = enc_w[len(enc_w) - 1].shape[0]
     k = hw.shape[0] // n
-    width = max(3 * d, hw.shape[0])
-    for layer in range(len(enc_w)):
-        width = max(width, enc_w[layer].shape[0])
-    for layer in range(len(f1w)):
-        width = max(width, f1w[layer].shape[0])
     f32 = np.float32
-    tok = np.empty(nf * n + base.shape[1], dtype=f32)
-    hidden = np.empty((2, width), dtype=f32)
-    xs, hs, o = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
-    qkv, t, sc = np.empty((m, 3 * d), dtype=f32), np.empty(width, dtype=f32), np.empty(m, dtype=f32)
+    tok = np.empty((m, nf * n + base.shape[1]), dtype=f32)
+    xs, hs = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
+    o, t = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
+    sc = np.empty(m, dtype=f32)
     for i in range(m):
         for f in range(nf):
             for jj in range(n):
-                tok[f * n + jj] = x[f * dof + i * n + jj]
+                tok[i, f * n + jj] = x[f * dof + i * n + jj]
         for c in range(base.shape[1]):
-            tok[nf * n + c] = base[i, c]
-        _mlp(tok, enc_w, enc_b, hidden, xs[i])
+            tok[i, nf * n + c] = base[i, c]
+    src = tok
+    for layer in range(len(enc_w)):  # the encoder, ReLU between its layers
+        last = layer == len(enc_w) - 1
+        dst = xs if last else np.empty((m, enc_w[layer].shape[0]), dtype=f32)
+        _dense(src, enc_w[layer], enc_b[layer], dst, not last)
+        src = dst
+    qkv = np.empty((m, 3 * d), dtype=f32)
     dh = d // heads
     root = f32(math.sqrt(dh))
     for blk in range(len(qkvw)):
         for i in range(m):
             _layer_norm(xs[i], n1w[blk], n1b[blk], eps, hs[i])
-            _mlp(hs[i], (qkvw[blk],), (qkvb[blk],), hidden, qkv[i])
+        _dense(hs, qkvw[blk], qkvb[blk], qkv, False)
         for h in range(heads):
             for i in range(m):
                 top = f32(-np.inf)
@@ -423,19 +452,23 @@ def _arms_forward(x, nf, enc_w, enc_b, arms, y):
                     for j in range(m):
                         acc += sc[j] * qkv[j, 2 * d + h * dh + e]
                     o[i, h * dh + e] = acc
+        _dense(o, outw[blk], outb[blk], t, False)
         for i in range(m):
-            _mlp(o[i], (outw[blk],), (outb[blk],), hidden, t[:d])
             for e in range(d):
-                xs[i, e] += t[e]
+                xs[i, e] += t[i, e]
             _layer_norm(xs[i], n2w[blk], n2b[blk], eps, hs[i])
-            _mlp(hs[i], (f1w[blk], f2w[blk]), (f1b[blk], f2b[blk]), hidden, t[:d])
+        ff = np.empty((m, f1w[blk].shape[0]), dtype=f32)
+        _dense(hs, f1w[blk], f1b[blk], ff, True)
+        _dense(ff, f2w[blk], f2b[blk], t, False)
+        for i in range(m):
             for e in range(d):
-                xs[i, e] += t[e]
+                xs[i, e] += t[i, e]
+    out = np.empty((m, k * n), dtype=f32)
+    _dense(xs, hw, hb, out, False)
     for i in range(m):
-        _mlp(xs[i], (hw,), (hb,), hidden, t[: k * n])
         for kk in range(k):
             for jj in range(n):
-                y[(kk * m + i) * n + jj] = t[kk * n + jj]
+                y[(kk * m + i) * n + jj] = out[i, kk * n + jj]
 
 
 @numba.njit(cache=True, fastmath=False)
