@@ -81,26 +81,8 @@ class CompiledPolicy:
 def _no_arms() -> tuple:
     """The ``arms`` arrays of an MLP actor: no arms, empty arrays of the same types."""
     v, w = np.zeros(0, dtype=np.float32), np.zeros((0, 0), dtype=np.float32)
-    return (
-        0,
-        1,
-        np.float32(0.0),
-        w,
-        (v,),
-        (v,),
-        (w,),
-        (v,),
-        (w,),
-        (v,),
-        (v,),
-        (v,),
-        (w,),
-        (v,),
-        (w,),
-        (v,),
-        w,
-        v,
-    )
+    block = ((v,), (v,), (w,), (v,))  # the types of a norm's weight and bias, then a layer's
+    return (0, 1, np.float32(0.0), w, *block, (w,), (v,), *block, (w,), (v,), w, v)
 
 
 def _arms_arrays(body: Any) -> tuple | None:
