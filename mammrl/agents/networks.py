@@ -31,6 +31,7 @@ __all__ = [
     "GoalInput",
     "NetworkConfig",
     "input_keys",
+    "linear_relu_layers",
     "make_deterministic_actor",
     "make_qvalue",
     "make_stochastic_actor",
@@ -133,6 +134,23 @@ def _mlp(in_features: int, out_features: int, cells: list[int], activation: str)
         num_cells=list(cells),
         activation_class=ACTIVATIONS[activation],
     )
+
+
+def linear_relu_layers(module: nn.Module) -> list[nn.Linear] | None:
+    """The Linear layers of a torchrl MLP of Linear layers with ReLU between them (what the
+    compiled planner computes), in order; None for any other module."""
+    if not isinstance(module, MLP):
+        return None
+    layers = list(module)
+    linear, relu = layers[0::2], layers[1::2]
+    if not (
+        linear
+        and all(isinstance(m, nn.Linear) for m in linear)
+        and all(isinstance(m, nn.ReLU) for m in relu)
+        and len(relu) == len(linear) - 1
+    ):
+        return None
+    return linear
 
 
 def _goal_net(

@@ -88,30 +88,19 @@ def _no_arms() -> tuple:
 def _arms_arrays(body: Any) -> tuple | None:
     """The ``arms`` arrays (views) of an ArmAttentionNet actor body with ReLU and a per-arm
     head, with its encoder's (weights, biases); None for any other network."""
-    from torchrl.modules import MLP
-
     from mammrl.agents.arm_attention import ArmAttentionNet
+    from mammrl.agents.networks import linear_relu_layers
 
     if not (isinstance(body, ArmAttentionNet) and body.per_arm and isinstance(body.head, torch.nn.Linear)):
         return None
-    enc = list(body.encoder) if isinstance(body.encoder, MLP) else []
-    linear, relu = enc[0::2], enc[1::2]
-    if not (
-        linear
-        and all(isinstance(m, torch.nn.Linear) for m in linear)
-        and all(isinstance(m, torch.nn.ReLU) for m in relu)
-        and len(relu) == len(linear) - 1
-    ):
+    linear, blocks = linear_relu_layers(body.encoder), list(body.blocks)
+    if linear is None or not blocks:
         return None
-    blocks = list(body.blocks)
+    eps = blocks[0].norm1.eps  # one eps for every LayerNorm
     for b in blocks:
         ff = list(b.ff)
-        if not (len(ff) == 3 and isinstance(ff[1], torch.nn.ReLU) and b.norm1.eps == blocks[0].norm1.eps):
+        if not (len(ff) == 3 and isinstance(ff[1], torch.nn.ReLU) and b.norm1.eps == b.norm2.eps == eps):
             return None
-        if b.norm2.eps != blocks[0].norm1.eps:
-            return None
-    if not blocks:
-        return None
 
     def view(t):
         return t.detach().numpy()
@@ -122,7 +111,7 @@ def _arms_arrays(body: Any) -> tuple | None:
     arms = (
         int(body.arms),
         int(blocks[0].heads),
-        np.float32(blocks[0].norm1.eps),
+        np.float32(eps),
         np.ascontiguousarray(body.base.detach().cpu().numpy(), dtype=np.float32),
         each(lambda b: b.norm1.weight), each(lambda b: b.norm1.bias),
         each(lambda b: b.qkv.weight), each(lambda b: b.qkv.bias),
@@ -165,7 +154,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         if any(bool(v) for v in trivial.values()) if isinstance(trivial, dict) else bool(trivial):
             return None  # an action box other than [-1, 1]
         clamp = 1.0 - float(torch.finfo(torch.float32).resolution) if squash.clamp else 1.0
-    tensors = [t for layer in layers for t in layer] + [p for p in net.parameters()]
+    tensors = list(net.parameters())  # every weight the kernel reads, the encoder's or the MLP's included
     if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
         return None  # the kernel reads float32 CPU memory in place
 
@@ -668,6 +657,9 @@ def _plan_queries(
     width = 0
     for layer in range(len(weights)):
         width = max(width, weights[layer].shape[0])
+    n_x, n_y = weights[0].shape[1], weights[len(weights) - 1].shape[0]
+    if arms[0] > 0:  # the arm network reads every joint's features, writes its outputs per joint
+        n_x, n_y = features.shape[0] * dof, arms[16].shape[0] * arms[0]
     certified_moves = exact > 0 and exact == vstep
     for i in range(lo, hi):
         geo, half = tables[0], tables[1]
@@ -678,9 +670,6 @@ def _plan_queries(
             half = half.copy()
             set_layout(0, geo, half, (boxes, lay[i : i + 1]))
         work = kernel_workspace(geo, dof)
-        n_x, n_y = weights[0].shape[1], weights[len(weights) - 1].shape[0]
-        if arms[0] > 0:  # the arm network reads every joint's features, writes its outputs per joint
-            n_x, n_y = features.shape[0] * dof, arms[16].shape[0] * arms[0]
         scratch = (
             np.zeros(n_x, dtype=np.float32),
             np.zeros((2, width), dtype=np.float32),

@@ -896,22 +896,15 @@ def _mlp_layers(net: torch.nn.Module):
     an MLP of Linear and ReLU layers (optionally followed by a head); else (None, None)."""
     from torchrl.modules import MLP
 
-    from mammrl.agents.networks import GoalInput
+    from mammrl.agents.networks import GoalInput, linear_relu_layers
 
     if not isinstance(net, GoalInput):
         return None, None
     body, head = net.body, None
     if isinstance(body, torch.nn.Sequential) and not isinstance(body, MLP) and len(body) == 2:
         body, head = body
-    if not isinstance(body, MLP):
-        return None, None
-    layers = list(body)
-    linear, relu = layers[0::2], layers[1::2]
-    if not (
-        all(isinstance(m, torch.nn.Linear) for m in linear)
-        and all(isinstance(m, torch.nn.ReLU) for m in relu)
-        and len(relu) == len(linear) - 1
-    ):
+    linear = linear_relu_layers(body)
+    if linear is None:
         return None, None
     return [(m.weight, m.bias) for m in linear], head
 

@@ -55,14 +55,12 @@ def _stage_entry(i: int, entry: Any) -> dict[str, Any]:
 
 
 def stages(cfg: DictConfig, run_dir: Path) -> list[Stage]:
-    """The checked stages of ``cfg.curriculum`` (resolved), in order; a :class:`ConfigError`
+    """The checked stages of ``cfg.curriculum`` (resolved), in order, for a config that
+    :func:`~mammrl.training.config.check_config` passed (a list); a :class:`ConfigError`
     naming the first bad entry, before any stage runs."""
     data = OmegaConf.to_container(cfg, resolve=True)
-    entries = data.get("curriculum") or []
-    if not isinstance(entries, list):
-        raise ConfigError(f"curriculum={entries!r} is invalid; expected a list of stages")
     out, seconds = [], 0.0
-    for i, entry in enumerate(entries):
+    for i, entry in enumerate(data["curriculum"]):
         entry = _stage_entry(i, entry)
         try:
             scene = load_scene_config(entry["scene"])
