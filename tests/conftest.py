@@ -23,6 +23,7 @@ SCENES = [
     "quad_arm",
     "hex_arm",
     "dual_arm_layouts",
+    "dual_ur5e",
 ]
 
 # Lines that tests want in the run's summary (for example, checker agreement rates). Each

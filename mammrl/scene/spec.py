@@ -224,7 +224,7 @@ class SceneSpec:
 # otherwise drop an obstacle, a rotation or a limit without a word).
 _KEYS = {
     "scene": ("name", "arm_types", "arms", "obstacles", "sat_eps"),
-    "arm type": ("frames", "boxes", "self_collision_pairs"),
+    "arm type": ("frames", "boxes", "self_collision_pairs", "ranges"),
     "frame": ("name", "pos", "rot", "rpy", "joint"),
     "joint": ("name", "axis", "range", "velocity", "acceleration"),
     "box": ("name", "frame", "center", "size"),
@@ -374,6 +374,31 @@ def _parse_joint(ctx: _Ctx, j: Any, where: str) -> JointSpec:
     return JointSpec(tuple(float(a) for a in axis), low, high, **limits, name=name)
 
 
+def _narrowed(ctx: _Ctx, frames: list[FrameSpec], ranges: Any, where: str) -> list[FrameSpec]:
+    """``frames`` with the joint ranges a cell configures (``ranges``: joint name -> [low, high]),
+    as a controller's joint limits narrow the robot's: each inside the joint's own range."""
+    by_name = {f.joint.name: i for i, f in enumerate(frames) if f.joint is not None and f.joint.name}
+    if not isinstance(ranges, dict) or not ranges:
+        raise ctx.fail(where, f"expected a mapping of joint name -> [low, high], got {ranges!r}")
+    frames = list(frames)
+    for name, value in ranges.items():
+        if name not in by_name:
+            raise ctx.fail(where, f"unknown joint {name!r}; expected one of {list(by_name)}")
+        i = by_name[name]
+        joint = frames[i].joint
+        low, high = ctx.vec(value, f"{where}.{name}", n=2)
+        if not low < high:
+            raise ctx.fail(f"{where}.{name}", f"expected low < high, got [{low}, {high}]")
+        if low < joint.low or high > joint.high:
+            raise ctx.fail(
+                f"{where}.{name}",
+                f"[{low}, {high}] is not inside the joint's own range [{joint.low}, {joint.high}]: "
+                "a cell's ranges can only narrow the robot's",
+            )
+        frames[i] = dataclasses.replace(frames[i], joint=dataclasses.replace(joint, low=low, high=high))
+    return frames
+
+
 def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     where = f"arm_types.{type_name}"
     d = ctx.mapping(d, where, "arm type")
@@ -395,6 +420,8 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     if len(set(named)) < len(named):
         twice = sorted({n for n in named if named.count(n) > 1})
         raise ctx.fail(f"{where}.frames", f"duplicate joint names {twice}")
+    if "ranges" in d:
+        frames = _narrowed(ctx, frames, d["ranges"], f"{where}.ranges")
 
     boxes_raw = ctx.nonempty_list(d, "boxes", where, "boxes")
     box_names: set[str] = set()

@@ -24,9 +24,9 @@ def test_every_arm_type_is_checked_by_one_rule():
     assert set(MODELLED) == set(MODELS)
 
 
-def test_the_paper_arm_types_are_those_of_the_shipped_scenes():
+def test_every_paper_arm_type_is_in_a_shipped_scene():
     used = {arm.type for name in SCENES for arm in load_scene_spec(name).arms}
-    assert sorted(used) == sorted(set(ARM_TYPES) - set(MODELLED))
+    assert set(ARM_TYPES) - set(MODELLED) <= used <= set(ARM_TYPES)
 
 
 def test_shipped_scenes_are_listed():

@@ -293,10 +293,11 @@ def test_small_and_string_sat_eps_are_numbers(tmp_path: Path, eps):
 
 
 def test_scene_files_refer_to_one_arm_type_file():
-    """No shipped scene writes an arm type out: each takes it from conf/arm_type."""
+    """No shipped scene writes an arm type out: each takes it from conf/arm_type (a cell may
+    narrow its joint ranges, nothing else)."""
     for name in available_scenes():
         raw = _raw(name)
-        assert "arm_types" not in raw, name
+        assert all(set(v) <= {"ranges"} for v in raw.get("arm_types", {}).values()), name
         assert raw["defaults"][-1] == "_self_"
     omx3 = load_scene_spec("dual_arm").arm_types["omx3"]
     assert (
@@ -490,3 +491,42 @@ def test_the_configuration_page_lists_every_shipped_scene():
     row = next(line for line in page.splitlines() if line.startswith("| `scene` |"))
     options = row.split("|")[2]
     assert sorted(re.findall(r"`(\w+)`", options)) == available_scenes()
+
+
+def test_a_cells_ranges_narrow_the_arm_types_joints():
+    """dual_ur5e's file narrows the UR5e's ±2π to the cell's ranges: the scene's joint limits
+    are those, the arm type's others untouched, and the geometry the same arm type's."""
+    own = load_scene_spec("dual_ur5e")
+    ur5e = yaml.safe_load((conf_dir() / "arm_type" / "ur5e.yaml").read_text())
+    cell = _raw("dual_ur5e")["arm_types"]["ur5e"]["ranges"]
+    frames = own.arm_types["ur5e"].frames
+    assert [f.joint.name for f in frames] == [f["joint"]["name"] for f in ur5e["frames"]]
+    for frame, raw in zip(frames, ur5e["frames"], strict=True):
+        low, high = cell[frame.joint.name]
+        assert (frame.joint.low, frame.joint.high) == (low, high)
+        assert raw["joint"]["range"][0] <= low < high <= raw["joint"]["range"][1]
+        assert frame.joint.velocity == raw["joint"]["velocity"]
+        assert frame.pos == tuple(raw["pos"])
+    lows = [low for _, low, _ in own.joints()]
+    assert lows == [cell[f.joint.name][0] for _ in own.arms for f in frames]
+
+
+@pytest.mark.parametrize(
+    "ranges, match",
+    [
+        ({"elbow": [-1.0, 1.0]}, r"ranges: unknown joint 'elbow'; expected one of \['shoulder_pan_joint'"),
+        ({"elbow_joint": [1.0, -1.0]}, r"ranges\.elbow_joint: expected low < high, got \[1\.0, -1\.0\]"),
+        (
+            {"elbow_joint": [-4.0, 1.0]},
+            r"ranges\.elbow_joint: \[-4\.0, 1\.0\] is not inside the joint's own range \[-3\.1415, 3\.1415\]",
+        ),
+        ([[-1.0, 1.0]], r"ranges: expected a mapping of joint name -> \[low, high\]"),
+    ],
+)
+def test_bad_cell_ranges_are_refused_with_the_field_named(tmp_path: Path, ranges, match):
+    data = _raw("dual_ur5e")
+    data["arm_types"]["ur5e"]["ranges"] = ranges
+    path = _write(tmp_path, data)
+    with pytest.raises(SceneError, match=match) as err:
+        load_scene_spec(path)
+    assert "arm_types.ur5e.ranges is set in this scene file" in str(err.value)
