@@ -24,6 +24,7 @@ SCENES = [
     "hex_arm",
     "dual_arm_layouts",
     "dual_ur5e",
+    "dual_panda",
 ]
 
 # Lines that tests want in the run's summary (for example, checker agreement rates). Each

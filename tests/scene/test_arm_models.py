@@ -9,9 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from mammrl.scene import load_scene
 from mammrl.scene.spec import load_scene_config, parse_scene_spec
+from tests.conftest import REPORT
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -172,3 +174,105 @@ def test_the_comparison_finds_a_box_model_that_misses_contacts():
     MuJoCo puts in contact and the boxes call free."""
     r = compare("ur5e", 2000, scene=scene_of("ur5e", pairs=2))
     assert (r["contact"] & ~r["boxes"]).sum() > 10
+
+
+#: the shipped cells of industrial arms (conf/scene), each against its arms' published models
+CELLS = ("dual_ur5e", "dual_panda")
+
+
+def cell_model(scene):
+    """The cell in MuJoCo: each arm's published collision model at its base pose (its names
+    prefixed ``<arm>/``) and the obstacles as box geoms of the world, every geom able to collide
+    with every other, parent filtering off."""
+    spec = mujoco.MjSpec()
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_FILTERPARENT
+    for arm in scene.spec.arms:
+        child = mujoco.MjSpec.from_file(str(MODELS[arm.type].xml))
+        spec.option.integrator = child.option.integrator
+        for key in list(child.keys):  # a keyframe of one arm does not fit the cell's qpos
+            child.delete(key)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.asarray(arm.rot, dtype=float).reshape(-1))
+        spec.worldbody.add_frame(pos=arm.pos, quat=quat).attach_body(
+            child.worldbody.first_body(), f"{arm.name}/", ""
+        )
+    for o in scene.spec.obstacles:
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.asarray(o.rot, dtype=float).reshape(-1))
+        spec.worldbody.add_geom(
+            name=o.name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=o.center, quat=quat, size=np.asarray(o.size) / 2
+        )
+    for geom in spec.geoms:
+        geom.contype, geom.conaffinity = 1, 1
+    return spec.compile()
+
+
+def compare_cell(name: str, n: int, seed: int = 0, boxes: str | None = None) -> dict:
+    """n random configurations of the cell (within its ranges): per configuration whether MuJoCo
+    finds a contact (between two arms, an arm and an obstacle, or two links of one arm that no
+    joint joins and MoveIt does not mark "Never") and whether the boxes are in collision (those
+    of the scene file ``boxes`` if given, with the same arms)."""
+    scene = load_scene(name, dtype=torch.float64, compiled=False)
+    model = cell_model(scene)
+    box_scene = scene if boxes is None else load_scene(boxes, dtype=torch.float64, compiled=False)
+    data, link = mujoco.MjData(model), link_of_body(model)
+    arm_of = [
+        model.body(b).name.split("/")[0] if "/" in model.body(b).name else None for b in range(model.nbody)
+    ]
+    hinges = [
+        model.jnt_qposadr[j] for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+    ]
+    assert len(hinges) == scene.dof  # the arms in the scene's order, each its joints in order
+    fingers = [
+        model.joint(f"{arm.name}/{j}").qposadr[0] for arm in scene.spec.arms for j in MODELS[arm.type].fingers
+    ]
+    never = {arm.name: MODELS[arm.type].never for arm in scene.spec.arms}
+    rng = np.random.default_rng(seed)
+    q = scene.sample_uniform(n, torch.Generator().manual_seed(seed)).double()
+    ranges = np.array(
+        [MODELS[arm.type].finger_range for arm in scene.spec.arms for _ in MODELS[arm.type].fingers]
+    ).reshape(-1, 2)
+    opening = rng.uniform(ranges[:, 0], ranges[:, 1], size=(n, len(fingers)))
+    in_collision = box_scene.in_collision(q).numpy()
+    contact = np.zeros(n, dtype=bool)
+    for i in range(n):
+        data.qpos[:] = 0.0
+        data.qpos[hinges], data.qpos[fingers] = q[i].numpy(), opening[i]
+        mujoco.mj_forward(model, data)
+        for c in data.contact[: data.ncon]:
+            if c.dist > 0.0:
+                continue
+            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+            if arm_of[b1] is None or arm_of[b2] is None or arm_of[b1] != arm_of[b2]:
+                contact[i] = True
+                continue
+            a, b = sorted((int(link[b1]), int(link[b2])))
+            contact[i] |= b - a >= 2 and (a, b) not in never[arm_of[b1]]
+    return {"contact": contact, "boxes": in_collision}
+
+
+@pytest.mark.parametrize("name", CELLS)
+def test_a_cells_boxes_are_conservative(name):
+    """10,000 random configurations of the cell (the figures in docs/arms.md): every one where
+    MuJoCo with the published collision models finds a contact is in collision for the boxes."""
+    r = compare_cell(name, 10_000)
+    missed = int((r["contact"] & ~r["boxes"]).sum())
+    free = ~r["contact"]
+    REPORT.append(
+        f"{name}: of 10,000 configurations {int(r['contact'].sum())} in contact (published models), "
+        f"{missed} missed by the boxes, {int((r['boxes'] & free).sum())} of {int(free.sum())} free ones "
+        "refused"
+    )
+    assert r["contact"].sum() > 1000
+    assert missed == 0
+
+
+def test_the_cell_comparison_finds_boxes_that_miss_an_obstacle(tmp_path: Path):
+    """The same comparison against the cell without its bin finds the contacts with the bin."""
+    cfg = load_scene_config(CELLS[0])
+    cfg["obstacles"] = [o for o in cfg["obstacles"] if o["name"] != "bin"]
+    assert len(cfg["obstacles"]) == len(load_scene_config(CELLS[0])["obstacles"]) - 1
+    path = tmp_path / "no_bin.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = compare_cell(CELLS[0], 2000, boxes=str(path))
+    assert (r["contact"] & ~r["boxes"]).sum() > 50
