@@ -38,6 +38,7 @@ def run(
     n_samples: int = 35_000,
     cache_dir: str | None = DEFAULT_CACHE_DIR,
     figure: str | None = None,
+    roadmaps: bool = True,
 ) -> dict[tuple[str, str], dict[str, float]]:
     planners: dict = {}
     if run_dir:
@@ -45,11 +46,16 @@ def run(
         scene = learned.scene
         planners["learned"] = learned
         planners["learned+shortcut"] = learned.variant(scene, shortcut=True)
+        # the planner as a user runs it (from_run): its procedure and the fallback
+        planners["learned+fallback"] = PolicyPlanner.from_run(run_dir)
+    elif not roadmaps:
+        raise ValueError("without --run and without the roadmaps there is no planner to time")
     else:
         scene = load_scene(scene_name)
     qs = make_query_set(scene, queries, seed, EnvConfig.from_file().goal_tolerance)
-    planners["prm"] = make_prm(scene, {"n_samples": n_samples}, cache_dir)
-    planners["reference"] = make_reference(scene, {"n_samples": n_samples}, cache_dir)
+    if roadmaps:
+        planners["prm"] = make_prm(scene, {"n_samples": n_samples}, cache_dir)
+        planners["reference"] = make_reference(scene, {"n_samples": n_samples}, cache_dir)
     ev = evaluate_planners(planners, scene, qs, batched=True)
     out, rows, durations = {}, [], {}
     for name, record in ev.records.items():
@@ -143,5 +149,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--samples", type=int, default=35_000, help="PRM and reference roadmap samples")
     p.add_argument("--figure", help="also draw one path's trajectories (both methods) to this PNG")
+    p.add_argument("--no-roadmaps", action="store_true", help="leave out PRM and the reference (needs --run)")
     a = p.parse_args(argv)
-    run(a.scene, a.run, a.queries, a.seed, a.samples, figure=a.figure)
+    if a.no_roadmaps and not a.run:
+        p.error("--no-roadmaps leaves no planner without --run")
+    run(a.scene, a.run, a.queries, a.seed, a.samples, figure=a.figure, roadmaps=not a.no_roadmaps)

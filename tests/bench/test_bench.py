@@ -220,7 +220,8 @@ def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys, ti
     )
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = capsys.readouterr().out
-    assert set(out) == {(p, m) for p in ("learned", "learned+shortcut", "prm", "reference") for m in METHODS}
+    planners = ("learned", "learned+shortcut", "learned+fallback", "prm", "reference")
+    assert set(out) == {(p, m) for p in planners for m in METHODS}
     for (name, method), row in out.items():
         assert f"| {name} | {method} | {row['paths']} |" in text
         assert sum(row[k] for k in trajectory.VIOLATIONS) == 0
@@ -231,6 +232,11 @@ def test_trajectory_benchmark_times_every_planner_both_ways(tmp_path, capsys, ti
     assert out["prm", "segments"]["paths"] == len(paths)
     durations = [retime(scene, p, method="segments").duration for p in paths]
     assert out["prm", "segments"]["execution_s"] == pytest.approx(np.mean(durations))
+    out = trajectory.run(run_dir=str(tiny_run), queries=3, roadmaps=False)
+    assert {name for name, _ in out} == {"learned", "learned+shortcut", "learned+fallback"}
+    with pytest.raises(SystemExit):
+        trajectory.main(["--no-roadmaps"])
+    assert "--no-roadmaps leaves no planner without --run" in capsys.readouterr().err
 
 
 def test_latency_benchmark_times_every_planner(tmp_path, capsys, monkeypatch, tiny_run):
