@@ -36,12 +36,20 @@ _OVERVIEW_OFFSET = np.array([0.75, -0.725, 0.55])  # from the bases' centre, on 
 _REACH = 0.38  # about an OpenMANIPULATOR-X arm's reach (m)
 
 
+def _reach(spec: SceneSpec, arm_type: str) -> float:
+    """About how far an arm of ``arm_type`` reaches: its frames' offsets end to end, and never
+    less than an OpenMANIPULATOR-X's (the paper's view)."""
+    return max(_REACH, sum(float(np.linalg.norm(f.pos)) for f in spec.arm_types[arm_type].frames))
+
+
 def _overview_position(spec: SceneSpec) -> tuple[float, ...]:
     """The overview camera: the paper scene's view, moved to the centre of the arm bases and
-    pulled back in proportion to the radius the arms reach from it (so 3 to 6 arms fit)."""
+    pulled back in proportion to the radius the arms reach from it (so 3 to 6 arms, and
+    larger arms, fit)."""
     bases = np.array([a.pos for a in spec.arms], dtype=float)
     centre = np.array([*bases[:, :2].mean(0), 0.0])
-    radius = float(np.linalg.norm(bases[:, :2] - centre[:2], axis=1).max()) + _REACH
+    reach = max(_reach(spec, a.type) for a in spec.arms)
+    radius = float(np.linalg.norm(bases[:, :2] - centre[:2], axis=1).max()) + reach
     paper = 0.175 + _REACH  # the paper's two bases are 0.35 m apart
     return tuple(centre + _OVERVIEW_OFFSET * max(1.0, radius / paper))
 
