@@ -152,7 +152,7 @@ def _arm_joint_names(scene: Scene) -> dict[str, list[str]]:
     ``joint<k>`` (k counts from 1 on each arm)."""
     joints = scene.spec.joint_specs()
     return {
-        arm: [joints[c].name or f"joint{k + 1}" for k, c in enumerate(range(cols.start, cols.stop))]
+        arm: [j.name or f"joint{k + 1}" for k, j in enumerate(joints[cols])]
         for arm, cols in scene.spec.arm_slices().items()
     }
 

@@ -354,15 +354,21 @@ def _name(ctx: _Ctx, d: dict, where: str, seen: set[str]) -> str:
     return name
 
 
+def _range(ctx: _Ctx, value: Any, where: str) -> tuple[float, float]:
+    """A joint range [low, high] with low < high."""
+    low, high = ctx.vec(value, where, n=2)
+    if not low < high:
+        raise ctx.fail(where, f"expected low < high, got [{low}, {high}]")
+    return low, high
+
+
 def _parse_joint(ctx: _Ctx, j: Any, where: str) -> JointSpec:
     j = ctx.mapping(j, where, "joint")
     axis = np.asarray(ctx.vec(ctx.get(j, "axis", where), f"{where}.axis"))
     if np.linalg.norm(axis) < 1e-9:
         raise ctx.fail(f"{where}.axis", "axis must be non-zero")
     axis = axis / np.linalg.norm(axis)
-    low, high = ctx.vec(ctx.get(j, "range", where), f"{where}.range", n=2)
-    if not low < high:
-        raise ctx.fail(f"{where}.range", f"expected low < high, got [{low}, {high}]")
+    low, high = _range(ctx, ctx.get(j, "range", where), f"{where}.range")
     limits = {
         key: ctx.number(j[key], f"{where}.{key}", positive=True)
         for key in ("velocity", "acceleration")
@@ -386,9 +392,7 @@ def _narrowed(ctx: _Ctx, frames: list[FrameSpec], ranges: Any, where: str) -> li
             raise ctx.fail(where, f"unknown joint {name!r}; expected one of {list(by_name)}")
         i = by_name[name]
         joint = frames[i].joint
-        low, high = ctx.vec(value, f"{where}.{name}", n=2)
-        if not low < high:
-            raise ctx.fail(f"{where}.{name}", f"expected low < high, got [{low}, {high}]")
+        low, high = _range(ctx, value, f"{where}.{name}")
         if low < joint.low or high > joint.high:
             raise ctx.fail(
                 f"{where}.{name}",

@@ -63,6 +63,27 @@ def link_of_body(model) -> np.ndarray:
     return link
 
 
+def hinge_addresses(model) -> list[int]:
+    """qpos addresses of the model's hinge joints, in the model's order."""
+    return [
+        model.jnt_qposadr[j] for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+    ]
+
+
+def self_contact(link: np.ndarray, b1: int, b2: int, never: frozenset) -> bool:
+    """A contact between bodies b1 and b2 of one arm counts: their links are two or more joints
+    apart and not a pair MoveIt marks "Never"."""
+    a, b = sorted((int(link[b1]), int(link[b2])))
+    return b - a >= 2 and (a, b) not in never
+
+
+def quat_of(rot) -> np.ndarray:
+    """MuJoCo's quaternion of a 3x3 rotation (rows)."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(rot, dtype=float).reshape(-1))
+    return quat
+
+
 def half_extents(model, g: int, rot: np.ndarray) -> np.ndarray:
     """Half extents of geom g's exact enclosing box along a frame's axes (``rot``: the geom's
     rotation in that frame): a capsule or cylinder of radius r and half-length h along axis a
@@ -98,9 +119,7 @@ def compare(name: str, n: int, scene=None, seed: int = 0) -> dict:
     data, link = mujoco.MjData(model), link_of_body(model)
     frames = [f.name for f in scene.spec.arm_types[name].frames]
     bodies = [model.body(f).id for f in frames]
-    hinges = [
-        model.jnt_qposadr[j] for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
-    ]
+    hinges = hinge_addresses(model)
     fingers = [model.joint(j).qposadr[0] for j in m.fingers]
     assert len(hinges) == scene.dof
     q = scene.sample_uniform(n, torch.Generator().manual_seed(seed)).double()
@@ -118,8 +137,8 @@ def compare(name: str, n: int, scene=None, seed: int = 0) -> dict:
             np.abs(data.xmat[bodies].reshape(-1, 3, 3) - rot[i]).max(),
         )
         for c in data.contact[: data.ncon]:
-            a, b = sorted((int(link[model.geom_bodyid[c.geom1]]), int(link[model.geom_bodyid[c.geom2]])))
-            contact[i] |= b - a >= 2 and (a, b) not in m.never and c.dist <= 0.0
+            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+            contact[i] |= self_contact(link, b1, b2, m.never) and c.dist <= 0.0
     return {"frame_error": err, "contact": contact, "boxes": boxes}
 
 
@@ -191,16 +210,16 @@ def cell_model(scene):
         spec.option.integrator = child.option.integrator
         for key in list(child.keys):  # a keyframe of one arm does not fit the cell's qpos
             child.delete(key)
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, np.asarray(arm.rot, dtype=float).reshape(-1))
-        spec.worldbody.add_frame(pos=arm.pos, quat=quat).attach_body(
+        spec.worldbody.add_frame(pos=arm.pos, quat=quat_of(arm.rot)).attach_body(
             child.worldbody.first_body(), f"{arm.name}/", ""
         )
     for o in scene.spec.obstacles:
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, np.asarray(o.rot, dtype=float).reshape(-1))
         spec.worldbody.add_geom(
-            name=o.name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=o.center, quat=quat, size=np.asarray(o.size) / 2
+            name=o.name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=o.center,
+            quat=quat_of(o.rot),
+            size=np.asarray(o.size) / 2,
         )
     for geom in spec.geoms:
         geom.contype, geom.conaffinity = 1, 1
@@ -219,9 +238,7 @@ def compare_cell(name: str, n: int, seed: int = 0, boxes: str | None = None) -> 
     arm_of = [
         model.body(b).name.split("/")[0] if "/" in model.body(b).name else None for b in range(model.nbody)
     ]
-    hinges = [
-        model.jnt_qposadr[j] for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
-    ]
+    hinges = hinge_addresses(model)
     assert len(hinges) == scene.dof  # the arms in the scene's order, each its joints in order
     fingers = [
         model.joint(f"{arm.name}/{j}").qposadr[0] for arm in scene.spec.arms for j in MODELS[arm.type].fingers
@@ -245,9 +262,8 @@ def compare_cell(name: str, n: int, seed: int = 0, boxes: str | None = None) -> 
             b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
             if arm_of[b1] is None or arm_of[b2] is None or arm_of[b1] != arm_of[b2]:
                 contact[i] = True
-                continue
-            a, b = sorted((int(link[b1]), int(link[b2])))
-            contact[i] |= b - a >= 2 and (a, b) not in never[arm_of[b1]]
+            else:
+                contact[i] |= self_contact(link, b1, b2, never[arm_of[b1]])
     return {"contact": contact, "boxes": in_collision}
 
 
