@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from mammrl.errors import UserError
+from mammrl.scene.motion import rows_at, velocities_at
 from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
 __all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
@@ -48,7 +49,9 @@ def rpy_matrices(rpy: torch.Tensor) -> torch.Tensor:
 
 
 class LayoutSpace:
-    """The layout distribution of a scene: ``K`` randomised obstacles, their ranges and ties."""
+    """The layout distribution of a scene: ``K`` randomised or moving obstacles, their ranges
+    and ties. A moving obstacle's centre ranges over its path's box (its other parameters are
+    fixed); a layout drawn by :meth:`sample` puts it on its path at t = 0 with a drawn phase."""
 
     def __init__(self, spec: SceneSpec):
         self.scene, self.obstacles = spec.name, spec.randomised
@@ -69,6 +72,15 @@ class LayoutSpace:
                     self.source[row, j] = index[tie]
                 else:
                     self.free[row, j] = True
+        #: per row its motion (None: not moving), and the range its phase is drawn from
+        self.motions = [spec.obstacles[i].motion for i in self.obstacles]
+        self.moving = [row for row, m in enumerate(self.motions) if m is not None]
+        self.phase_low = np.array([m.phase[0] if m else 0.0 for m in self.motions])
+        self.phase_high = np.array([m.phase[1] if m else 0.0 for m in self.motions])
+        for row in self.moving:
+            lo, hi = self.motions[row].envelope(tuple(self.nominal[row, 0:3]))
+            self.low[row, 0:3], self.high[row, 0:3] = lo, hi
+            self.free[row, 0:3] = hi - lo > _TOLERANCE
         self.shape = (k, 9)
 
     @property
@@ -80,6 +92,18 @@ class LayoutSpace:
         """One line per randomised parameter: ``post.x ~ U[0.15, 0.35]``, ``post.sy = post.sx``."""
         out = []
         for row, name in enumerate(self.names):
+            motion = self.motions[row]
+            if motion is not None:
+                what = (
+                    f"±{motion.amplitude:.4g} m along {[round(x, 4) for x in motion.axis]}"
+                    if motion.kind == "sine"
+                    else f"r = {motion.radius(tuple(self.nominal[row, 0:3])):.4g} m "
+                    f"about {list(motion.pivot)}"
+                )
+                low, high = self.phase_low[row], self.phase_high[row]
+                phase = f"{low:.4g}" if low == high else f"~ U[{low:.4g}, {high:.4g}]"
+                out.append(f"{name} moves: {motion.kind} {what}, period {motion.period:.4g} s, phase {phase}")
+                continue
             for j, param in enumerate(LAYOUT_PARAMS):
                 if self.free[row, j]:
                     out.append(f"{name}.{param} ~ U[{self.low[row, j]:.4g}, {self.high[row, j]:.4g}]")
@@ -96,7 +120,61 @@ class LayoutSpace:
         drawn = low + u * (high - low)
         src = torch.as_tensor(self.source, device=device)
         rows = torch.arange(self.shape[0], device=device).unsqueeze(-1)
-        return drawn[:, rows, src]  # a tied parameter takes its partner's draw
+        out = drawn[:, rows, src]  # a tied parameter takes its partner's draw
+        if self.moving:
+            t = torch.zeros(n, dtype=torch.float64, device=device)
+            out = self.at(t, self.sample_phases(n, generator), out)
+        return out
+
+    def sample_phases(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """(n, K) float64 phases (rad) drawn per episode: each moving row's uniform in its
+        range, 0 for the others."""
+        device = generator.device if generator is not None else torch.device("cpu")
+        low = torch.as_tensor(self.phase_low, device=device)
+        high = torch.as_tensor(self.phase_high, device=device)
+        u = torch.rand((n, self.shape[0]), generator=generator, device=device, dtype=torch.float64)
+        return low + u * (high - low)
+
+    def at(self, t: Any, phase: Any = None, layout: Any = None) -> torch.Tensor:
+        """(B, K, 9) float64 layouts at times ``t`` (s; a number or (B,)): each moving row on its
+        path with phases ``phase`` ((K,) or (B, K); None: each range's low end), the other rows
+        those of ``layout`` ((K, 9) or (B, K, 9); None: the nominal boxes)."""
+        t, phase, base = self._at_inputs(t, phase, layout)
+        return rows_at(self.motions, base, t, phase)
+
+    def velocities(self, t: Any, phase: Any = None, layout: Any = None) -> torch.Tensor:
+        """(B, K, 3) float64 m/s: each row's centre velocity at times ``t`` (0 for a fixed row)."""
+        t, phase, base = self._at_inputs(t, phase, layout)
+        return velocities_at(self.motions, base, t, phase)
+
+    def _at_inputs(self, t: Any, phase: Any, layout: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        base = (
+            torch.as_tensor(self.nominal)
+            if layout is None
+            else layout.to(torch.float64)
+            if torch.is_tensor(layout)
+            else self.as_tensor(layout, "layout")
+        )
+        tt = torch.as_tensor(t, dtype=torch.float64, device=base.device).reshape(-1)
+        if not bool(torch.isfinite(tt).all()):
+            raise LayoutError(f"t must be finite times in seconds, got {tt.tolist()[:10]}")
+        p = self.phase_low if phase is None else phase
+        p = torch.as_tensor(p, dtype=torch.float64, device=base.device)
+        p = p.reshape(1, -1) if p.dim() <= 1 else p
+        if p.shape[-1] != self.shape[0] or not bool(torch.isfinite(p).all()):
+            raise LayoutError(
+                f"phase must be finite angles (rad) of shape ({self.shape[0]},) or (B, {self.shape[0]}): "
+                f"one per layout row {self.names}; got {tuple(p.shape)}"
+            )
+        b = max(len(tt), len(p), len(base) if base.dim() == 3 else 1)
+        try:
+            tt, p, base = tt.expand(b), p.expand(b, -1), base.expand(b, *self.shape).clone()
+        except RuntimeError:
+            raise LayoutError(
+                f"t ({len(tt)}), phase ({len(p)}) and layout must each give one value or one per query ({b})"
+            ) from None
+        base[:, self.moving, 0:3] = torch.as_tensor(self.nominal[self.moving, 0:3], device=base.device)
+        return tt, p, base  # a moving row's path is about its file centre, whatever ``layout`` says
 
     def sample_free(
         self, n: int, generator: torch.Generator, blocked: Callable[[torch.Tensor], torch.Tensor]

@@ -112,7 +112,8 @@ class Scene:
         if self.layouts is None:
             raise LayoutError(
                 f"scene {self.name!r} has no randomised obstacles: it takes no layout (obstacles=...); "
-                "a scene file declares them with 'random:' (docs/layouts.md)"
+                "a scene file declares them with 'random:' (docs/layouts.md) "
+                "or 'motion:' (mammrl.scene.motion)"
             )
         return self.layouts
 
@@ -125,6 +126,13 @@ class Scene:
         return self._layouts_or_fail().sample_free(
             n, generator, lambda t: self._kernel.layout_geometry(t.to(self.device)).blocked.to(t.device)
         )
+
+    def obstacles_at(self, t: Any, phase: Any = None, layout: Any = None) -> np.ndarray:
+        """(B, K, 9) float64 layouts at times ``t`` (s; a number or (B,)): the moving obstacles
+        on their paths (``phase`` (K,) or (B, K) per episode, None: each range's low end), the
+        other rows ``layout``'s (None: the nominal boxes). Every planner and checker takes them
+        as ``obstacles=`` (:mod:`mammrl.scene.motion`)."""
+        return self._layouts_or_fail().at(t, phase, layout).cpu().numpy()
 
     def layout_blocked(self, layout: Any) -> np.ndarray:
         """bool (B,): layouts whose randomised obstacles meet a fixed box of an arm (its base):

@@ -29,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from mammrl.errors import UserError
 from mammrl.paths import conf_dir
+from mammrl.scene.motion import MOTION_KINDS, MotionSpec
 
 __all__ = [
     "ArmSpec",
@@ -37,6 +38,7 @@ __all__ = [
     "FrameSpec",
     "JointSpec",
     "LAYOUT_PARAMS",
+    "MotionSpec",
     "ObstacleSpec",
     "SceneError",
     "SceneSpec",
@@ -125,7 +127,7 @@ class ObstacleSpec:
     :data:`LAYOUT_PARAMS` either ``(name, low, high, "")`` (uniform in [low, high]) or
     ``(name, low, high, other)`` (equal to the parameter ``other``, whose range it repeats);
     the parameters it does not name stay at the nominal values (``center``, ``size``, ``rpy``).
-    An obstacle without ``random`` is fixed."""
+    ``motion`` makes it move (:mod:`mammrl.scene.motion`). An obstacle with neither is fixed."""
 
     name: str
     center: tuple[float, float, float]
@@ -133,6 +135,7 @@ class ObstacleSpec:
     rot: tuple[tuple[float, ...], ...]
     rpy: tuple[float, float, float] | None = None  # randomised obstacles: the nominal rpy
     random: tuple[tuple[str, float, float, str], ...] = ()
+    motion: MotionSpec | None = None
 
     @property
     def nominal(self) -> tuple[float, ...]:
@@ -164,8 +167,14 @@ class SceneSpec:
 
     @property
     def randomised(self) -> tuple[int, ...]:
-        """Indices into ``obstacles`` of the randomised ones: the rows of a layout, in order."""
-        return tuple(i for i, o in enumerate(self.obstacles) if o.random)
+        """Indices into ``obstacles`` of the rows of a layout, in order: the obstacles drawn per
+        episode (``random``) and the moving ones (``motion``)."""
+        return tuple(i for i, o in enumerate(self.obstacles) if o.random or o.motion is not None)
+
+    @property
+    def moving(self) -> tuple[int, ...]:
+        """Indices into ``obstacles`` of the moving ones, in order."""
+        return tuple(i for i, o in enumerate(self.obstacles) if o.motion is not None)
 
     def box_offsets(self) -> list[int]:
         """Index of each arm's first box, then the number of arm boxes: boxes are numbered arm-major
@@ -229,7 +238,8 @@ _KEYS = {
     "joint": ("name", "axis", "range", "velocity", "acceleration"),
     "box": ("name", "frame", "center", "size"),
     "arm": ("name", "type", "pos", "rot", "rpy"),
-    "obstacle": ("name", "center", "size", "rot", "rpy", "random"),
+    "obstacle": ("name", "center", "size", "rot", "rpy", "random", "motion"),
+    "motion": ("kind", "axis", "amplitude", "pivot", "period", "phase"),
 }
 _DEFAULTS = "defaults"  # the Hydra defaults list, present until the scene is composed
 _SELF = "_self_"
@@ -465,6 +475,44 @@ def _parse_arm_type(ctx: _Ctx, type_name: str, d: Any) -> ArmTypeSpec:
     return ArmTypeSpec(type_name, tuple(frames), tuple(boxes), tuple(sorted(pairs)))
 
 
+def _parse_motion(ctx: _Ctx, o: dict, obstacle: ObstacleSpec, where: str) -> ObstacleSpec:
+    """An obstacle's ``motion`` mapping (:class:`~mammrl.scene.motion.MotionSpec`)."""
+    mw = f"{where}.motion"
+    m = ctx.mapping(o["motion"], mw, "motion")
+    if "rot" in o:
+        raise ctx.fail(mw, "a moving obstacle gives its orientation as 'rpy' (its layout numbers), not 'rot'")
+    kind = ctx.get(m, "kind", mw)
+    if kind not in MOTION_KINDS:
+        raise ctx.fail(f"{mw}.kind", f"unknown kind {kind!r}; expected one of {list(MOTION_KINDS)}")
+    for key in ("amplitude", "pivot"):
+        if key in m and key not in MOTION_KINDS[kind]:
+            takes = list(MOTION_KINDS[kind])
+            raise ctx.fail(f"{mw}.{key}", f"a {kind!r} motion takes no {key!r} (it takes {takes})")
+    axis = np.array(ctx.vec(ctx.get(m, "axis", mw), f"{mw}.axis"))
+    norm = float(np.linalg.norm(axis))
+    if not norm > 1e-9:
+        raise ctx.fail(f"{mw}.axis", f"expected a non-zero direction, got {m['axis']!r}")
+    period = ctx.number(ctx.get(m, "period", mw), f"{mw}.period", positive=True)
+    raw = ctx.get(m, "phase", mw, 0.0)
+    if isinstance(raw, list | tuple):
+        low, high = ctx.vec(raw, f"{mw}.phase", n=2)
+        if not low <= high:
+            raise ctx.fail(f"{mw}.phase", f"expected [low, high] with low <= high, got {raw!r}")
+    else:
+        low = high = ctx.number(raw, f"{mw}.phase")
+    amplitude, pivot = 0.0, (0.0, 0.0, 0.0)
+    if kind == "sine":
+        amplitude = ctx.number(ctx.get(m, "amplitude", mw), f"{mw}.amplitude", positive=True)
+    else:
+        pivot = ctx.vec(ctx.get(m, "pivot", mw), f"{mw}.pivot")
+    rpy = ctx.vec(o["rpy"], f"{where}.rpy") if "rpy" in o else (0.0, 0.0, 0.0)
+    motion = MotionSpec(kind, tuple(float(x) for x in axis / norm), period, (low, high), amplitude, pivot)
+    if not motion.radius(obstacle.center) > 1e-9:
+        centre = list(obstacle.center)
+        raise ctx.fail(f"{mw}.pivot", f"the centre {centre} lies on the orbit's axis: it would not move")
+    return dataclasses.replace(obstacle, rpy=rpy, motion=motion)
+
+
 def _kind(param: str) -> int:
     """0 for a centre coordinate, 1 for a size, 2 for an angle: a tie joins two of one kind."""
     return LAYOUT_PARAMS.index(param) // 3
@@ -677,8 +725,14 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
             ctx.vec(ctx.get(o, "size", ow), f"{ow}.size", positive=True),
             ctx.rotation(o, ow),
         )
+        if "random" in o and "motion" in o:
+            raise ctx.fail(
+                ow, "an obstacle either moves ('motion') or is drawn per episode ('random'), not both"
+            )
         if "random" in o:
             obstacle = _parse_random(ctx, o, obstacle, ow)
+        if "motion" in o:
+            obstacle = _parse_motion(ctx, o, obstacle, ow)
         obstacles.append(obstacle)
     eps = ctx.number(ctx.get(data, "sat_eps", "top level", 1e-6), "sat_eps", positive=True)
     return SceneSpec(str(name), arm_types, tuple(arms), tuple(obstacles), eps, source)

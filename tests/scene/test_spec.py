@@ -220,7 +220,7 @@ def _omx3(d):
         (
             lambda d: d["obstacles"][0].update(rpyy=[0, 0, 0.5]),
             r"obstacles\[0\]: unknown key 'rpyy'; did you mean 'rpy'\? "
-            r"\(known keys: \['center', 'name', 'random', 'rot', 'rpy', 'size'\]\)",
+            r"\(known keys: \['center', 'motion', 'name', 'random', 'rot', 'rpy', 'size'\]\)",
         ),
         (
             lambda d: _omx3(d)["frames"][0]["joint"].update(limit=[-1, 1]),
