@@ -25,11 +25,14 @@ from mammrl.errors import UserError
 from mammrl.scene.motion import rows_at, velocities_at
 from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
-__all__ = ["LayoutError", "LayoutSpace", "rpy_matrices"]
+__all__ = ["MOVING_MARGIN", "LayoutError", "LayoutSpace", "rpy_matrices"]
 
 #: how far (in the layout's units) a value may stray past its declared range and still count
 #: as inside it: float32 round trips of a drawn value
 _TOLERANCE = 1e-6
+#: metres: how much a check over a time interval may grow a moving box's half sizes (its
+#: travel over the interval, :mod:`mammrl.scene.spacetime`); its reach includes them
+MOVING_MARGIN = 0.01
 
 
 class LayoutError(UserError):
@@ -297,7 +300,10 @@ class LayoutSpace:
 
     def reach(self) -> tuple[np.ndarray, np.ndarray]:
         """(K, 3) lo and hi: world AABBs that hold each randomised box for every layout of the
-        distribution (its centre's range, padded by its largest half diagonal)."""
+        distribution (its centre's range, padded by its largest half diagonal), a moving box
+        also grown by ``MOVING_MARGIN``."""
         centre_lo, centre_hi = self.low[:, 0:3], self.high[:, 0:3]
-        radius = np.linalg.norm(self.high[:, 3:6], axis=-1, keepdims=True) / 2
+        half = self.high[:, 3:6] / 2
+        half[self.moving] += MOVING_MARGIN
+        radius = np.linalg.norm(half, axis=-1, keepdims=True)
         return centre_lo - radius, centre_hi + radius

@@ -11,15 +11,16 @@ inflated check proves a whole stretch of the segment free (:meth:`Scene.segment_
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from mammrl.scene.layouts import LayoutError, LayoutSpace
+from mammrl.scene.layouts import MOVING_MARGIN, LayoutError, LayoutSpace
 from mammrl.scene.segments import certified_segments, point_segments
-from mammrl.scene.spec import SceneSpec, load_scene_spec
+from mammrl.scene.spec import SceneError, SceneSpec, load_scene_spec
 from mammrl.scene.tables import SceneTables
 from mammrl.scene.torch_kernel import LayoutBoxes, TorchKernel
 from mammrl.validation import NUMPY_DTYPES, as_batch, check_segments
@@ -91,6 +92,8 @@ class Scene:
         self.certified_pairs = tables.certified_pairs
         #: (K_arm, dof): metres per radian a point of each arm box can travel (bounds.lever_arms)
         self.lever_arms = kernel.lever_arms
+        if self.layouts is not None and self.layouts.moving:
+            self._check_motions_clear()
 
     # ------------------------------------------------------------------ public API
 
@@ -133,6 +136,26 @@ class Scene:
         other rows ``layout``'s (None: the nominal boxes). Every planner and checker takes them
         as ``obstacles=`` (:mod:`mammrl.scene.motion`)."""
         return self._layouts_or_fail().at(t, phase, layout).cpu().numpy()
+
+    def _check_motions_clear(self) -> None:
+        """Refuse a motion that takes its box through a fixed part of an arm (its base): then
+        every configuration would collide at that instant. The instants checked are at most
+        ``2 * MOVING_MARGIN`` of travel apart, each box grown by ``MOVING_MARGIN``, so the whole
+        path is covered (a path passing within that margin of a base is refused too)."""
+        space = self.layouts
+        for row in space.moving:
+            motion, centre = space.motions[row], tuple(space.nominal[row, 0:3])
+            n = max(8, math.ceil(motion.max_speed(centre) * motion.period / (2 * MOVING_MARGIN)))
+            t = np.arange(n) * (motion.period / n)
+            rows = space.at(t)
+            rows[:, row, 3:6] += 2 * MOVING_MARGIN
+            blocked = self._kernel.blocking_rows(rows.to(self.device))[:, row].cpu().numpy()
+            if blocked.any():
+                raise SceneError(
+                    f"scene {self.name!r}: obstacle {space.names[row]!r}'s {motion.kind} motion meets a "
+                    f"fixed box of an arm (its base) at t = {t[blocked.argmax()]:.4g} s (phase "
+                    f"{space.phase_low[row]:.4g}); every configuration would collide then"
+                )
 
     def layout_blocked(self, layout: Any) -> np.ndarray:
         """bool (B,): layouts whose randomised obstacles meet a fixed box of an arm (its base):

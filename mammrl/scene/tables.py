@@ -130,7 +130,7 @@ def _reachable_aabbs(
         hi += list(h.transpose(1, 0, 2))
     reach = layouts.reach() if layouts is not None else None
     for i, o in enumerate(spec.obstacles):
-        if o.random:  # every box the distribution can put there
+        if i in spec.randomised:  # every box the distribution (or the motion) can put there
             row = spec.randomised.index(i)
             lo.append(reach[0][row][None])
             hi.append(reach[1][row][None])

@@ -184,8 +184,23 @@ class TorchKernel:
         """Checked layouts (B, R, 9) as per-row boxes, each tested against the arms' fixed boxes."""
         centre, rot, half = LayoutSpace.boxes(layout.to(self.dtype))  # (B, R, ...)
         ext = (rot.abs() * half.unsqueeze(-2)).sum(-1)
-        batch, pairs = len(layout), len(self._base_rows)
-        blocked = torch.zeros(batch, dtype=torch.bool, device=self.device)
+        blocked = self._base_hits(centre, rot, half).any(-1)
+        return LayoutBoxes(
+            centre.permute(1, 2, 0),
+            rot.permute(1, 2, 3, 0),
+            half.permute(1, 2, 0),
+            ext.permute(1, 2, 0),
+            blocked,
+        )
+
+    def blocking_rows(self, layout: torch.Tensor) -> torch.Tensor:
+        """bool (B, R): each row of checked layouts (B, R, 9) meets a fixed box of an arm."""
+        return self._base_hits(*LayoutSpace.boxes(layout.to(self.dtype)))
+
+    def _base_hits(self, centre: torch.Tensor, rot: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
+        """bool (B, R): the layout boxes (B, R, ...) that meet a fixed arm box."""
+        batch, rows, pairs = centre.shape[0], centre.shape[1], len(self._base_rows)
+        out = torch.zeros(batch, rows, dtype=torch.bool, device=self.device)
         if pairs and batch:  # each fixed arm box against its randomised obstacle, every row
             fc, fr, fh = self._base_boxes
             r = self._base_rows
@@ -197,15 +212,10 @@ class TorchKernel:
                 flat(fc[:, None].expand(-1, batch, -1)), flat(fr[:, None].expand(-1, batch, -1, -1)),
                 flat(fh[:, None].expand(-1, batch, -1)), flat(centre[:, r].transpose(0, 1)),
                 flat(rot[:, r].transpose(0, 1)), flat(half[:, r].transpose(0, 1)), self.eps,
-            )  # fmt: skip
-            blocked = hit.reshape(pairs, batch).any(0)
-        return LayoutBoxes(
-            centre.permute(1, 2, 0),
-            rot.permute(1, 2, 3, 0),
-            half.permute(1, 2, 0),
-            ext.permute(1, 2, 0),
-            blocked,
-        )
+            ).reshape(pairs, batch)  # fmt: skip
+            owner = torch.nn.functional.one_hot(r, rows).T.to(self.dtype)  # (R, P): the pair's row
+            out = (owner @ hit.to(self.dtype)).T > 0
+        return out
 
     def half_rows(self, lay: LayoutBoxes | None) -> torch.Tensor | None:
         """(K, 3, B) half sizes of every box with the layout's, or None without a layout."""

@@ -10,7 +10,7 @@ import torch
 from scipy.linalg import expm
 
 from mammrl.scene import Scene
-from mammrl.scene.layouts import LayoutError
+from mammrl.scene.layouts import MOVING_MARGIN, LayoutError
 from mammrl.scene.spec import SceneError, load_scene_config, parse_scene_spec
 
 SINE = {"kind": "sine", "axis": [1, 2, 0], "amplitude": 0.08, "period": 4.0, "phase": [0.0, 2 * math.pi]}
@@ -153,3 +153,24 @@ def test_bad_times_and_phases_are_errors():
 def test_a_fixed_scene_has_no_obstacles_in_time(dual_arm):
     with pytest.raises(LayoutError, match="'dual_arm' has no randomised obstacles.*'motion:'"):
         dual_arm.obstacles_at(0.0)
+
+
+def test_pair_culling_holds_wherever_the_obstacle_is():
+    """Every pair the fixed scene of some instant can bring into contact (a moving box grown by
+    the margin a check over time may add) is live in the moving scene."""
+    scene = _scene({"kind": "circle", "axis": [0, 0, 1], "pivot": [0.25, 0.1, 0.0], "period": 2.0})
+    live = set(scene.live_pairs)
+    grown = scene.obstacles_at(np.linspace(0.0, 2.0, 17))
+    grown[:, 0, 3:6] += 2 * MOVING_MARGIN
+    seen = set()
+    for layout in grown:
+        seen |= set(scene.with_obstacles(layout).live_pairs)
+    assert seen <= live
+    # the orbit takes the bar where its nominal box never reaches: pairs only those instants meet
+    assert seen - set(scene.with_obstacles(scene.obstacles_at(0.0)[0]).live_pairs)
+
+
+def test_a_motion_through_a_base_is_refused():
+    raw = _raw({"kind": "circle", "axis": [0, 0, 1], "pivot": [0.1, 0.18, 0.0], "period": 2.0})
+    with pytest.raises(SceneError, match=r"obstacle 'bar''s circle motion meets a fixed box of an arm"):
+        Scene(parse_scene_spec(raw, "moving.yaml"))
