@@ -43,9 +43,13 @@ STRATEGIES = ("future", "final", "episode", "none")
 #: The version of :meth:`HindsightReplay.state_dict`: 2 is TorchRL's HERReplayBuffer of real
 #: transitions; the format before it (no ``format`` key) held k relabelled copies of each.
 FORMAT = 2
-#: The keys of a step that the replay stores, beside the layout's ``obstacles``.
+#: The keys of a step that the replay stores, beside the world's (:data:`WORLD_KEYS`).
 STEP_KEYS = ("observation", "achieved_goal", "desired_goal", "action")
 NEXT_KEYS = ("observation", "achieved_goal", "desired_goal", "reward", "terminated", "truncated", "done")
+#: What a step has of the world when the scene has one: the layout, and among moving obstacles
+#: their velocities; these and whether the step ended with the arm hit are stored for its next state
+WORLD_KEYS = ("obstacles", "obstacle_velocity")
+MOVING_NEXT_KEYS = ("obstacles", "obstacle_velocity", "collided")
 
 
 @dataclass
@@ -71,7 +75,8 @@ class MDPHERReplayBuffer(HERReplayBuffer):
     The goal of a relabelled row is the ``("next", "achieved_goal")`` of a step of its
     episode; its reward, ``terminated``, ``truncated`` and ``done`` are the goal test's for
     that goal (reached: reward 0 and terminated; truncated only where the real step hit the
-    time limit and the new goal is not reached there).
+    time limit and the new goal is not reached there). A step that ended with the arm hit by a
+    moving obstacle (``("next", "collided")``) keeps its reward and its end for every goal.
 
     It overrides three private methods of TorchRL 0.15's class (``_sample``,
     ``_get_episode_range``, ``_sample_goal_indices``) because its public arguments cannot
@@ -189,11 +194,18 @@ class MDPHERReplayBuffer(HERReplayBuffer):
         nxt = data["next"]
         data["desired_goal"][:n_her] = goal
         nxt["desired_goal"][:n_her] = goal
-        nxt["reward"][:n_her] = self.reward_fn(data[:n_her])
+        reward = self.reward_fn(data[:n_her])
         reached = goal_reached(nxt["achieved_goal"][:n_her], goal, self.goal_tolerance).unsqueeze(-1)
-        nxt["terminated"][:n_her] = reached
+        if "collided" in nxt.keys():  # a hit stays a hit, whatever the goal: its reward, its end
+            hit = nxt["collided"][:n_her]
+            reward = torch.where(hit, nxt["reward"][:n_her], reward)
+            reached = reached & ~hit
+        else:
+            hit = torch.zeros_like(reached)
+        nxt["reward"][:n_her] = reward
+        nxt["terminated"][:n_her] = reached | hit
         nxt["truncated"][:n_her] &= ~reached
-        nxt["done"][:n_her] = reached | nxt["truncated"][:n_her]
+        nxt["done"][:n_her] = reached | hit | nxt["truncated"][:n_her]
         return data, info
 
 
@@ -236,14 +248,15 @@ class HindsightReplay:
 
     @staticmethod
     def _keys(step: TensorDictBase) -> list:
-        layout = ["obstacles"] if "obstacles" in step.keys() else []
-        return [*STEP_KEYS, *layout, *(("next", k) for k in NEXT_KEYS)]
+        world = [k for k in WORLD_KEYS if k in step.keys()]
+        moving = [("next", k) for k in MOVING_NEXT_KEYS] if "obstacle_velocity" in world else []
+        return [*STEP_KEYS, *world, *(("next", k) for k in NEXT_KEYS), *moving]
 
     def _transitions(self, steps: TensorDictBase) -> TensorDict:
-        """The stored keys of env steps (any batch shape): a step's layout is its next
-        state's too, and the next goal is the step's goal."""
+        """The stored keys of env steps (any batch shape): a fixed layout is its next state's
+        too (moving obstacles have their own next poses), and the next goal is the step's goal."""
         out = steps.select(*self._keys(steps), strict=False)
-        if "obstacles" in out.keys():
+        if "obstacles" in out.keys() and ("next", "obstacles") not in out.keys(True):
             out["next", "obstacles"] = out["obstacles"]
         if ("next", "desired_goal") not in out.keys(True):
             out["next", "desired_goal"] = out["desired_goal"]

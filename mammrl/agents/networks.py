@@ -8,7 +8,10 @@ input, ``delta`` adds ``(goal - q) / alpha`` (the move left, in steps).
 
 On a scene with randomised obstacles every network also reads ``obstacles`` (the episode's
 layout, (K, 9) per row, :mod:`mammrl.scene.layouts`) and appends its drawn parameters, each
-scaled to [-1, 1] by its range: one policy for every layout of the distribution.
+scaled to [-1, 1] by its range: one policy for every layout of the distribution. Among
+moving obstacles the layout is where they are now, and the networks also read their
+``obstacle_velocity`` along the axes they move on, over their speed bound: pose and velocity
+give where a periodic obstacle goes next.
 
 ``arch`` chooses the body: ``mlp`` (the paper's, on the concatenated m·n joints) or ``arms``
 (:mod:`mammrl.agents.arm_attention`: one encoder shared by the arms, attention across them;
@@ -104,10 +107,19 @@ class GoalInput(nn.Module):
             self.register_buffer("layout_index", torch.nonzero(free).flatten())
             self.register_buffer("layout_centre", (low_l + high_l) / 2)
             self.register_buffer("layout_radius", (high_l - low_l) / 2)
+        #: moving obstacles: their velocities along the axes they move on, over their speed bound
+        self.takes_velocity = layouts is not None and bool(layouts.moving)
+        if self.takes_velocity:
+            index, scale = _velocity_features(layouts)
+            self.register_buffer("velocity_index", index)
+            self.register_buffer("velocity_scale", scale.to(low.dtype))
 
     @staticmethod
     def in_features(dof: int, features: list[str], layouts: LayoutSpace | None = None) -> int:
-        return dof * len(features) + (0 if layouts is None else layouts.num_features)
+        if layouts is None:
+            return dof * len(features)
+        moving = len(_velocity_features(layouts)[0]) if layouts.moving else 0
+        return dof * len(features) + layouts.num_features + moving
 
     def inputs(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
         """The body's input: the features of (q, goal), the layout's (``rest[0]``, when the
@@ -120,7 +132,11 @@ class GoalInput(nn.Module):
         extra = list(rest)
         if self.takes_layout:
             layout = extra.pop(0).flatten(-2)[..., self.layout_index]
-            extra.insert(0, (layout.to(q.dtype) - self.layout_centre) / self.layout_radius)
+            world = [(layout.to(q.dtype) - self.layout_centre) / self.layout_radius]
+            if self.takes_velocity:
+                velocity = extra.pop(0).flatten(-2)[..., self.velocity_index]
+                world.append(velocity.to(q.dtype) / self.velocity_scale)
+            extra[0:0] = world
         return torch.cat([parts[f]() for f in self.features] + extra, dim=-1)
 
     def forward(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
@@ -195,9 +211,27 @@ def _goal_net(
 
 
 def input_keys(scene) -> list[str]:
-    """The keys a network reads besides the action: q, the goal, and the layout if the scene
-    draws them."""
-    return ["observation", "desired_goal"] + ([] if scene.layouts is None else ["obstacles"])
+    """The keys a network reads besides the action: q, the goal, the layout if the scene draws
+    one, and the obstacles' velocities if some move."""
+    keys = ["observation", "desired_goal"]
+    if scene.layouts is not None:
+        keys.append("obstacles")
+        if scene.layouts.moving:
+            keys.append("obstacle_velocity")
+    return keys
+
+
+def _velocity_features(layouts: LayoutSpace) -> tuple[torch.Tensor, torch.Tensor]:
+    """Where the moving rows' velocity components are in a flattened (K * 3) velocity, those
+    along which the row's centre moves, and each one's scale (the row's speed bound)."""
+    index, scale = [], []
+    for row in layouts.moving:
+        bound = layouts.motions[row].max_speed(tuple(layouts.nominal[row, 0:3]))
+        for axis in range(3):
+            if layouts.free[row, axis]:
+                index.append(3 * row + axis)
+                scale.append(bound)
+    return torch.tensor(index, dtype=torch.long), torch.tensor(scale, dtype=torch.float64)
 
 
 class _Then(nn.Module):

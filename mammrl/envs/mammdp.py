@@ -24,6 +24,14 @@ carries its success and its path length.
 On a scene with randomised obstacles (:mod:`mammrl.scene.layouts`) every episode also draws
 a layout at reset, its obstacles are checked in step 3, and the observation carries it as
 ``obstacles`` (N, K, 9): a policy conditioned on it plans in layouts it never saw.
+
+On a scene with moving obstacles (:mod:`mammrl.scene.motion`) the MDP has time: each episode
+draws its obstacles' phases at reset (``phase`` (N, K)), every step lasts ``step_time``
+seconds (:func:`~mammrl.scene.spacetime.scene_step_duration`), step 3 is
+:func:`~mammrl.envs.transition.timed_move_valid` (the move free at every instant), and an
+arm hit while it stands ends its episode (``collided``, :func:`hit_reward`). The observation
+carries ``obstacles`` where they are now, their centres' ``obstacle_velocity`` (N, K, 3) and
+the episode's ``time`` (s).
 """
 
 from __future__ import annotations
@@ -40,18 +48,24 @@ from mammrl.envs.config import EnvConfig
 from mammrl.envs.transition import (
     goal_reached,
     goal_reward,
+    hit_reward,
     keyed_noise,
     move_valid,
     propose,
     settle,
     step_length,
+    timed_move_valid,
     truncated,
 )
 from mammrl.problem.queries import check_queries
 from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
+from mammrl.scene.spacetime import scene_step_duration
 
-__all__ = ["MAMEnv", "goal_reached", "goal_reward"]
+__all__ = ["TIMED_CHECK_STEP", "MAMEnv", "goal_reached", "goal_reward"]
+
+#: rad: the certified space-time check's spacing when the env config gives no exact_check_step
+TIMED_CHECK_STEP = 0.01
 
 
 class MAMEnv(EnvBase):
@@ -78,6 +92,15 @@ class MAMEnv(EnvBase):
             if self.layouts is None
             else torch.as_tensor(self.layouts.nominal, dtype=dt, device=dev).expand(n, -1, -1).clone()
         )
+        #: moving obstacles: each episode's phases (N, K), its drawn rows (N, K, 9, the moving
+        #: ones about their file centres) and the seconds per step; else None
+        self.moving = self.layouts is not None and bool(self.layouts.moving)
+        self._phase = None if not self.moving else torch.zeros(n, self.layouts.shape[0], dtype=dt, device=dev)
+        self._base = None if not self.moving else self._layout.clone()
+        self._hit = torch.zeros(n, dtype=torch.bool, device=dev)
+        self.step_time = (
+            scene_step_duration(scene, self.config.alpha, self.config.noise_std) if self.moving else None
+        )
         self._pending: tuple[torch.Tensor, ...] | None = None
         #: each episode's own noise stream (``reset_to(noise_keys=...)``), or None: the generator's
         self._noise_keys: np.ndarray | None = None
@@ -99,6 +122,11 @@ class MAMEnv(EnvBase):
         extra = {}
         if self.layouts is not None:
             extra["obstacles"] = Unbounded(shape=(n, *self.layouts.shape), dtype=dt, device=dev)
+        if self.moving:
+            k = self.layouts.shape[0]
+            extra["obstacle_velocity"] = Unbounded(shape=(n, k, 3), dtype=dt, device=dev)
+            extra["time"] = Unbounded(shape=(n, 1), dtype=dt, device=dev)
+            extra["collided"] = flag()
         self.observation_spec = Composite(
             observation=joint_box(),
             achieved_goal=joint_box(),
@@ -127,6 +155,7 @@ class MAMEnv(EnvBase):
         obstacles: Any = None,
         allow_outside: bool = False,
         noise_keys: np.ndarray | None = None,
+        phase: Any = None,
     ) -> TensorDictBase:
         """Reset every episode to the given queries, (N, dof) tensors or arrays each, and on a
         scene with randomised obstacles to the layouts ``obstacles``, (K, 9) for all or
@@ -134,6 +163,8 @@ class MAMEnv(EnvBase):
         episode's transition noise at its step t is draw 2 t of its own stream
         (:func:`~mammrl.problem.sampling.keyed_normal`), whatever the other episodes are; None
         (the default) draws from the environment's generator. A later reset drops the keys.
+        Among moving obstacles ``phase`` gives their phases, (K,) for all or (N, K) (None:
+        each range's low end), and the start and goal must be free at t = 0.
 
         Raises ``ValueError`` for a wrong shape, a start or goal outside the limits or in
         collision (with its layout), a goal already within eta * alpha of its start, or a
@@ -148,8 +179,14 @@ class MAMEnv(EnvBase):
             given = self.layouts.nominal if obstacles is None else obstacles
             lay = self.layouts.check(given, allow_outside, "reset_to: obstacles", self.num_envs)[0]
             lay = lay.to(device=self.device, dtype=self.scene.dtype)
+        if phase is not None and not self.moving:
+            raise ValueError(f"reset_to: scene {self.scene.name!r} has no moving obstacle: it takes no phase")
+        ph, now = None, lay
+        if self.moving:
+            ph = self._phases(phase)
+            now = self.layouts.at(0.0, ph, lay).to(device=self.device, dtype=self.scene.dtype)
         s, g = check_queries(
-            self.scene, start, goal, self.config.goal_tolerance, source="reset_to", obstacles=lay
+            self.scene, start, goal, self.config.goal_tolerance, source="reset_to", obstacles=now
         )
         if s.shape[0] != self.num_envs:
             raise ValueError(f"reset_to: expected {self.num_envs} queries (num_envs), got {s.shape[0]}")
@@ -160,7 +197,7 @@ class MAMEnv(EnvBase):
                     f"reset_to: noise_keys must be uint64 of shape ({self.num_envs},), "
                     f"got {noise_keys.dtype} {noise_keys.shape}"
                 )
-        self._pending = (s, g, lay)
+        self._pending = (s, g, lay, ph)
         try:
             td = self.reset()
         finally:
@@ -173,26 +210,34 @@ class MAMEnv(EnvBase):
         self._noise_keys = None
         if self._pending is not None:
             idx = torch.arange(self.num_envs, device=self.device)
-            start, goal, lay = self._pending
+            start, goal, lay, phase = self._pending
         else:
             idx = (
                 torch.arange(self.num_envs, device=self.device)
                 if mask is None
                 else torch.nonzero(mask.reshape(-1)).flatten()
             )
-            lay = None
+            lay = phase = None
             if self.layouts is not None:  # a new layout per episode, then a query valid in it
                 drawn = self.scene.sample_layouts(idx.numel(), generator=self._generator)
                 lay = torch.from_numpy(drawn).to(self.scene.dtype).to(self.device)
+            if self.moving:
+                phase = self.layouts.sample_phases(idx.numel(), self._generator)
+            now = lay if phase is None else self._rows(0.0, phase, lay)
             start, goal = sample_queries(
-                self.scene, idx.numel(), self._generator, self.config.goal_tolerance, obstacles=lay
+                self.scene, idx.numel(), self._generator, self.config.goal_tolerance, obstacles=now
             )
-        if lay is not None:
+        if phase is not None:
+            self._phase[idx] = phase.to(self._phase)
+            self._base[idx] = lay
+            self._layout[idx] = self._rows(0.0, phase, lay)
+        elif lay is not None:
             self._layout[idx] = lay
         self._q[idx], self._goal[idx] = start, goal
         self._steps[idx] = 0
         self._path[idx] = 0
         self._done[idx] = False
+        self._hit[idx] = False
         blocked = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         return self._output(blocked, reward=None)
 
@@ -217,17 +262,52 @@ class MAMEnv(EnvBase):
                     self._noise_keys, self._steps.cpu().numpy(), self.dof, self.device, q.dtype
                 )
         q_hat = propose(q, a, cfg.alpha, cfg.noise_std, noise)
-        ok = move_valid(self.scene, q, q_hat, cfg.substeps, cfg.exact_check_step, self._layout)
+        if self.moving:
+            t = self.time
+            step = cfg.exact_check_step or TIMED_CHECK_STEP
+            ok, hit = timed_move_valid(self.scene, q, q_hat, t, self.step_time, self._phase, step, self._base)
+        else:
+            ok = move_valid(self.scene, q, q_hat, cfg.substeps, cfg.exact_check_step, self._layout)
+            hit = torch.zeros_like(ok)
         self._q = settle(q, q_hat, ok)
         self._path = self._path + step_length(q, q_hat, ok)
         self._steps = self._steps + 1
-        reached = goal_reached(self._q, self._goal, cfg.goal_tolerance)
-        cut = truncated(self._steps, cfg.max_steps, reached)
-        self._done = torch.stack((reached | cut, reached, cut), dim=-1)
-        return self._output(~ok, goal_reward(reached, q.dtype))
+        reached = goal_reached(self._q, self._goal, cfg.goal_tolerance) & ~hit
+        cut = truncated(self._steps, cfg.max_steps, reached) & ~hit
+        self._hit = hit
+        self._done = torch.stack((reached | cut | hit, reached | hit, cut), dim=-1)
+        reward = goal_reward(reached, q.dtype)
+        if self.moving:
+            self._layout = self._rows(self.time, self._phase, self._base)
+            reward = torch.where(hit, hit_reward(self._steps, cfg.max_steps, q.dtype), reward)
+        return self._output(~ok, reward)
+
+    @property
+    def time(self) -> torch.Tensor:
+        """(N,) seconds since each episode's reset (moving obstacles; else zeros)."""
+        return self._steps.to(self.scene.dtype) * (self.step_time or 0.0)
+
+    def _rows(self, t: Any, phase: torch.Tensor, base: torch.Tensor | None) -> torch.Tensor:
+        """(N, K, 9) in the scene's dtype: the obstacles at times ``t`` with these phases."""
+        return self.layouts.at(t, phase, base).to(device=self.device, dtype=self.scene.dtype)
+
+    def _phases(self, phase: Any) -> torch.Tensor:
+        """Given phases as (N, K) float64, checked (None: each range's low end)."""
+        k = self.layouts.shape[0]
+        if phase is None:
+            return torch.as_tensor(self.layouts.phase_low).expand(self.num_envs, k).clone()
+        p = torch.as_tensor(np.asarray(phase, dtype=np.float64))
+        if p.shape == (k,):
+            p = p.expand(self.num_envs, k)
+        if p.shape != (self.num_envs, k) or not torch.isfinite(p).all():
+            raise ValueError(
+                f"reset_to: phase must be finite, of shape ({k},) or ({self.num_envs}, {k}), got "
+                f"{tuple(p.shape)}{'' if torch.isfinite(p).all() else ' with NaN or inf'}"
+            )
+        return p.clone()
 
     def _output(self, blocked: torch.Tensor, reward: torch.Tensor | None) -> TensorDictBase:
-        reached = self._done[:, 1:2]
+        reached = self._done[:, 1:2] & ~self._hit.unsqueeze(-1)
         out = {
             "observation": self._q.clone(),
             "achieved_goal": self._q.clone(),
@@ -236,11 +316,15 @@ class MAMEnv(EnvBase):
             "success": reached.clone(),
             "blocked": blocked.unsqueeze(-1),
             "done": self._done[:, 0:1].clone(),
-            "terminated": reached.clone(),
+            "terminated": self._done[:, 1:2].clone(),
             "truncated": self._done[:, 2:3].clone(),
         }
         if self._layout is not None:
             out["obstacles"] = self._layout.clone()
+        if self.moving:
+            out["obstacle_velocity"] = self.layouts.velocities(self.time, self._phase, self._base).to(self._q)
+            out["time"] = self.time.unsqueeze(-1)
+            out["collided"] = self._hit.unsqueeze(-1).clone()
         if reward is not None:
             out["reward"] = reward.unsqueeze(-1)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)

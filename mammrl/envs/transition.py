@@ -14,6 +14,13 @@ One step, per row (docs/mdp.md has the paper's constants):
 4. :func:`goal_reached` and :func:`goal_reward`: reward 0 and terminated when
    ||q - q_goal|| <= eta * alpha, else -1; :func:`truncated` after ``max_steps`` steps.
 
+Among moving obstacles (:mod:`mammrl.scene.motion`) a step also takes time: the fixed
+``duration`` of :func:`~mammrl.scene.spacetime.scene_step_duration`, the move timed rest to
+rest. :func:`timed_move_valid` checks it in space-time instead of step 3's points: the move
+must be free at every instant of the step (certified), and so must standing still when the
+move is refused; where neither is, the arm is hit, and the episode ends with
+:func:`hit_reward`, the return of never arriving.
+
 :func:`goal_reached` and :func:`goal_reward` are also HER's relabelling and the dm_control
 task's: a relabelled transition gets exactly the reward the environment would have given.
 """
@@ -25,10 +32,12 @@ import torch
 
 from mammrl.problem.sampling import keyed_normal
 from mammrl.scene import Scene
+from mammrl.scene.spacetime import moving_segments_valid
 
 __all__ = [
     "goal_reached",
     "goal_reward",
+    "hit_reward",
     "keyed_noise",
     "move_valid",
     "project",
@@ -36,6 +45,7 @@ __all__ = [
     "segments_valid",
     "settle",
     "step_length",
+    "timed_move_valid",
     "truncated",
 ]
 
@@ -121,6 +131,57 @@ def move_valid(
         lay = None if layout is None else layout[rows]
         ok[rows] = segments_valid(scene, q[rows], q[rows] + move[rows], exact_step, lay, compiled)
     return ok
+
+
+def timed_move_valid(
+    scene: Scene,
+    q: torch.Tensor,
+    q_hat: torch.Tensor,
+    t: torch.Tensor,
+    duration: float,
+    phase: torch.Tensor,
+    step: float,
+    layout: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(ok, hit), bool (N,) each, among moving obstacles: ``ok`` where each move q -> q_hat
+    (finite (N, dof)), timed rest to rest over [t, t + duration] (``t`` (N,) s), is inside the
+    limits and free at every instant (certified at ``step`` rad; the obstacles' phases
+    ``phase`` (N, K), the other rows ``layout``'s); ``hit`` where it is refused and standing
+    at q over that interval is not free either."""
+    ok = torch.zeros(len(q), dtype=torch.bool, device=q.device)
+    inside = ((q_hat > scene.joint_low) & (q_hat < scene.joint_high)).all(-1)
+    t0 = t.double().cpu().numpy()
+    ph, lay = phase.double().cpu().numpy(), None if layout is None else layout.double().cpu().numpy()
+
+    def free(rows: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        i = rows.cpu().numpy()
+        out = moving_segments_valid(
+            scene,
+            a[rows].double().cpu().numpy(),
+            b[rows].double().cpu().numpy(),
+            t0[i],
+            t0[i] + duration,
+            ph[i],
+            step,
+            None if lay is None else lay[i],
+        )
+        return torch.from_numpy(out).to(q.device)
+
+    rows = torch.nonzero(inside).flatten()
+    if rows.numel():
+        ok[rows] = free(rows, q, q_hat)
+    hit = torch.zeros_like(ok)
+    rows = torch.nonzero(~ok).flatten()
+    if rows.numel():
+        hit[rows] = ~free(rows, q, q)
+    return ok, hit
+
+
+def hit_reward(steps: torch.Tensor, max_steps: int, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """The reward of a step that ends with the arm hit (``steps``: the steps taken so far, this
+    one included): -1 for it and for each step left, what never arriving would have earned, so
+    that no hit pays better than wandering until the time limit."""
+    return -(max_steps - steps + 1).clamp(min=1).to(dtype)
 
 
 def settle(q: torch.Tensor, q_hat: torch.Tensor, ok: torch.Tensor) -> torch.Tensor:

@@ -151,13 +151,15 @@ def check_plan_inputs(
 @dataclass
 class QuerySet:
     """A batch of (start, goal) pairs, (B, dof) each, and on a scene with randomised obstacles
-    optionally each query's layout, ``obstacles`` (B, K, 9) float64."""
+    optionally each query's layout, ``obstacles`` (B, K, 9) float64; among moving obstacles
+    also their phases, ``phase`` (B, K) (the layout is then the obstacles at t = 0)."""
 
     start: torch.Tensor
     goal: torch.Tensor
     seed: int | None = None
     scene: str | None = None
     obstacles: torch.Tensor | None = None
+    phase: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return self.start.shape[0]
@@ -168,6 +170,8 @@ class QuerySet:
         extra = {k: v for k, v in (("seed", self.seed), ("scene", self.scene)) if v is not None}
         if self.obstacles is not None:
             extra["obstacles"] = self.obstacles.cpu().double().numpy()
+        if self.phase is not None:
+            extra["phase"] = self.phase.cpu().double().numpy()
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez(tmp, start=self.start.cpu().double().numpy(), goal=self.goal.cpu().double().numpy(), **extra)
         tmp.replace(path)  # atomic: a crash never leaves a half-written query file
@@ -231,11 +235,14 @@ class QuerySet:
                     f"query file {path}: 'obstacles' must have one layout per query, shape "
                     f"({len(start)}, {scene.layouts.shape[0]}, 9), got {np.shape(arrays['obstacles'])}"
                 )
+        phase = _file_phases(path, arrays, scene, len(start))
+        if phase is not None:
+            obstacles = scene.layouts.at(0.0, phase, obstacles)
         check_queries(scene, start, goal, min_distance, source=f"query file {path}", obstacles=obstacles)
         # the file's own float64 numbers: a plan starts and ends exactly where the file says
         s = torch.as_tensor(start, dtype=torch.float64, device=scene.device)
         g = torch.as_tensor(goal, dtype=torch.float64, device=scene.device)
-        return cls(s, g, seed, name, obstacles)
+        return cls(s, g, seed, name, obstacles, phase)
 
 
 def make_query_set(
@@ -254,9 +261,38 @@ def make_query_set(
                 f"a layout query set of {n} queries cannot have {per} queries per layout "
                 "(eval.num_queries / eval.queries_per_layout, or queries.num / queries.per_layout)"
             )
-        layouts = scene.sample_layouts(n // per, generator=stream_generator(seed, Stream.LAYOUT))
+        layout_gen = stream_generator(seed, Stream.LAYOUT)
+        layouts = scene.sample_layouts(n // per, generator=layout_gen)
         obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0)).to(scene.device)
+    phase = None
+    if scene.layouts is not None and scene.layouts.moving:  # every query its own phases
+        phase = scene.layouts.sample_phases(n, layout_gen)
+        obstacles = scene.layouts.at(0.0, phase, obstacles).to(scene.device)
     start, goal = sample_queries(
         scene, n, generator, min_distance, None if obstacles is None else obstacles.to(scene.dtype)
     )
-    return QuerySet(start, goal, seed, scene.name, obstacles)
+    return QuerySet(start, goal, seed, scene.name, obstacles, phase)
+
+
+def _file_phases(path: Path, arrays: dict, scene: Scene, n: int) -> torch.Tensor | None:
+    """A query file's ``phase`` (B, K), checked: needed among moving obstacles, else refused."""
+    moving = scene.layouts is not None and bool(scene.layouts.moving)
+    if "phase" not in arrays:
+        if moving:
+            raise ValueError(
+                f"query file {path}: scene {scene.name!r} has moving obstacles, and the file has no "
+                f"'phase' array; expected their phases per query, shape ({n}, {scene.layouts.shape[0]})"
+            )
+        return None
+    if not moving:
+        raise ValueError(
+            f"query file {path} carries phases ('phase'), but scene {scene.name!r} has none moving"
+        )
+    phase = np.asarray(arrays["phase"])
+    want = (n, scene.layouts.shape[0])
+    if phase.shape != want or not np.issubdtype(phase.dtype, np.floating) or not np.isfinite(phase).all():
+        raise ValueError(
+            f"query file {path}: 'phase' must be finite floats of shape {want}, "
+            f"got {phase.dtype} {phase.shape}"
+        )
+    return torch.as_tensor(phase, dtype=torch.float64)

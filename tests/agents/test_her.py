@@ -262,3 +262,28 @@ def test_bad_her_config_and_bad_episodes():
     with pytest.raises(ValueError, match=r"episode lengths must be in \[1, 6\], got \[0, 6\]"):
         her.add_episodes(ep, torch.tensor([0, 6]))
     assert len(her) == 0
+
+
+def test_moving_obstacles_keep_their_next_poses_and_a_hit_stays_a_hit():
+    """Among moving obstacles a transition stores the obstacles' next poses (where they are one
+    step later), and a relabelled step that ended with the arm hit keeps its reward and its end
+    whatever its new goal."""
+    env, her, _ = _collect("future", scene="dual_arm_moving", frames_per_env=40)
+    data = her.buffer[:]
+    step = env.step_time
+    assert not torch.equal(data["obstacles"], data["next", "obstacles"])
+    assert data["next", "collided"].any(), "random moves among the bar must get hit sometimes"
+    # over one step the bar moves its velocity times the step, up to its acceleration's share
+    moved = data["next", "obstacles"][:, 0, 0] - data["obstacles"][:, 0, 0]
+    curve = 0.5 * (2 * torch.pi / 4.0) ** 2 * 0.1 * step**2  # a_max T^2 / 2 of the 4 s, 0.1 m sine
+    assert ((moved - data["obstacle_velocity"][:, 0, 0] * step).abs() <= curve + 1e-5).all()
+    for _ in range(5):
+        batch, info = her.buffer.sample(return_info=True)
+        stored = her.buffer[info["index"]]
+        rows = stored["next", "collided"].reshape(-1)
+        if rows.any():
+            break
+    assert rows.any()
+    torch.testing.assert_close(batch["next", "reward"][rows], stored["next", "reward"][rows])
+    assert batch["next", "terminated"][rows].all() and batch["next", "done"][rows].all()
+    assert (stored["next", "reward"][rows] <= -1).all() and (stored["next", "reward"][rows] < -1).any()
