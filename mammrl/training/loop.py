@@ -43,6 +43,7 @@ from mammrl.agents.checkpoint import (
 from mammrl.agents.her import FORMAT as REPLAY_FORMAT
 from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.planners import PAPER_PROCEDURE, PolicyPlanner
+from mammrl.planners.moving import TimedPolicyPlanner
 from mammrl.planners.prm import DEFAULT_CACHE_DIR
 from mammrl.problem import QuerySet, Stream, make_query_set, stream_generator
 from mammrl.runtime import tune_malloc
@@ -196,10 +197,13 @@ def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> Quer
     )
 
 
-def make_eval_planner(cfg: DictConfig, algo: Algorithm, scene: Scene, env_cfg: EnvConfig) -> PolicyPlanner:
+def make_eval_planner(
+    cfg: DictConfig, algo: Algorithm, scene: Scene, env_cfg: EnvConfig
+) -> PolicyPlanner | TimedPolicyPlanner:
     noise = cfg.eval.noise_std
     eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
-    return PolicyPlanner(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
+    kind = TimedPolicyPlanner if scene.layouts is not None and scene.layouts.moving else PolicyPlanner
+    return kind(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
 
 
 def make_collector(cfg: DictConfig, env: MAMEnv, algo: Algorithm, c: Counters, device) -> Collector:
@@ -248,7 +252,10 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
     """Plan the held-out queries: success rate and mean path cost (rad, over successes) of the
     planner as configured (``eval.attempts``, ``eval.final_approach``, ``eval.exact_moves``),
     and, when that is not the paper's procedure, of the deterministic rollout alone
-    (``eval/success_rate_deterministic``)."""
+    (``eval/success_rate_deterministic``). Among moving obstacles: success, cost, the plans'
+    mean duration and the share of queries that ended with the arm hit."""
+    if queries.phase is not None:
+        return _evaluate_timed(planner, queries)
     result = planner.plan(queries.start, queries.goal, queries.obstacles)
     cost = result.cost[result.success]
     metrics = {
@@ -263,6 +270,18 @@ def evaluate(planner: PolicyPlanner, queries: QuerySet) -> dict[str, float]:
         metrics["eval/success_rate_deterministic"] = det.success_rate
         metrics["eval/path_cost_deterministic"] = float(det_cost.mean()) if len(det_cost) else float("nan")
     return metrics
+
+
+def _evaluate_timed(planner: TimedPolicyPlanner, queries: QuerySet) -> dict[str, float]:
+    result = planner.plan(queries.start, queries.goal, queries.obstacles, phase=queries.phase)
+    ok = result.success
+    return {
+        "eval/success_rate": result.success_rate,
+        "eval/path_cost": float(result.cost[ok].mean()) if ok.any() else float("nan"),
+        "eval/duration_s": float(result.duration[ok].mean()) if ok.any() else float("nan"),
+        "eval/collided": float(np.mean(result.collided)),
+        "eval/time_s": result.time_s,
+    }
 
 
 def _update(algo: Algorithm, replay: HindsightReplay, c: Counters, cfg: DictConfig, losses: dict) -> None:
