@@ -14,7 +14,6 @@ now, so that an executor re-reads the obstacles every step.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,25 +23,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.envs.mammdp import TIMED_CHECK_STEP
-from mammrl.planners.result import PlanResult, path_costs
+from mammrl.planners.result import TimedPlanResult, path_costs
 from mammrl.scene import Scene
 from mammrl.scene.spacetime import moving_segments_valid
 
-__all__ = ["TimedPlanResult", "TimedPolicyPlanner"]
-
-
-@dataclass
-class TimedPlanResult(PlanResult):
-    """A :class:`PlanResult` whose paths are timed: ``times[i]`` (L_i,) seconds of each waypoint
-    (None on failure), and ``collided`` (B,) where every rollout of a query ended with the arm hit."""
-
-    times: list[np.ndarray | None] | None = None
-    collided: np.ndarray | None = None
-
-    @property
-    def duration(self) -> np.ndarray:
-        """(B,) seconds from start to goal, inf on failure: the plan's execution time."""
-        return np.array([np.inf if t is None else float(t[-1]) for t in (self.times or [])])
+__all__ = ["TimedPolicyPlanner"]
 
 
 class TimedPolicyPlanner:

@@ -11,7 +11,7 @@ import torch
 
 from mammrl.scene import Scene
 
-__all__ = ["PlanResult", "Planner", "path_cost", "path_costs", "validate_paths"]
+__all__ = ["PlanResult", "Planner", "TimedPlanResult", "path_cost", "path_costs", "validate_paths"]
 
 
 @dataclass
@@ -36,6 +36,20 @@ class PlanResult:
     @property
     def success_rate(self) -> float:
         return float(np.mean(self.success)) if len(self.success) else float("nan")
+
+
+@dataclass
+class TimedPlanResult(PlanResult):
+    """A :class:`PlanResult` whose paths are timed: ``times[i]`` (L_i,) seconds of each waypoint
+    (None on failure), and ``collided`` (B,) where every rollout of a query ended with the arm hit."""
+
+    times: list[np.ndarray | None] | None = None
+    collided: np.ndarray | None = None
+
+    @property
+    def duration(self) -> np.ndarray:
+        """(B,) seconds from start to goal, inf on failure: the plan's execution time."""
+        return np.array([np.inf if t is None else float(t[-1]) for t in (self.times or [])])
 
 
 @runtime_checkable

@@ -21,7 +21,14 @@ import torch
 from mammrl.scene.layouts import MOVING_MARGIN
 from mammrl.scene.scene import Scene
 
-__all__ = ["NOISE_SIGMAS", "moving_segments_valid", "rest_to_rest", "scene_step_duration", "step_duration"]
+__all__ = [
+    "NOISE_SIGMAS",
+    "min_move_time",
+    "moving_segments_valid",
+    "rest_to_rest",
+    "scene_step_duration",
+    "step_duration",
+]
 
 #: a step is timed for a move of alpha plus this many noise deviations on every joint
 NOISE_SIGMAS = 6.0
@@ -101,6 +108,17 @@ def step_duration(alpha: float, velocity: float, acceleration: float) -> float:
     rad/s^2): 2 sqrt(alpha / a) at the acceleration limit, unless its peak speed sqrt(alpha a)
     would pass the velocity limit, then 2 alpha / v (a triangle of that peak)."""
     return max(2 * math.sqrt(alpha / acceleration), 2 * alpha / velocity)
+
+
+def min_move_time(scene: Scene, q0: Any, q1: Any) -> np.ndarray:
+    """(S,) seconds: the shortest rest-to-rest time of each move ``q0 -> q1`` ((S, dof)) within
+    every joint's velocity and acceleration limits, the slowest joint's :func:`step_duration`."""
+    d = np.abs(
+        np.atleast_2d(np.asarray(q1, dtype=np.float64)) - np.atleast_2d(np.asarray(q0, dtype=np.float64))
+    )
+    v = scene.velocity_limits.cpu().double().numpy()
+    a = scene.acceleration_limits.cpu().double().numpy()
+    return np.maximum(2 * np.sqrt(d / a), 2 * d / v).max(axis=-1)
 
 
 def scene_step_duration(scene: Scene, alpha: float, noise_std: float = 0.0) -> float:
