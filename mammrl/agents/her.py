@@ -286,7 +286,14 @@ class HindsightReplay:
                 raw = batch[:, f]
                 finished.append(
                     {
-                        "success": step["next", "terminated"].reshape(-1)[ended].clone(),
+                        # reached the goal: among moving obstacles a hit also terminates
+                        "success": (
+                            raw["next", "success"]
+                            if ("next", "success") in raw.keys(True)
+                            else step["next", "terminated"]
+                        )
+                        .reshape(-1)[ended]
+                        .clone(),
                         # the episode's return: pending rows past its length are 0
                         "reward": self._pending["next", "reward"][ended].reshape(len(ended), -1).sum(-1),
                         "length": self._length[ended].clone(),

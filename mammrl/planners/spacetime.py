@@ -70,7 +70,8 @@ class SpaceTimeParams:
     planner: str = "rrt_connect"
     time_limit: float = 1.0  # seconds per query
     horizon: float = 60.0  # the latest arrival planned for, seconds
-    arrival_step: float = 0.25  # seconds between the goal's arrival times
+    arrival_step: float = 0.5  # the arrival times tried: this * (1, 2, 4, ...) s after the earliest
+    range: float = 2.0  # the trees' longest extension in SpaceTimeStateSpace's distance
     simplify: bool = True
     validate_step: float = 0.01
     seed: int = 0
@@ -78,7 +79,7 @@ class SpaceTimeParams:
     def __post_init__(self):
         if self.planner not in _PLANNERS:
             raise ValueError(f"planner={self.planner!r} is unknown; expected one of {list(_PLANNERS)}")
-        for name in ("time_limit", "horizon", "arrival_step", "validate_step"):
+        for name in ("time_limit", "horizon", "arrival_step", "range", "validate_step"):
             x = getattr(self, name)
             if not (isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0):
                 raise ValueError(f"{name}={x!r} is invalid; expected a positive number")
@@ -103,7 +104,7 @@ class SpaceTimePlanner:
         and the other rows ``obstacles``' (as for every planner)."""
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
-        s64, g64 = checked.start64.cpu().numpy(), checked.goal64.cpu().numpy()
+        s64, g64 = checked.start64, checked.goal64
         n = len(s64)
         ph = _phases(self.scene, phase, n)
         lay = None if obstacles is None else checked.obstacles.cpu().numpy()
@@ -114,7 +115,7 @@ class SpaceTimePlanner:
         for i in range(n):
             q_t0 = time.perf_counter()
             self._seeder._seed()
-            got = self._one(s64[i], g64[i], ph[i], None if lay is None else lay[i : i + 1])
+            got = self._one(s64[i], g64[i], ph[i], None if lay is None else lay[i])
             query_time[i] = time.perf_counter() - q_t0
             paths.append(None if got is None or isinstance(got, str) else got[0])
             times.append(None if got is None or isinstance(got, str) else got[1])
@@ -125,8 +126,38 @@ class SpaceTimePlanner:
             query_time_s=query_time, times=times, collided=np.zeros(n, dtype=bool),
         )  # fmt: skip
 
+    def arrivals(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The arrival times tried, in order: ``arrival_step`` * (1, 2, 4, ...) s after the
+        earliest a straight move at the joints' limits allows (which that move alone meets),
+        up to ``horizon``."""
+        earliest = float(min_move_time(self.scene, start, goal)[0])
+        later = self.params.arrival_step * 2.0 ** np.arange(32)
+        return earliest + later[earliest + later <= self.params.horizon]
+
     def _one(self, start: np.ndarray, goal: np.ndarray, phase: np.ndarray, layout: np.ndarray | None):
-        """(path, times) of one query, or the reason it failed."""
+        """(path, times) of one query, or the reason it failed: one RRT-Connect problem per
+        arrival time, each in space-time up to that time with the goal at it, earliest first;
+        they share the query's time limit, each later one with twice the time of the one
+        before (an iterative deepening over the arrival time: the earliest arrivals are
+        tried first and cheaply)."""
+        p = self.params
+        arrivals = self.arrivals(start, goal)
+        if not len(arrivals):
+            return f"the goal is farther than the {p.horizon:g} s horizon at the joint limits"
+        episode = self.scene.layouts.episode(phase, layout)
+        slices = p.time_limit * 2.0 ** np.arange(len(arrivals)) / (2.0 ** len(arrivals) - 1)
+        for arrival, seconds in zip(arrivals, slices, strict=True):  # each later one twice as long
+            found = self._solve(start, goal, float(arrival), episode, float(seconds))
+            for path, times in found:  # OMPL's simplification first, kept where it passes
+                moving = np.flatnonzero(~np.all(path == goal, axis=1))
+                end = moving[-1] + 2  # waiting at the goal after arriving is not part of the plan
+                if timed_path_valid(self.scene, path[:end], times[:end], phase, p.validate_step, layout):
+                    return path[:end], times[:end]
+        return f"{p.planner} in space-time: no exact solution by {arrivals[-1]:.3g} s in {p.time_limit:g} s"
+
+    def _solve(self, start, goal, arrival: float, episode, seconds: float):
+        """RRT-Connect from (start, 0) to (goal, arrival) in [0, arrival] s: its paths (path,
+        times), simplified first; none without a solution."""
         ob, og = self._base, self._geometric
         scene, p, dof = self.scene, self.params, self.scene.dof
         joints = ob.RealVectorStateSpace(dof)
@@ -137,31 +168,30 @@ class SpaceTimePlanner:
         joints.setBounds(bounds)
         v_max = float(scene.velocity_limits.min()) / 2  # a rest-to-rest move's mean speed at the limit
         space = ob.SpaceTimeStateSpace(joints, v_max, 0.5)
-        space.setTimeBounds(0.0, p.horizon)
+        space.setTimeBounds(0.0, arrival)
         setup = og.SimpleSetup(space)
-        checker, layouts = scene.compiled, scene.layouts
+        checker, step = scene.compiled, p.validate_step
 
         def unpack(s) -> tuple[np.ndarray, float]:
             return np.array([s[0][j] for j in range(dof)]), float(s[1].position)
 
-        def rows_at(t: float) -> np.ndarray:
-            return layouts.at(t, phase, layout).numpy()
-
-        setup.setStateValidityChecker(lambda s: bool(checker.is_valid(unpack(s)[0], rows_at(unpack(s)[1]))))
-        step = p.validate_step
+        def valid(s) -> bool:
+            q, t = unpack(s)
+            return bool(checker.is_valid(q, episode(t)))
 
         class Motion(ob.MotionValidator):
             def checkMotion(self, s1, s2):  # noqa: N802 - OMPL's name
                 (a, ta), (b, tb) = unpack(s1), unpack(s2)
                 if tb <= ta or tb - ta < min_move_time(scene, a, b)[0]:
                     return False
-                return bool(moving_segments_valid(scene, a, b, ta, tb, phase, step, layout)[0])
+                return bool(moving_segments_valid(scene, a, b, ta, tb, max_step=step, episode=episode)[0])
 
+        setup.setStateValidityChecker(valid)
         si = setup.getSpaceInformation()
         motion = Motion(si)
         si.setMotionValidator(motion)
         planner = getattr(og, _PLANNERS[p.planner])(si)
-        planner.setRange(0.2 * joints.getMaximumExtent())  # OMPL's default in the joint space alone
+        planner.setRange(p.range)
         setup.setPlanner(planner)
 
         def state(q: np.ndarray, t: float):
@@ -171,30 +201,20 @@ class SpaceTimePlanner:
             s[1].position = float(t)
             return s
 
-        earliest = float(min_move_time(scene, start, goal)[0])
-        arrivals = np.arange(earliest, p.horizon + 1e-9, p.arrival_step)
-        if not len(arrivals):
-            return f"the goal is {earliest:.3g} s away at the joint limits, past the {p.horizon:g} s horizon"
-        goals = ob.GoalStates(si)
-        for t in arrivals:
-            goals.addState(state(goal, t))
-        setup.setStartState(state(start, 0.0))
-        setup.setGoal(goals)
-        setup.solve(p.time_limit)
+        setup.setStartAndGoalStates(state(start, 0.0), state(goal, arrival))
+        setup.solve(seconds)
         if not setup.haveExactSolutionPath():
-            return f"{p.planner} in space-time: no exact solution in {p.time_limit:g} s"
+            return []
 
         def read():
             path = setup.getSolutionPath()
             states = [unpack(path.getState(i)) for i in range(path.getStateCount())]
             return np.stack([q for q, _ in states]), np.array([t for _, t in states])
 
-        found = read()
+        found = [read()]
         if p.simplify:
             setup.simplifySolution()
-            short = read()
-            if timed_path_valid(scene, *short, phase, step, layout):
-                found = short
+            found.insert(0, read())
         return found
 
 

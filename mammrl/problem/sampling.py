@@ -159,7 +159,8 @@ def sample_valid(
     min_distance: float = 0.0,
     obstacles: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """(n, dof) configurations uniform over the valid set (inside the limits, collision-free).
+    """(n, dof) configurations uniform over the valid set (inside the limits, collision-free;
+    among moving obstacles free of them wherever they are, ``Scene.rest_valid``).
 
     With ``avoid`` (n, dof), row i is also redrawn while within ``min_distance`` of avoid[i];
     with ``obstacles`` (n, K, 9), row i is valid in layout i (:mod:`mammrl.scene.layouts`).
@@ -171,7 +172,13 @@ def sample_valid(
         if need.numel() == 0:
             return out
         cand = scene.sample_uniform(need.numel(), generator)
-        ok = scene.is_valid(cand, None if obstacles is None else obstacles[need])
+        own = None if obstacles is None else obstacles[need]
+        # among moving obstacles a start or goal is a pose the arms can rest at
+        ok = (
+            scene.rest_valid(cand, own)
+            if scene.layouts is not None and scene.layouts.moving
+            else scene.is_valid(cand, own)
+        )
         if avoid is not None:
             ok &= torch.linalg.vector_norm(cand - avoid[need], dim=-1) > min_distance
         out[need[ok]] = cand[ok]

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from mammrl.errors import UserError
-from mammrl.scene.motion import rows_at, velocities_at
+from mammrl.scene.motion import EpisodeMotion, rows_at, velocities_at
 from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
 __all__ = ["MOVING_MARGIN", "LayoutError", "LayoutSpace", "rpy_matrices"]
@@ -144,6 +144,14 @@ class LayoutSpace:
         those of ``layout`` ((K, 9) or (B, K, 9); None: the nominal boxes)."""
         t, phase, base = self._at_inputs(t, phase, layout)
         return rows_at(self.motions, base, t, phase)
+
+    def episode(self, phase: Any = None, layout: Any = None) -> EpisodeMotion:
+        """One episode's rows in closed form (:class:`~mammrl.scene.motion.EpisodeMotion`):
+        ``episode(t)`` equals ``at(t, phase, layout)`` for phases (K,) and a layout (K, 9)."""
+        _, p, base = self._at_inputs(0.0, phase, layout)
+        if len(p) != 1:
+            raise LayoutError(f"one episode takes one phase row and one layout, got {len(p)}")
+        return EpisodeMotion(self.motions, base[0].cpu().numpy(), p[0].cpu().numpy())
 
     def velocities(self, t: Any, phase: Any = None, layout: Any = None) -> torch.Tensor:
         """(B, K, 3) float64 m/s: each row's centre velocity at times ``t`` (0 for a fixed row)."""

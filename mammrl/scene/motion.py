@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-__all__ = ["MOTION_KINDS", "MotionSpec", "rows_at", "velocities_at"]
+__all__ = ["MOTION_KINDS", "EpisodeMotion", "MotionSpec", "rows_at", "velocities_at"]
 
 #: the kinds of motion a scene file may give, with the fields each needs besides the common ones
 MOTION_KINDS = {"sine": ("axis", "amplitude"), "circle": ("axis", "pivot")}
@@ -104,3 +104,25 @@ def velocities_at(
             a, b, _ = _terms(motion, rows[:, k, 0:3])
             out[:, k] = (2 * math.pi / motion.period) * (b * torch.cos(u) - a * torch.sin(u))
     return out
+
+
+class EpisodeMotion:
+    """One episode's layout rows in closed form, in numpy: ``motion(t)`` is ``rows_at`` for
+    the times ``t`` (T,) with this episode's base rows (K, 9) and phases (K,), without the
+    tensor calls that dominate when a sampling planner asks one instant at a time."""
+
+    def __init__(self, motions: list[MotionSpec | None], base: np.ndarray, phase: np.ndarray):
+        self.base = np.array(base, dtype=np.float64).reshape(len(motions), 9)
+        self.rows = [k for k, m in enumerate(motions) if m is not None]
+        centre = torch.as_tensor(self.base[self.rows, 0:3])
+        terms = [_terms(motions[k], centre[i]) for i, k in enumerate(self.rows)]
+        self.a, self.b, self.c = (np.stack([t[j].numpy() for t in terms]) for j in range(3))  # (M, 3)
+        self.omega = np.array([2 * math.pi / motions[k].period for k in self.rows])
+        self.phase = np.asarray(phase, dtype=np.float64).reshape(-1)[self.rows]
+
+    def __call__(self, t: np.ndarray | float) -> np.ndarray:
+        tt = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        u = (self.omega * tt[:, None] + self.phase)[..., None]  # (T, M, 1), as _angle
+        out = np.repeat(self.base[None], len(tt), axis=0)
+        out[:, self.rows, 0:3] += self.a * np.cos(u) + self.b * np.sin(u) + self.c
+        return out

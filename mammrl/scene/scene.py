@@ -232,6 +232,28 @@ class Scene:
             out = self._kernel.valid(q, self._rows_layout(obstacles, q.shape[0]))
         return out if batched else out[0]
 
+    def rest_valid(self, q: Any, obstacles: Any = None) -> torch.Tensor:
+        """bool (B,): valid with every moving obstacle anywhere on its path (the other rows
+        ``obstacles``'), so the arms can rest at ``q`` whenever they arrive: a start or a goal
+        of a query among moving obstacles. Certified as the motion check above: the instants
+        are at most ``2 * MOVING_MARGIN`` of travel apart, each box grown by ``MOVING_MARGIN``."""
+        space = self._layouts_or_fail()
+        q, batched = self._q(q)
+        if not space.moving:
+            raise ValueError(
+                f"scene {self.name!r} has no moving obstacle: check its configurations with is_valid"
+            )
+        travel = max(
+            2 * math.pi * space.motions[k].radius(tuple(space.nominal[k, 0:3])) for k in space.moving
+        )
+        n = max(8, math.ceil(travel / (2 * MOVING_MARGIN)))
+        ok = torch.ones(q.shape[0], dtype=torch.bool, device=q.device)
+        for u in np.arange(n) * (2 * math.pi / n):  # at t = 0 a row's phase is its angle
+            rows = space.at(0.0, np.full(space.shape[0], u), obstacles)
+            rows[:, space.moving, 3:6] += 2 * MOVING_MARGIN
+            ok &= self.is_valid(q, rows.to(self.dtype).to(self.device).expand(q.shape[0], -1, -1))
+        return ok if batched else ok[0]
+
     def all_valid(self, q: Any, obstacles: Any = None) -> bool:
         """``bool(is_valid(q, obstacles).all())``, the one check of a planner's inputs: a few
         rows of a float64 array go to the compiled checker without tensors (each query pays

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from mammrl.scene.layouts import MOVING_MARGIN
+from mammrl.scene.motion import EpisodeMotion
 from mammrl.scene.scene import Scene
 
 __all__ = [
@@ -50,10 +51,12 @@ def moving_segments_valid(
     phase: Any = None,
     max_step: float = 0.01,
     layout: Any = None,
+    episode: EpisodeMotion | None = None,
 ) -> np.ndarray:
     """bool (S,): each move ``q0 -> q1`` ((S, dof)), timed rest to rest over ``[t0, t1]`` ((S,)
     seconds, t1 > t0), is free at every instant among the scene's moving obstacles (phases
-    ``phase`` (K,) or (S, K), None: each range's low end; the other rows ``layout``'s). The
+    ``phase`` (K,) or (S, K), None: each range's low end; the other rows ``layout``'s; or one
+    episode's rows ``episode``, which a planner checking one move at a time builds once). The
     sub-segments are certified at ``max_step`` rad (module docstring)."""
     a = np.atleast_2d(np.asarray(q0, dtype=np.float64))
     b = np.atleast_2d(np.asarray(q1, dtype=np.float64))
@@ -79,14 +82,22 @@ def moving_segments_valid(
     lo, hi = a[seg] + s0 * (b[seg] - a[seg]), a[seg] + s1 * (b[seg] - a[seg])
     duration = (end - start)[seg]
     middle = start[seg] + (u0 + u1) / 2 * duration
-    ph = None if phase is None else _per_segment(phase, n_seg, space.shape[0])[seg]
-    base = None if layout is None else _per_segment(layout, n_seg, space.shape)[seg]
-    rows = space.at(middle, ph, base)
+    if episode is not None:
+        rows = episode(middle)
+    else:
+        ph = None if phase is None else _per_segment(phase, n_seg, space.shape[0])[seg]
+        base = None if layout is None else _per_segment(layout, n_seg, space.shape)[seg]
+        rows = space.at(middle, ph, base).cpu().numpy()
     for row in space.moving:  # grown by the box's travel in half a piece, either way
         travel = space.motions[row].max_speed(tuple(space.nominal[row, 0:3])) * duration / pieces[seg] / 2
-        rows[:, row, 3:6] += torch.as_tensor(2 * travel)[:, None]
-    ok = scene.segment_valid(torch.as_tensor(lo), torch.as_tensor(hi), max_step, obstacles=rows)
-    ok = ok.cpu().numpy()
+        rows[:, row, 3:6] += (2 * travel)[:, None]
+    if scene.use_compiled:
+        ok = scene.compiled.segment_valid(lo, hi, max_step, obstacles=rows)
+    else:
+        ok = scene.segment_valid(
+            torch.as_tensor(lo), torch.as_tensor(hi), max_step, obstacles=torch.as_tensor(rows)
+        )
+        ok = ok.cpu().numpy()
     out = np.ones(n_seg, dtype=bool)
     np.logical_and.at(out, seg, ok)
     return out

@@ -56,6 +56,27 @@ def test_the_paths_are_the_closed_forms():
 
 
 @pytest.mark.parametrize("motion", [SINE, CIRCLE], ids=["sine", "circle"])
+def test_one_episode_in_closed_form_is_the_batched_path(motion):
+    scene = _scene(motion)
+    t = np.linspace(-2.0, 9.0, 23)
+    episode = scene.layouts.episode([2.1])
+    np.testing.assert_allclose(episode(t), scene.obstacles_at(t, np.full((len(t), 1), 2.1)), atol=1e-12)
+    np.testing.assert_allclose(episode(0.7)[0, 0, 0:3], _closed_form(motion, 0.7, 2.1), atol=1e-12)
+    with pytest.raises(LayoutError, match="one episode takes one phase row"):
+        scene.layouts.episode(np.zeros((3, 1)))
+
+
+def _closed_form(motion: dict, t: float, phase: float) -> np.ndarray:
+    centre = np.array([0.25, 0.18, 0.5])
+    n = np.array(motion["axis"]) / np.linalg.norm(motion["axis"])
+    u = 2 * math.pi * t / motion["period"] + phase
+    if motion["kind"] == "sine":
+        return centre + motion["amplitude"] * math.sin(u) * n
+    pivot = np.array(motion["pivot"])
+    return pivot + _rotation(n, u) @ (centre - pivot)
+
+
+@pytest.mark.parametrize("motion", [SINE, CIRCLE], ids=["sine", "circle"])
 def test_velocities_bounds_and_envelope_hold_along_the_path(motion):
     scene = _scene(motion)
     space, spec = scene.layouts, scene.spec.obstacles[0].motion

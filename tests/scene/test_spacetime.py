@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from mammrl.scene import Scene
+from mammrl.scene import Scene, load_scene
 from mammrl.scene.spacetime import moving_segments_valid, rest_to_rest, step_duration
 from mammrl.scene.spec import load_scene_config, parse_scene_spec
 
@@ -87,3 +87,20 @@ def test_bad_moves_are_refused_with_what_is_wrong():
     static = Scene(parse_scene_spec(load_scene_config("dual_arm"), "dual_arm.yaml"))
     with pytest.raises(ValueError, match="no moving obstacle"):
         moving_segments_valid(static, q, q, 0.0, 0.5)
+
+
+def test_a_rest_pose_is_free_wherever_the_bar_is():
+    scene = _moving()
+    gen = torch.Generator().manual_seed(8)
+    q = scene.sample_uniform(400, gen)
+    rest = scene.rest_valid(q).numpy()
+    t = np.linspace(0.0, BAR["period"], 400, endpoint=False)  # the bar's period, densely
+    free = np.ones(len(q), dtype=bool)
+    for rows in scene.obstacles_at(t):
+        free &= scene.is_valid(q, obstacles=torch.as_tensor(rows).expand(len(q), -1, -1)).numpy()
+    assert not (rest & ~free).any(), "a rest pose the bar meets"
+    assert rest.sum() >= 0.9 * free.sum(), "the margin refuses few poses"
+    now = scene.is_valid(q, obstacles=torch.as_tensor(scene.obstacles_at(0.0)).expand(len(q), -1, -1)).numpy()
+    assert (now & ~free).any(), "the bar must sweep through poses free at t = 0"
+    with pytest.raises(ValueError, match="has no moving obstacle"):
+        load_scene("dual_arm_layouts").rest_valid(q)
