@@ -12,6 +12,7 @@ BENCHMARKS = {
     "env": "mammrl.bench.env",
     "latency": "mammrl.bench.latency",
     "layouts": "mammrl.bench.layouts",
+    "moving": "mammrl.bench.moving",
     "learning": "mammrl.bench.learning",
     "planner": "mammrl.bench.planner",
     "prm": "mammrl.bench.prm",

@@ -293,18 +293,10 @@ class MAMEnv(EnvBase):
 
     def _phases(self, phase: Any) -> torch.Tensor:
         """Given phases as (N, K) float64, checked (None: each range's low end)."""
-        k = self.layouts.shape[0]
-        if phase is None:
-            return torch.as_tensor(self.layouts.phase_low).expand(self.num_envs, k).clone()
-        p = torch.as_tensor(np.asarray(phase, dtype=np.float64))
-        if p.shape == (k,):
-            p = p.expand(self.num_envs, k)
-        if p.shape != (self.num_envs, k) or not torch.isfinite(p).all():
-            raise ValueError(
-                f"reset_to: phase must be finite, of shape ({k},) or ({self.num_envs}, {k}), got "
-                f"{tuple(p.shape)}{'' if torch.isfinite(p).all() else ' with NaN or inf'}"
-            )
-        return p.clone()
+        try:
+            return torch.as_tensor(self.layouts.phases(phase, self.num_envs))
+        except ValueError as e:
+            raise ValueError(f"reset_to: {e}") from None
 
     def _output(self, blocked: torch.Tensor, reward: torch.Tensor | None) -> TensorDictBase:
         reached = self._done[:, 1:2] & ~self._hit.unsqueeze(-1)

@@ -4,8 +4,12 @@ A plan is a timed trajectory: waypoint k at ``k * step_time`` seconds, each move
 waypoints timed rest to rest (:mod:`mammrl.scene.spacetime`) and certified free at every
 instant of its interval by the environment's step (:func:`~mammrl.envs.transition.timed_move_valid`).
 A rollout that ends within the goal's tolerance takes one more timed step onto the goal
-itself, checked the same way. The mean's rollout goes first; queries it fails are tried again
-with ``action_noise`` on the mean's moves, up to ``attempts`` rollouts in all.
+itself, checked the same way. Each query's ``attempts`` rollouts race in one batch: the mean's
+and ``attempts - 1`` with ``action_noise`` on the mean's moves; the first to arrive is the
+plan (the mean's on a tie), and the batch stops once every query has arrived or failed.
+With ``retime`` (the default) the plan is then shortened in time: waypoints joined and each
+move at the joints' limits wherever that stays free in space-time (:meth:`_retimed`); the
+raw rollout (``retime=False``) is the MDP's trajectory, one step every ``step_time``.
 
 :meth:`TimedPolicyPlanner.act` is the closed loop's half: one action for the world as it is
 now, so that an executor re-reads the obstacles every step.
@@ -25,7 +29,7 @@ from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.envs.mammdp import TIMED_CHECK_STEP
 from mammrl.planners.result import TimedPlanResult, path_costs
 from mammrl.scene import Scene
-from mammrl.scene.spacetime import moving_segments_valid
+from mammrl.scene.spacetime import min_move_time, moving_segments_valid
 
 __all__ = ["TimedPolicyPlanner"]
 
@@ -41,6 +45,7 @@ class TimedPolicyPlanner:
         attempts: int = 4,
         action_noise: float | None = 0.5,
         seed: int = 0,
+        retime: bool = True,
         **_: Any,
     ):
         if scene.layouts is None or not scene.layouts.moving:
@@ -51,6 +56,7 @@ class TimedPolicyPlanner:
         self.attempts, self.seed = attempts, seed
         self.action_noise = 0.5 if action_noise is None else float(action_noise)
         self.step = env_config.exact_check_step or TIMED_CHECK_STEP
+        self.retime = bool(retime)
 
     @property
     def step_time(self) -> float:
@@ -82,29 +88,31 @@ class TimedPolicyPlanner:
         s = torch.as_tensor(start, dtype=torch.float64).reshape(-1, self.scene.dof)
         g = torch.as_tensor(goal, dtype=torch.float64).reshape(-1, self.scene.dof)
         n, k = len(s), self.scene.layouts.shape[0]
-        ph = np.broadcast_to(np.asarray(self.scene.layouts.phase_low if phase is None else phase), (n, k))
+        ph = self.scene.layouts.phases(phase, n)
         lay = None if obstacles is None else np.broadcast_to(np.asarray(obstacles), (n, k, 9))
+        reps = self.attempts  # every attempt of every query in one batch, attempt-major
+        noise = torch.full((reps * n, 1), self.action_noise, dtype=torch.float64)
+        noise[:n] = 0.0  # the mean's rollout
+        got, was_hit = self._rollout(
+            s.repeat(reps, 1),
+            g.repeat(reps, 1),
+            np.tile(ph, (reps, 1)),
+            None if lay is None else np.tile(lay, (reps, 1, 1)),
+            allow_outside,
+            noise,
+            torch.Generator().manual_seed(self.seed),
+            np.tile(np.arange(n), reps),
+        )
         paths: list[np.ndarray | None] = [None] * n
         times: list[np.ndarray | None] = [None] * n
-        hit = np.ones(n, dtype=bool)
-        gen = torch.Generator().manual_seed(self.seed)
-        for attempt in range(self.attempts):
-            rows = [i for i in range(n) if paths[i] is None]
-            if not rows:
-                break
-            got, was_hit = self._rollout(
-                s[rows],
-                g[rows],
-                ph[rows],
-                None if lay is None else lay[rows],
-                allow_outside,
-                0.0 if attempt == 0 else self.action_noise,
-                gen,
-            )
-            for j, i in enumerate(rows):
-                hit[i] &= was_hit[j]
-                if got[j] is not None:
-                    paths[i], times[i] = got[j]
+        hit = was_hit.reshape(reps, n).all(0)
+        for i in range(n):  # the rollout that arrived first; the mean's on a tie
+            arrived = [got[r * n + i] for r in range(reps) if got[r * n + i] is not None]
+            if arrived:
+                paths[i], times[i] = min(arrived, key=lambda pt: pt[1][-1])
+                if self.retime:
+                    own = None if lay is None else lay[i]
+                    paths[i], times[i] = self._retimed(paths[i], times[i], ph[i], own)
         success = np.array([p is not None for p in paths])
         hit &= ~success
         reason = [
@@ -122,9 +130,34 @@ class TimedPolicyPlanner:
             collided=hit,
         )
 
-    def _rollout(self, s, g, phase, lay, allow_outside, noise, gen):
-        """One rollout per row: per row the timed path (waypoints, times) or None, and whether it
-        ended with the arm hit."""
+    def _retimed(self, path: np.ndarray, times: np.ndarray, phase: np.ndarray, layout: Any):
+        """The plan with its waypoints joined and each move at its shortest rest-to-rest time
+        (:func:`~mammrl.scene.spacetime.min_move_time`), where that stays free in space-time:
+        from each kept waypoint the farthest later one reachable so, every candidate checked in
+        one call. Where no candidate is free at its new time, the plan as rolled out."""
+        episode = self.scene.layouts.episode(phase, layout)
+        q, t, i, last = [path[0]], [0.0], 0, len(path) - 1
+        while i < last:
+            later = np.arange(i + 1, last + 1)
+            dt = np.maximum(min_move_time(self.scene, path[i], path[later]), 1e-3)
+            free = moving_segments_valid(
+                self.scene, np.repeat(path[i : i + 1], len(later), 0), path[later], t[-1], t[-1] + dt,
+                max_step=self.step, episode=episode,
+            )  # fmt: skip
+            if not free.any():
+                return path, times
+            j = int(np.flatnonzero(free)[-1])
+            i = int(later[j])
+            q.append(path[i])
+            t.append(t[-1] + float(dt[j]))
+        if t[-1] >= times[-1]:
+            return path, times
+        return np.stack(q), np.array(t)
+
+    def _rollout(self, s, g, phase, lay, allow_outside, noise, gen, query):
+        """One rollout per row, rows of the same ``query`` (R,) racing: the batch stops once every
+        query has a row at the goal or has every row ended. Per row the timed path (waypoints,
+        times) or None, and whether it ended with the arm hit."""
         n = len(s)
         env = MAMEnv(self.scene, n, self.env_config, self.seed)
         td = env.reset_to(s, g, obstacles=lay, allow_outside=allow_outside, phase=phase)
@@ -132,19 +165,23 @@ class TimedPolicyPlanner:
         ended = np.full(n, -1)
         reached = np.zeros(n, dtype=bool)
         hit = np.zeros(n, dtype=bool)
+        queries = int(query.max()) + 1
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for t in range(self.env_config.max_steps):
                 td = self.actor(td)
-                if noise > 0:
-                    eps = torch.randn(td["action"].shape, generator=gen, dtype=td["action"].dtype)
-                    td["action"] = (td["action"] + noise * eps).clamp(-1.0, 1.0)
+                if bool((noise > 0).any()):
+                    eps = torch.randn(td["action"].shape, generator=gen, dtype=torch.float64)
+                    td["action"] = (td["action"] + (noise * eps).to(td["action"].dtype)).clamp(-1.0, 1.0)
                 out = env.step(td)["next"]
                 traj.append(out["observation"].double().numpy())
                 new = (ended < 0) & out["done"].reshape(-1).numpy()
                 ended[new] = t + 1
                 reached |= new & out["success"].reshape(-1).numpy()
                 hit |= new & out["collided"].reshape(-1).numpy()
-                if (ended >= 0).all():
+                done = np.bincount(query[ended >= 0], minlength=queries) == np.bincount(
+                    query, minlength=queries
+                )
+                if (done | (np.bincount(query[reached], minlength=queries) > 0)).all():
                     break
                 td = out
         step_time = env.step_time

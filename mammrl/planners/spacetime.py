@@ -42,14 +42,6 @@ def _moving(scene: Scene) -> None:
         raise ValueError(f"scene {scene.name!r} has no moving obstacle: plan it with OMPLPlanner")
 
 
-def _phases(scene: Scene, phase: Any, n: int) -> np.ndarray:
-    k = scene.layouts.shape[0]
-    ph = np.asarray(scene.layouts.phase_low if phase is None else phase, dtype=np.float64)
-    if ph.shape not in ((k,), (n, k)) or not np.isfinite(ph).all():
-        raise ValueError(f"phase must be finite, of shape ({k},) or ({n}, {k}), got {ph.shape}")
-    return np.broadcast_to(ph, (n, k))
-
-
 def timed_path_valid(
     scene: Scene, path: np.ndarray, times: np.ndarray, phase: Any, step: float, layout: Any = None
 ) -> bool:
@@ -106,7 +98,7 @@ class SpaceTimePlanner:
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
         s64, g64 = checked.start64, checked.goal64
         n = len(s64)
-        ph = _phases(self.scene, phase, n)
+        ph = self.scene.layouts.phases(phase, n)
         lay = None if obstacles is None else checked.obstacles.cpu().numpy()
         paths: list[np.ndarray | None] = []
         times: list[np.ndarray | None] = []
@@ -233,7 +225,7 @@ class StaticTimedPlanner:
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
         n = len(checked.start64)
-        ph = _phases(self.scene, phase, n)
+        ph = self.scene.layouts.phases(phase, n)
         lay = None if obstacles is None else checked.obstacles.cpu().numpy()
         at_zero = self.scene.obstacles_at(np.zeros(n), ph, lay)
         planned = self.ompl.plan(checked.start64, checked.goal64, at_zero)

@@ -52,6 +52,7 @@ class Stream(IntEnum):
     DEMO = 4  #: the queries of the demonstrations written into the replay (``mammrl.training.demos``)
     LAYOUT = 5  #: the layouts of held-out query sets (``make_query_set``; training's come from TRAIN)
     PLAN = 6  #: each planned query's own stream (:func:`query_keys`; ``PolicyPlanner``)
+    SHIFT = 7  #: the phase shifts the plans do not know of (``python -m mammrl.bench moving``)
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:

@@ -145,6 +145,20 @@ class LayoutSpace:
         t, phase, base = self._at_inputs(t, phase, layout)
         return rows_at(self.motions, base, t, phase)
 
+    def phases(self, phase: Any, n: int) -> np.ndarray:
+        """``phase`` as (n, K) float64 phases, one row per query or episode: (K,) is every
+        row's, None each range's low end; a ``ValueError`` names a wrong shape or NaN."""
+        k = self.shape[0]
+        p = np.array(self.phase_low if phase is None else phase, dtype=np.float64)
+        if p.shape == (k,):
+            p = np.broadcast_to(p, (n, k))
+        if p.shape != (n, k) or not np.isfinite(p).all():
+            raise ValueError(
+                f"phase must be finite, of shape ({k},) or ({n}, {k}), got "
+                f"{p.shape}{'' if np.isfinite(p).all() else ' with NaN or inf'}"
+            )
+        return np.array(p)
+
     def episode(self, phase: Any = None, layout: Any = None) -> EpisodeMotion:
         """One episode's rows in closed form (:class:`~mammrl.scene.motion.EpisodeMotion`):
         ``episode(t)`` equals ``at(t, phase, layout)`` for phases (K,) and a layout (K, 9)."""

@@ -1,0 +1,213 @@
+"""Planning among moving obstacles: the learned planner against the space-time search and the
+naive static plan, open loop and closed loop, on the same held-out queries with random phases.
+
+Rows (every plan re-checked in space-time, certified, and densely at ``--instants`` instants
+per move):
+
+- ``learned``: the trained run's :class:`~mammrl.planners.moving.TimedPolicyPlanner` with the
+  run's evaluation options (the mean's rollout, then noisy retries), all queries in one batch
+  and, for the per-query times, ``--single`` queries one at a time;
+- ``ompl rrt_connect (space-time)``: :class:`~mammrl.planners.spacetime.SpaceTimePlanner`, one
+  query at a time, OMPL's simplification;
+- ``naive static plan``: RRT-Connect among the obstacles at t = 0, timed at the joints' limits,
+  executed (:class:`~mammrl.planners.spacetime.StaticTimedPlanner`).
+
+Then the closed loop: each query's phases shifted by a random amount the plans did not know.
+The learned policy executes by re-reading the world every step
+(:func:`~mammrl.evaluation.moving.closed_loop`); the open-loop plans are played as planned
+(:func:`~mammrl.evaluation.moving.execute_plans`) and meet the obstacles where they really are.
+
+Targets (issue 28): learned success >= 97% with every trajectory certified free; mean execution
+time over the queries both solve <= the space-time planner's; median planning time <= 1/10 of
+its; closed loop >= 95% reached without contact.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+
+from mammrl.agents.checkpoint import restore_actor
+from mammrl.bench.common import check_counts, print_table
+from mammrl.evaluation.moving import closed_loop, execute_plans
+from mammrl.planners.moving import TimedPolicyPlanner
+from mammrl.planners.result import TimedPlanResult
+from mammrl.planners.spacetime import SpaceTimePlanner, StaticTimedPlanner
+from mammrl.problem import make_query_set
+from mammrl.problem.sampling import Stream, stream_generator
+
+__all__ = ["dense_contact", "run"]
+
+
+def dense_contact(
+    scene, path: np.ndarray, times: np.ndarray, phase: np.ndarray, layout, instants: int
+) -> bool:
+    """A timed plan meets an obstacle at one of ``instants`` evenly spaced instants of a move:
+    its rest-to-rest configuration then against the obstacles then (independent of the
+    certified pieces)."""
+    u = np.linspace(0.0, 1.0, instants)
+    share = np.where(u <= 0.5, 2 * u**2, 1 - 2 * (1 - u) ** 2)
+    q = (path[:-1, None] + share[None, :, None] * (path[1:] - path[:-1])[:, None]).reshape(-1, scene.dof)
+    t = (times[:-1, None] + u[None] * np.diff(times)[:, None]).reshape(-1)
+    rows = scene.obstacles_at(
+        t, np.tile(phase, (len(t), 1)), None if layout is None else np.tile(layout, (len(t), 1, 1))
+    )
+    return not bool(scene.is_valid(torch.as_tensor(q), obstacles=torch.as_tensor(rows)).all())
+
+
+def _figures(scene, result: TimedPlanResult, phase, obstacles, instants: int) -> dict[str, float]:
+    ok = result.success
+    lay = None if obstacles is None else np.asarray(obstacles)
+    certified = ~execute_plans(scene, result, phase, lay)
+    dense = [
+        dense_contact(
+            scene, result.paths[i], result.times[i], phase[i], None if lay is None else lay[i], instants
+        )
+        for i in np.flatnonzero(ok)
+    ]
+    return {
+        "success": float(ok.mean()),
+        "certified": bool(certified[ok].all()),
+        "dense_misses": int(np.sum(dense)),
+        "collided": float(np.mean(result.collided)) if result.collided is not None else 0.0,
+    }
+
+
+def _per_query_ms(planner, qs, idx) -> np.ndarray:
+    out = []
+    for i in idx:
+        own = None if qs.obstacles is None else qs.obstacles[i : i + 1]
+        t0 = time.perf_counter()
+        planner.plan(qs.start[i : i + 1], qs.goal[i : i + 1], own, phase=qs.phase[i : i + 1].numpy())
+        out.append((time.perf_counter() - t0) * 1e3)
+    return np.array(out)
+
+
+def run(
+    run_dir: str,
+    queries: int = 1000,
+    single: int = 200,
+    baseline_single: int | None = None,
+    seed: int = 0,
+    time_limit: float = 2.0,
+    instants: int = 20,
+) -> dict[str, dict[str, float]]:
+    """Print both tables and the verdicts; return each row's figures."""
+    check_counts(options=False, queries=queries, single=single, instants=instants)
+    actor, scene, env_cfg, options = restore_actor(run_dir)
+    if scene.layouts is None or not scene.layouts.moving:
+        raise ValueError(f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle")
+    qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
+    phase = qs.phase.numpy()
+    learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)
+    horizon = env_cfg.max_steps * learned.step_time  # the learned planner's own horizon
+    search = SpaceTimePlanner(scene, time_limit=time_limit, horizon=horizon, seed=seed)
+    naive = StaticTimedPlanner(scene, seed=seed)
+    n_single = min(single, queries)
+    n_base = min(baseline_single or queries, queries)
+
+    results: dict[str, TimedPlanResult] = {}
+    figures: dict[str, dict[str, float]] = {}
+    t0 = time.perf_counter()
+    results["learned"] = learned.plan(qs.start, qs.goal, qs.obstacles, phase=phase)
+    batched = time.perf_counter() - t0
+    ms = {"learned": _per_query_ms(learned, qs, range(n_single))}
+    sub = slice(0, n_base)
+    results["ompl rrt_connect (space-time)"] = search.plan(
+        qs.start[sub], qs.goal[sub], _rows(qs, sub), phase=phase[sub]
+    )
+    ms["ompl rrt_connect (space-time)"] = results["ompl rrt_connect (space-time)"].query_time_s * 1e3
+    t0 = time.perf_counter()
+    results["naive static plan"] = naive.plan(qs.start[sub], qs.goal[sub], _rows(qs, sub), phase=phase[sub])
+    ms["naive static plan"] = np.full(n_base, (time.perf_counter() - t0) * 1e3 / n_base)
+    both = results["learned"].success[:n_base] & results["ompl rrt_connect (space-time)"].success
+    rows = []
+    for name, res in results.items():
+        m = len(res.success)
+        f = _figures(scene, res, phase[:m], _rows(qs, slice(0, m)), instants)
+        f["execution_s"] = float(res.duration[both].mean()) if both.any() else math.nan
+        f["median_ms"], f["p95_ms"] = float(np.median(ms[name])), float(np.quantile(ms[name], 0.95))
+        figures[name] = f
+        rows.append([
+            name, f"{m}", f"{f['success']:.3f}", "yes" if f["certified"] else "NO", f"{f['dense_misses']}",
+            f"{f['collided']:.3f}", f"{f['execution_s']:.2f}", f"{f['median_ms']:.1f}", f"{f['p95_ms']:.1f}",
+        ])  # fmt: skip
+    figures["learned"]["batched_ms"] = batched * 1e3 / queries
+    print_table(
+        f"{scene.name}: {queries:,} held-out queries with random phases (search: {time_limit:g} s per "
+        f"query; learned per-query times over {n_single}; execution time over the {int(both.sum())} "
+        "queries both solve)",
+        torch.device("cpu"),
+        ["planner", "queries", "success", "certified", f"dense misses ({instants}/move)", "hit or met",
+         "mean execution (s)", "median ms", "p95 ms"],
+        rows,
+    )  # fmt: skip
+
+    gen = stream_generator(seed, Stream.SHIFT)
+    shift = torch.rand(phase.shape, generator=gen, dtype=torch.float64).numpy() * 2 * math.pi
+    shifted = phase + shift * (scene.layouts.phase_high > scene.layouts.phase_low)  # a drawn phase only
+    loop = closed_loop(learned, qs.start, qs.goal, shifted, qs.obstacles)
+    loop_rows = [
+        [
+            "learned, closed loop (act every step)",
+            f"{queries}",
+            f"{loop.reached.mean():.3f}",
+            f"{loop.contact.mean():.3f}",
+        ]
+    ]
+    figures["closed_loop"] = {"reached": float(loop.reached.mean()), "contact": float(loop.contact.mean())}
+    for name, res in results.items():
+        m = len(res.success)
+        met = execute_plans(scene, res, shifted[:m], _rows(qs, slice(0, m)))
+        played = res.success
+        figures[f"{name}, open loop"] = {
+            "reached": float((played & ~met).mean()),
+            "contact": float(met[played].mean()),
+        }
+        loop_rows.append(
+            [
+                f"{name}, played as planned",
+                f"{m}",
+                f"{(played & ~met).mean():.3f}",
+                f"{met[played].mean():.3f}",
+            ]
+        )
+    print_table(
+        f"{scene.name}: the obstacles' phases shifted by a random amount unknown to the plan",
+        torch.device("cpu"),
+        ["execution", "queries", "reached without contact", "contact (of the plans played)"],
+        loop_rows,
+    )
+    l, s = figures["learned"], figures["ompl rrt_connect (space-time)"]
+    verdicts = {
+        "success >= 0.97, certified": l["success"] >= 0.97 and l["certified"] and l["dense_misses"] == 0,
+        "mean execution <= space-time's": l["execution_s"] <= s["execution_s"],
+        "median planning <= 1/10 of space-time's": l["median_ms"] <= s["median_ms"] / 10,
+        "closed loop >= 0.95": figures["closed_loop"]["reached"] >= 0.95,
+    }
+    print("verdicts: " + "; ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in verdicts.items()) + "\n")
+    return figures
+
+
+def _rows(qs, sub: slice):
+    return None if qs.obstacles is None else qs.obstacles[sub]
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench moving", description=__doc__)
+    p.add_argument(
+        "--run", required=True, help="a trained run (its directory or checkpoint) on a moving scene"
+    )
+    p.add_argument("--queries", type=int, default=1000)
+    p.add_argument("--single", type=int, default=200, help="queries the learned planner plans one at a time")
+    p.add_argument(
+        "--baseline-queries", type=int, default=None, help="queries the baselines plan (default: all)"
+    )
+    p.add_argument("--time-limit", type=float, default=2.0, help="the space-time search's seconds per query")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    run(a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit)
