@@ -37,7 +37,7 @@ from mammrl.planners.result import path_cost  # noqa: E402
 from mammrl.scene import Scene, load_scene  # noqa: E402
 from mammrl.validation import read_json  # noqa: E402
 
-__all__ = ["SceneRenderer", "configuration_problems", "load_waypoints", "main"]
+__all__ = ["SceneRenderer", "configuration_problems", "load_waypoints", "main", "timed_plan_frames"]
 
 
 class SceneRenderer:
@@ -55,13 +55,19 @@ class SceneRenderer:
         self._adr = qpos_addresses(self.model, scene.joint_names)
         self._renderer = mujoco.Renderer(self.model, height=height, width=width)
 
-    def render(self, q) -> np.ndarray:
-        """(H, W, 3) uint8 image of the scene at configuration q (dof,)."""
+    def render(self, q, moved: np.ndarray | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 image of the scene at configuration q (dof,); ``moved``: the layout
+        rows (K, 9) where the scene's moving obstacles are now (their centres are drawn there)."""
         import mujoco
 
         q = np.asarray(q, dtype=np.float64).reshape(-1)
         if q.shape != (self.scene.dof,) or not np.all(np.isfinite(q)):
             raise ValueError(f"q must be {self.scene.dof} finite numbers, got {q.tolist()}")
+        if moved is not None:
+            space = self.scene.layouts
+            for row in space.moving:
+                gid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, space.names[row])
+                self.model.geom_pos[gid] = np.asarray(moved)[row, 0:3]
         self.data.qpos[self._adr] = q
         mujoco.mj_forward(self.model, self.data)
         self._renderer.update_scene(self.data, camera=self.camera)
@@ -80,6 +86,20 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def timed_plan_frames(
+    renderer: SceneRenderer, path, times, phase, layout=None, fps: int = 30
+) -> list[np.ndarray]:
+    """Frames at real time of a timed plan among moving obstacles (phases ``phase`` (K,)): the
+    arms on the plan's rest-to-rest moves, the obstacles where they are at each instant."""
+    from mammrl.trajectory import timed_trajectory
+
+    traj = timed_trajectory(renderer.scene, path, times, dt=1.0 / fps)
+    qs = trajectory_frames(traj, fps)
+    t = np.append(np.arange(0.0, traj.duration, 1.0 / fps), traj.duration)
+    rows = renderer.scene.obstacles_at(t, np.tile(phase, (len(t), 1)), layout)
+    return [renderer.render(q, moved=r) for q, r in zip(qs, rows, strict=True)]
 
 
 def save_png(image: np.ndarray, out: Path) -> Path:

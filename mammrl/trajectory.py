@@ -48,6 +48,7 @@ __all__ = [
     "load_trajectory",
     "retime",
     "ros_joint_names",
+    "timed_trajectory",
     "trajectory_file",
     "write_trajectories_csv",
 ]
@@ -235,6 +236,41 @@ def retime(
             f"{np.round(q, 4).tolist()} (t = {traj.times[bad[0]]:.3f} s) is in collision"
         )
     return traj
+
+
+def timed_trajectory(scene: Scene, path: np.ndarray, times: np.ndarray, dt: float = 0.01) -> Trajectory:
+    """A plan that is timed already (among moving obstacles: ``TimedPlanResult``'s ``paths[i]``
+    at ``times[i]``), kept on its own clock: each move rest to rest over its interval
+    (:func:`~mammrl.scene.spacetime.rest_to_rest`), as the space-time check certified it, sampled
+    every ``dt`` s and at every waypoint. Raises :class:`TrajectoryError` where the times do
+    not increase or a move is faster than the joints' limits allow."""
+    from mammrl.scene.spacetime import rest_to_rest, rest_to_rest_rates
+
+    dt = _positive("dt", dt, "seconds")
+    way = _check_path(scene, path)
+    when = np.asarray(times, dtype=np.float64).reshape(-1)
+    if when.shape != (len(way),) or not np.isfinite(when).all() or not (np.diff(when) > 0).all():
+        raise TrajectoryError(
+            f"times must be {len(way)} increasing finite seconds, one per waypoint, got {when[:8]}"
+        )
+    vmax, amax = _limits(scene)
+    d, span = np.diff(way, axis=0), np.diff(when)
+    over = np.maximum(2 * np.abs(d) / span[:, None] / vmax, 4 * np.abs(d) / span[:, None] ** 2 / amax).max(1)
+    if (over > 1 + 1e-9).any():
+        k = int(np.argmax(over))
+        raise TrajectoryError(
+            f"move {k} ({span[k]:.4g} s) is {over[k]:.4f}x faster than the joint limits allow"
+        )
+    t = np.union1d(np.append(np.arange(when[0], when[-1], dt), when[-1]), when)
+    k = np.clip(np.searchsorted(when, t, side="right") - 1, 0, len(d) - 1)
+    u = (t - when[k]) / span[k]
+    rate, accel = rest_to_rest_rates(u)
+    q = way[k] + rest_to_rest(u)[:, None] * d[k]
+    qd = rate[:, None] * d[k] / span[k, None]
+    qdd = accel[:, None] * d[k] / span[k, None] ** 2
+    qd[np.isin(t, when)] = 0.0  # at rest at every waypoint
+    q[np.isin(t, when)] = way[np.searchsorted(when, t[np.isin(t, when)])]
+    return Trajectory(t - when[0], q, qd, qdd, "timed", 0)
 
 
 def _positive(name: str, value: object, unit: str) -> float:

@@ -19,6 +19,7 @@ from mammrl.trajectory import (
     load_trajectory,
     retime,
     ros_joint_names,
+    timed_trajectory,
     trajectory_file,
 )
 
@@ -414,3 +415,35 @@ def test_load_trajectory_reads_both_layouts_and_names_what_is_wrong(tmp_path):
     for path, index, kind, message in cases:
         with pytest.raises(kind, match=message):
             load_trajectory(path, index)
+
+
+def test_a_timed_plan_keeps_its_clock_and_the_limits():
+    """A plan among moving obstacles is exported on its own times: at rest at each waypoint at
+    its instant, constant acceleration then deceleration in between (the space-time check's
+    profile), within the limits."""
+    scene = load_scene("dual_arm_moving")
+    gen = np.random.default_rng(3)
+    low, high = scene.joint_low.numpy(), scene.joint_high.numpy()
+    path = np.clip(
+        np.cumsum(gen.normal(0, 0.2, (5, scene.dof)), axis=0) + (low + high) / 2, low + 0.01, high - 0.01
+    )
+    v, a = scene.velocity_limits.double().numpy(), scene.acceleration_limits.double().numpy()
+    d = np.abs(np.diff(path, axis=0))
+    shortest = np.maximum(2 * np.sqrt(d / a), 2 * d / v).max(1)
+    times = np.concatenate([[0.0], np.cumsum(shortest * np.array([1.0, 1.5, 1.0, 3.0]))])
+    traj = timed_trajectory(scene, path, times, dt=0.013)
+    at = np.searchsorted(traj.times, times)
+    np.testing.assert_allclose(traj.times[at], times, atol=1e-12)
+    np.testing.assert_array_equal(traj.positions[at], path)
+    assert np.abs(traj.velocities[at]).max() == 0.0
+    assert (np.abs(traj.velocities) <= v * (1 + 1e-9)).all() and (
+        np.abs(traj.accelerations) <= a * (1 + 1e-9)
+    ).all()
+    k, tau = 1, 0.3  # 30% into the second move: 2 u^2 of the way
+    t = times[k] + tau * (times[k + 1] - times[k])
+    q = np.array([np.interp(t, traj.times, traj.positions[:, j]) for j in range(scene.dof)])
+    np.testing.assert_allclose(q, path[k] + 2 * tau**2 * (path[k + 1] - path[k]), atol=2e-3)
+    with pytest.raises(TrajectoryError, match="move 2 .* faster than the joint limits"):
+        timed_trajectory(scene, path, np.concatenate([times[:3], times[3:] - 0.5 * (times[3] - times[2])]))
+    with pytest.raises(TrajectoryError, match="increasing finite seconds"):
+        timed_trajectory(scene, path, times[::-1])

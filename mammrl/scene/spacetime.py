@@ -27,6 +27,7 @@ __all__ = [
     "min_move_time",
     "moving_segments_valid",
     "rest_to_rest",
+    "rest_to_rest_rates",
     "scene_step_duration",
     "step_duration",
 ]
@@ -40,6 +41,13 @@ def rest_to_rest(u: np.ndarray) -> np.ndarray:
     constant acceleration, then the same deceleration: 2 u^2, then 1 - 2 (1 - u)^2."""
     u = np.clip(u, 0.0, 1.0)
     return np.where(u <= 0.5, 2 * u * u, 1 - 2 * (1 - u) ** 2)
+
+
+def rest_to_rest_rates(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The first and second derivatives of :func:`rest_to_rest` in ``u``: 4 u and 4, then
+    4 (1 - u) and -4."""
+    u = np.clip(u, 0.0, 1.0)
+    return np.where(u <= 0.5, 4 * u, 4 * (1 - u)), np.where(u <= 0.5, 4.0, -4.0)
 
 
 def moving_segments_valid(
