@@ -25,6 +25,8 @@ SCENES = [
     "dual_arm_layouts",
     "dual_ur5e",
     "dual_panda",
+    "dual_arm_moving",
+    "triple_arm_moving",
 ]
 
 # Lines that tests want in the run's summary (for example, checker agreement rates). Each

@@ -174,7 +174,7 @@ class LayoutSpace:
 
     def _at_inputs(self, t: Any, phase: Any, layout: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         base = (
-            torch.as_tensor(self.nominal)
+            torch.as_tensor(self.nominal, device="cpu")
             if layout is None
             else layout.to(torch.float64)
             if torch.is_tensor(layout)

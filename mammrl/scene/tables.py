@@ -171,8 +171,8 @@ def _aabb_is_exact(
     if box_info[b].arm != -1 or box_info[a].static:
         return False
     obstacle = spec.obstacles[b - num_arm_boxes]
-    if obstacle.random or not np.allclose(obstacle.rot, np.eye(3)):
-        return False
+    if b - num_arm_boxes in spec.randomised or not np.allclose(obstacle.rot, np.eye(3)):
+        return False  # a drawn or moving box: its reach is not the box
     reach_lo, reach_hi = lo[a].min(0), hi[a].max(0)
     inside = (reach_lo >= lo[b][0]) & (reach_hi <= hi[b][0])
     return int(inside.sum()) >= 2

@@ -9,7 +9,7 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 from mammrl.envs import make_env, make_query_set
 from tests.conftest import SCENES
 
-FIXED = [s for s in SCENES if s != "dual_arm_layouts"]  # the dm_control backend models one workcell
+FIXED = [s for s in SCENES if "layouts" not in s and "moving" not in s]  # dm_control models one fixed cell
 
 
 @pytest.mark.parametrize("scene", FIXED)
