@@ -103,7 +103,7 @@ def run(
         raise ValueError(f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle")
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     phase = qs.phase.numpy()
-    learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)
+    learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)  # as from_run
     horizon = env_cfg.max_steps * learned.step_time  # the learned planner's own horizon
     search = SpaceTimePlanner(scene, time_limit=time_limit, horizon=horizon, seed=seed)
     naive = StaticTimedPlanner(scene, seed=seed)

@@ -18,6 +18,7 @@ now, so that an executor re-reads the obstacles every step.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.envs.mammdp import TIMED_CHECK_STEP
 from mammrl.planners.result import TimedPlanResult, path_costs
@@ -57,6 +59,15 @@ class TimedPolicyPlanner:
         self.action_noise = 0.5 if action_noise is None else float(action_noise)
         self.step = env_config.exact_check_step or TIMED_CHECK_STEP
         self.retime = bool(retime)
+
+    @classmethod
+    def from_run(
+        cls, path: str | Path, device: str | torch.device = "cpu", **kwargs: Any
+    ) -> TimedPolicyPlanner:
+        """The actor of a training run on a moving scene (its directory or a checkpoint), with the
+        run's ``eval`` settings as the procedure; keyword arguments override."""
+        actor, scene, env_config, options = restore_actor(path, device)
+        return cls(actor, scene, env_config, **{**options, **kwargs})
 
     @property
     def step_time(self) -> float:

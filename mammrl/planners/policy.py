@@ -132,6 +132,11 @@ class PolicyPlanner:
         fallback_time_limit: float = FALLBACK_TIME_LIMIT,
         fallback_from: str = "approach",
     ):
+        if scene.layouts is not None and scene.layouts.moving:
+            raise ValueError(
+                f"scene {scene.name!r} has moving obstacles: plan it in time with "
+                "mammrl.planners.moving.TimedPolicyPlanner (TimedPolicyPlanner.from_run)"
+            )
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")
         if sampling not in SAMPLING:

@@ -88,3 +88,10 @@ def test_bad_input_is_refused(scene):
     q = torch.zeros(1, scene.dof)
     with pytest.raises(ValueError, match="phase must be finite"):
         TimedPolicyPlanner(straight, scene, CFG).plan(q, q + 0.5, phase=np.zeros((1, 4)))
+
+
+def test_the_static_planner_refuses_a_moving_scene(scene):
+    from mammrl.planners import PolicyPlanner
+
+    with pytest.raises(ValueError, match="has moving obstacles: plan it in time with"):
+        PolicyPlanner(straight, scene, CFG)
