@@ -8,6 +8,7 @@ libosmesa6 must be installed, which ``make`` does). Renderers are closed explici
     python -m mammrl.render --scene dual_arm --q "0 -1.57 1.57 0 -1.57 1.57" --out scene.png
     python -m mammrl.render --path paths.json --index 0 --out path.gif   # from mammrl.plan
     python -m mammrl.render --trajectory traj.json --out plan.mp4        # plan --trajectory
+    python -m mammrl.render --moving-run RUN --index 3 --out plan.mp4    # among moving obstacles
 
 On a scene with randomised obstacles ``--obstacles`` (K x 9 numbers) draws that layout; a
 path from ``mammrl.plan`` is drawn in its own query's layout. ``--index`` may name several
@@ -216,6 +217,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--path", type=Path, help="a JSON file written by mammrl.plan (or a list of waypoints)")
     p.add_argument("--trajectory", type=Path, help="a JSON file written by mammrl.plan --trajectory")
     p.add_argument(
+        "--moving-run",
+        type=Path,
+        help="a run on a moving scene: plan its held-out query --index and play it with the obstacles moving",
+    )
+    p.add_argument(
         "--index",
         type=int,
         nargs="+",
@@ -232,13 +238,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--fps", type=int, default=20)
     a = p.parse_args(argv)
-    if sum(x is not None for x in (a.q, a.path, a.trajectory)) != 1:
-        p.error("give exactly one of --q, --path and --trajectory")
+    if sum(x is not None for x in (a.q, a.path, a.trajectory, a.moving_run)) != 1:
+        p.error("give exactly one of --q, --path, --trajectory and --moving-run")
     if len(a.index) > 1 and a.path is None:
         p.error("several --index values need --path (their animations play side by side)")
-    if a.trajectory is not None:
+    if a.trajectory is not None or a.moving_run is not None:
         a.index = a.index[0]
-        return _play(a)
+        return _play(a) if a.trajectory is not None else _play_moving(a)
     if a.path is not None and len(a.index) > 1:
         return _side_by_side(a)
     a.index = a.index[0]
@@ -297,6 +303,29 @@ def _play(a) -> int:
         frames = [renderer.render(q) for q in trajectory_frames(traj, a.fps)]
     (save_mp4 if a.out.suffix.lower() == ".mp4" else save_gif)(frames, a.out, a.fps)
     print(a.out)
+    return 0
+
+
+def _play_moving(a) -> int:
+    """--moving-run: held-out query --index of the run's evaluation set (seed 0), planned by the
+    run's timed planner and played at real time with the obstacles where they are."""
+    from mammrl.planners.moving import TimedPolicyPlanner
+    from mammrl.problem import make_query_set
+
+    if a.out.suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--out {str(a.out)!r}: a timed plan plays as .mp4 or .gif")
+    planner = TimedPolicyPlanner.from_run(a.moving_run)
+    scene, i = planner.scene, a.index
+    qs = make_query_set(scene, i + 1, 0, planner.env_config.goal_tolerance)
+    phase = qs.phase[i].numpy()
+    layout = None if qs.obstacles is None else qs.obstacles[i].numpy()
+    result = planner.plan(qs.start[i], qs.goal[i], layout, phase=phase)
+    if not result.success[0]:
+        raise ValueError(f"held-out query {i} of {a.moving_run} is not solved: {result.reason[0]}")
+    with SceneRenderer(scene, a.width, a.height) as renderer:
+        frames = timed_plan_frames(renderer, result.paths[0], result.times[0], phase, layout, a.fps)
+    (save_mp4 if a.out.suffix.lower() == ".mp4" else save_gif)(frames, a.out, a.fps)
+    print(f"{a.out}: {result.times[0][-1]:.2f} s")
     return 0
 
 
