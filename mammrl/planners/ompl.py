@@ -53,6 +53,22 @@ def _import_ompl():
     return base, geometric, util
 
 
+def positive(x: Any) -> bool:
+    """A finite number > 0 (not a bool): what every time and spacing parameter must be."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def joint_space(base: Any, scene: Scene) -> Any:
+    """OMPL's ``RealVectorStateSpace`` of the scene's joints, bounded by their limits."""
+    space = base.RealVectorStateSpace(scene.dof)
+    bounds = base.RealVectorBounds(scene.dof)
+    for j in range(scene.dof):
+        bounds.setLow(j, float(scene.joint_low[j]))
+        bounds.setHigh(j, float(scene.joint_high[j]))
+    space.setBounds(bounds)
+    return space
+
+
 @dataclass(frozen=True)
 class OMPLParams:
     planner: str = "rrt_connect"
@@ -64,9 +80,6 @@ class OMPLParams:
     def __post_init__(self):
         if self.planner not in OMPL_PLANNERS:
             raise ValueError(f"planner={self.planner!r} is unknown; expected one of {list(OMPL_PLANNERS)}")
-
-        def positive(x) -> bool:
-            return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
 
         if self.time_limit is not None and not positive(self.time_limit):
             raise ValueError(
@@ -110,12 +123,7 @@ class OMPLPlanner:
         scene's own obstacles)."""
         ob, og = self._base, self._geometric
         dof, scene, step = self.scene.dof, self.scene, self.params.validate_step
-        space = ob.RealVectorStateSpace(dof)
-        bounds = ob.RealVectorBounds(dof)
-        for j in range(dof):
-            bounds.setLow(j, float(scene.joint_low[j]))
-            bounds.setHigh(j, float(scene.joint_high[j]))
-        space.setBounds(bounds)
+        space = joint_space(ob, scene)
         setup = og.SimpleSetup(space)
         checker = scene.compiled
 

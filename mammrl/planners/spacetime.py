@@ -19,14 +19,13 @@ plan that meets an obstacle on the way is a failure, counted in ``collided``.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from mammrl.planners.ompl import OMPLPlanner, _import_ompl
+from mammrl.planners.ompl import OMPLPlanner, _import_ompl, joint_space, positive
 from mammrl.planners.result import TimedPlanResult, path_costs
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.scene import Scene
@@ -72,9 +71,8 @@ class SpaceTimeParams:
         if self.planner not in _PLANNERS:
             raise ValueError(f"planner={self.planner!r} is unknown; expected one of {list(_PLANNERS)}")
         for name in ("time_limit", "horizon", "arrival_step", "range", "validate_step"):
-            x = getattr(self, name)
-            if not (isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0):
-                raise ValueError(f"{name}={x!r} is invalid; expected a positive number")
+            if not positive(getattr(self, name)):
+                raise ValueError(f"{name}={getattr(self, name)!r} is invalid; expected a positive number")
 
 
 class SpaceTimePlanner:
@@ -152,12 +150,7 @@ class SpaceTimePlanner:
         times), simplified first; none without a solution."""
         ob, og = self._base, self._geometric
         scene, p, dof = self.scene, self.params, self.scene.dof
-        joints = ob.RealVectorStateSpace(dof)
-        bounds = ob.RealVectorBounds(dof)
-        for j in range(dof):
-            bounds.setLow(j, float(scene.joint_low[j]))
-            bounds.setHigh(j, float(scene.joint_high[j]))
-        joints.setBounds(bounds)
+        joints = joint_space(ob, scene)
         v_max = float(scene.velocity_limits.min()) / 2  # a rest-to-rest move's mean speed at the limit
         space = ob.SpaceTimeStateSpace(joints, v_max, 0.5)
         space.setTimeBounds(0.0, arrival)
