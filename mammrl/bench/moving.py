@@ -33,14 +33,18 @@ import torch
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import check_counts, print_table
+from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.evaluation.moving import closed_loop, execute_plans
 from mammrl.planners.moving import TimedPolicyPlanner
 from mammrl.planners.result import TimedPlanResult
 from mammrl.planners.spacetime import SpaceTimePlanner, StaticTimedPlanner
 from mammrl.problem import make_query_set
 from mammrl.problem.sampling import Stream, stream_generator
+from mammrl.scene import load_scene
 
 __all__ = ["dense_contact", "run"]
+
+SEARCH = "ompl rrt_connect (space-time)"
 
 
 def dense_contact(
@@ -88,59 +92,79 @@ def _per_query_ms(planner, qs, idx) -> np.ndarray:
 
 
 def run(
-    run_dir: str,
+    run_dir: str | None,
     queries: int = 1000,
     single: int = 200,
     baseline_single: int | None = None,
     seed: int = 0,
     time_limit: float = 2.0,
     instants: int = 20,
+    scene_name: str | None = None,
 ) -> dict[str, dict[str, float]]:
-    """Print both tables and the verdicts; return each row's figures."""
+    """Print both tables and the verdicts; return each row's figures. Without ``run_dir``, the
+    baselines alone on ``scene_name`` (the horizon then from the default MDP)."""
     check_counts(options=False, queries=queries, single=single, instants=instants)
-    actor, scene, env_cfg, options = restore_actor(run_dir)
-    if scene.layouts is None or not scene.layouts.moving:
-        raise ValueError(f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle")
+    learned = None
+    if run_dir is not None:
+        actor, scene, env_cfg, options = restore_actor(run_dir)
+        if scene_name is not None and scene_name != scene.name:
+            raise ValueError(f"--scene {scene_name!r}: run {run_dir!r} was trained on scene {scene.name!r}")
+        if scene.layouts is None or not scene.layouts.moving:
+            raise ValueError(
+                f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle"
+            )
+        learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)  # as from_run
+    elif scene_name is None:
+        raise ValueError("give a run (--run) or, for the baselines alone, a scene (--scene)")
+    else:
+        scene, env_cfg = load_scene(scene_name), EnvConfig.from_file()
+        if scene.layouts is None or not scene.layouts.moving:
+            raise ValueError(f"--scene {scene_name!r} has no moving obstacle")
+    step_time = MAMEnv(scene, 1, env_cfg).step_time
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     phase = qs.phase.numpy()
-    learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)  # as from_run
-    horizon = env_cfg.max_steps * learned.step_time  # the learned planner's own horizon
-    search = SpaceTimePlanner(scene, time_limit=time_limit, horizon=horizon, seed=seed)
+    search = SpaceTimePlanner(scene, time_limit=time_limit, horizon=env_cfg.max_steps * step_time, seed=seed)
     naive = StaticTimedPlanner(scene, seed=seed)
     n_single = min(single, queries)
     n_base = min(baseline_single or queries, queries)
+    sub = slice(0, n_base)
 
     results: dict[str, TimedPlanResult] = {}
-    figures: dict[str, dict[str, float]] = {}
-    t0 = time.perf_counter()
-    results["learned"] = learned.plan(qs.start, qs.goal, qs.obstacles, phase=phase)
-    batched = time.perf_counter() - t0
-    ms = {"learned": _per_query_ms(learned, qs, range(n_single))}
-    sub = slice(0, n_base)
-    results["ompl rrt_connect (space-time)"] = search.plan(
-        qs.start[sub], qs.goal[sub], _rows(qs, sub), phase=phase[sub]
-    )
-    ms["ompl rrt_connect (space-time)"] = results["ompl rrt_connect (space-time)"].query_time_s * 1e3
+    ms: dict[str, np.ndarray] = {}
+    batched = math.nan
+    if learned is not None:
+        t0 = time.perf_counter()
+        results["learned"] = learned.plan(qs.start, qs.goal, qs.obstacles, phase=phase)
+        batched = (time.perf_counter() - t0) * 1e3 / queries
+        ms["learned"] = _per_query_ms(learned, qs, range(n_single))
+    results[SEARCH] = search.plan(qs.start[sub], qs.goal[sub], _rows(qs, sub), phase=phase[sub])
+    ms[SEARCH] = results[SEARCH].query_time_s * 1e3
     t0 = time.perf_counter()
     results["naive static plan"] = naive.plan(qs.start[sub], qs.goal[sub], _rows(qs, sub), phase=phase[sub])
     ms["naive static plan"] = np.full(n_base, (time.perf_counter() - t0) * 1e3 / n_base)
-    both = results["learned"].success[:n_base] & results["ompl rrt_connect (space-time)"].success
+    both = results[SEARCH].success & (results["learned"].success[:n_base] if learned is not None else True)
+    figures: dict[str, dict[str, float]] = {}
     rows = []
     for name, res in results.items():
         m = len(res.success)
         f = _figures(scene, res, phase[:m], _rows(qs, slice(0, m)), instants)
-        f["execution_s"] = float(res.duration[both].mean()) if both.any() else math.nan
+        mine = both & res.success[:n_base]  # the naive plan's own successes among them
+        f["execution_s"] = float(res.duration[:n_base][mine].mean()) if mine.any() else math.nan
         f["median_ms"], f["p95_ms"] = float(np.median(ms[name])), float(np.quantile(ms[name], 0.95))
         figures[name] = f
         rows.append([
             name, f"{m}", f"{f['success']:.3f}", "yes" if f["certified"] else "NO", f"{f['dense_misses']}",
             f"{f['collided']:.3f}", f"{f['execution_s']:.2f}", f"{f['median_ms']:.1f}", f"{f['p95_ms']:.1f}",
         ])  # fmt: skip
-    figures["learned"]["batched_ms"] = batched * 1e3 / queries
+    title = (
+        f"{scene.name}: {queries:,} held-out queries with random phases (search: {time_limit:g} s per query; "
+    )
+    if learned is not None:
+        figures["learned"]["batched_ms"] = batched
+        title += f"learned per-query times over {n_single}, batched {batched:.1f} ms per query; "
+    title += f"execution time over the {int(both.sum())} queries {'both solve' if learned else 'the search solves'})"
     print_table(
-        f"{scene.name}: {queries:,} held-out queries with random phases (search: {time_limit:g} s per "
-        f"query; learned per-query times over {n_single}; execution time over the {int(both.sum())} "
-        "queries both solve)",
+        title,
         torch.device("cpu"),
         ["planner", "queries", "success", "certified", f"dense misses ({instants}/move)", "hit or met",
          "mean execution (s)", "median ms", "p95 ms"],
@@ -150,46 +174,44 @@ def run(
     gen = stream_generator(seed, Stream.SHIFT)
     shift = torch.rand(phase.shape, generator=gen, dtype=torch.float64).numpy() * 2 * math.pi
     shifted = phase + shift * (scene.layouts.phase_high > scene.layouts.phase_low)  # a drawn phase only
-    loop = closed_loop(learned, qs.start, qs.goal, shifted, qs.obstacles)
-    loop_rows = [
-        [
-            "learned, closed loop (act every step)",
-            f"{queries}",
-            f"{loop.reached.mean():.3f}",
+    loop_rows = []
+    if learned is not None:
+        loop = closed_loop(learned, qs.start, qs.goal, shifted, qs.obstacles)
+        figures["closed_loop"] = {
+            "reached": float(loop.reached.mean()),
+            "contact": float(loop.contact.mean()),
+        }
+        loop_rows.append([
+            "learned, closed loop (act every step)", f"{queries}", f"{loop.reached.mean():.3f}",
             f"{loop.contact.mean():.3f}",
-        ]
-    ]
-    figures["closed_loop"] = {"reached": float(loop.reached.mean()), "contact": float(loop.contact.mean())}
+        ])  # fmt: skip
     for name, res in results.items():
-        m = len(res.success)
+        m, played = len(res.success), res.success
         met = execute_plans(scene, res, shifted[:m], _rows(qs, slice(0, m)))
-        played = res.success
         figures[f"{name}, open loop"] = {
             "reached": float((played & ~met).mean()),
             "contact": float(met[played].mean()),
         }
-        loop_rows.append(
-            [
-                f"{name}, played as planned",
-                f"{m}",
-                f"{(played & ~met).mean():.3f}",
-                f"{met[played].mean():.3f}",
-            ]
-        )
+        loop_rows.append([
+            f"{name}, played as planned", f"{m}", f"{(played & ~met).mean():.3f}", f"{met[played].mean():.3f}"
+        ])  # fmt: skip
     print_table(
         f"{scene.name}: the obstacles' phases shifted by a random amount unknown to the plan",
         torch.device("cpu"),
         ["execution", "queries", "reached without contact", "contact (of the plans played)"],
         loop_rows,
     )
-    l, s = figures["learned"], figures["ompl rrt_connect (space-time)"]
-    verdicts = {
-        "success >= 0.97, certified": l["success"] >= 0.97 and l["certified"] and l["dense_misses"] == 0,
-        "mean execution <= space-time's": l["execution_s"] <= s["execution_s"],
-        "median planning <= 1/10 of space-time's": l["median_ms"] <= s["median_ms"] / 10,
-        "closed loop >= 0.95": figures["closed_loop"]["reached"] >= 0.95,
-    }
-    print("verdicts: " + "; ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in verdicts.items()) + "\n")
+    if learned is not None:
+        l, s = figures["learned"], figures[SEARCH]
+        verdicts = {
+            "success >= 0.97, certified": l["success"] >= 0.97 and l["certified"] and l["dense_misses"] == 0,
+            "mean execution <= space-time's": l["execution_s"] <= s["execution_s"],
+            "median planning <= 1/10 of space-time's": l["median_ms"] <= s["median_ms"] / 10,
+            "closed loop >= 0.95": figures["closed_loop"]["reached"] >= 0.95,
+        }
+        print(
+            "verdicts: " + "; ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in verdicts.items()) + "\n"
+        )
     return figures
 
 
@@ -199,9 +221,8 @@ def _rows(qs, sub: slice):
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m mammrl.bench moving", description=__doc__)
-    p.add_argument(
-        "--run", required=True, help="a trained run (its directory or checkpoint) on a moving scene"
-    )
+    p.add_argument("--run", help="a trained run (its directory or checkpoint) on a moving scene")
+    p.add_argument("--scene", help="the run's scene; without --run, the baselines alone on this scene")
     p.add_argument("--queries", type=int, default=1000)
     p.add_argument("--single", type=int, default=200, help="queries the learned planner plans one at a time")
     p.add_argument(
@@ -210,4 +231,4 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--time-limit", type=float, default=2.0, help="the space-time search's seconds per query")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
-    run(a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit)
+    run(a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit, scene_name=a.scene)

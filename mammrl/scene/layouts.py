@@ -149,6 +149,8 @@ class LayoutSpace:
         """``phase`` as (n, K) float64 phases, one row per query or episode: (K,) is every
         row's, None each range's low end; a ``ValueError`` names a wrong shape or NaN."""
         k = self.shape[0]
+        if torch.is_tensor(phase):
+            phase = phase.detach().cpu().numpy()
         p = np.array(self.phase_low if phase is None else phase, dtype=np.float64)
         if p.shape == (k,):
             p = np.broadcast_to(p, (n, k))
