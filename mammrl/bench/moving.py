@@ -100,6 +100,7 @@ def run(
     time_limit: float = 2.0,
     instants: int = 20,
     scene_name: str | None = None,
+    attempts: int | None = None,
 ) -> dict[str, dict[str, float]]:
     """Print both tables and the verdicts; return each row's figures. Without ``run_dir``, the
     baselines alone on ``scene_name`` (the horizon then from the default MDP)."""
@@ -113,6 +114,8 @@ def run(
             raise ValueError(
                 f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle"
             )
+        if attempts is not None:
+            options["attempts"] = attempts
         learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)  # as from_run
     elif scene_name is None:
         raise ValueError("give a run (--run) or, for the baselines alone, a scene (--scene)")
@@ -162,7 +165,8 @@ def run(
     if learned is not None:
         figures["learned"]["batched_ms"] = batched
         title += f"learned per-query times over {n_single}, batched {batched:.1f} ms per query; "
-    title += f"execution time over the {int(both.sum())} queries {'both solve' if learned else 'the search solves'})"
+    solvers = "both solve" if learned else "the search solves"
+    title += f"execution time over the {int(both.sum())} queries {solvers})"
     print_table(
         title,
         torch.device("cpu"),
@@ -230,5 +234,20 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--time-limit", type=float, default=2.0, help="the space-time search's seconds per query")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--attempts",
+        type=int,
+        default=None,
+        help="the learned planner's racing rollouts (default: the run's)",
+    )
     a = p.parse_args(argv)
-    run(a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit, scene_name=a.scene)
+    run(
+        a.run,
+        a.queries,
+        a.single,
+        a.baseline_queries,
+        a.seed,
+        a.time_limit,
+        scene_name=a.scene,
+        attempts=a.attempts,
+    )
