@@ -59,6 +59,7 @@ class TimedPolicyPlanner:
         self.action_noise = 0.5 if action_noise is None else float(action_noise)
         self.step = env_config.exact_check_step or TIMED_CHECK_STEP
         self.retime = bool(retime)
+        self._envs: dict[int, tuple[MAMEnv, torch.Tensor]] = {}  # by batch size: env, its fresh noise state
 
     @classmethod
     def from_run(
@@ -71,7 +72,17 @@ class TimedPolicyPlanner:
 
     @property
     def step_time(self) -> float:
-        return MAMEnv(self.scene, 1, self.env_config).step_time
+        return self._env(1).step_time
+
+    def _env(self, n: int) -> MAMEnv:
+        """The timed MDP for ``n`` rows, built once (a few ms) and its noise stream restarted,
+        so that a call's answers do not depend on the calls before it."""
+        if n not in self._envs:
+            env = MAMEnv(self.scene, n, self.env_config, self.seed)
+            self._envs = {n: (env, env._generator.get_state())}
+        env, fresh = self._envs[n]
+        env._generator.set_state(fresh)
+        return env
 
     def act(self, q: Any, goal: Any, obstacles_now: Any, velocity_now: Any) -> torch.Tensor:
         """(B, dof) the mean action for configurations ``q`` toward ``goal`` (B, dof) with the
@@ -170,7 +181,7 @@ class TimedPolicyPlanner:
         query has a row at the goal or has every row ended. Per row the timed path (waypoints,
         times) or None, and whether it ended with the arm hit."""
         n = len(s)
-        env = MAMEnv(self.scene, n, self.env_config, self.seed)
+        env = self._env(n)
         td = env.reset_to(s, g, obstacles=lay, allow_outside=allow_outside, phase=phase)
         traj = [s.numpy()]
         ended = np.full(n, -1)

@@ -95,3 +95,13 @@ def test_the_static_planner_refuses_a_moving_scene(scene):
 
     with pytest.raises(ValueError, match="has moving obstacles: plan it in time with"):
         PolicyPlanner(straight, scene, CFG)
+
+
+def test_a_query_plans_the_same_whatever_came_before(scene, queries):
+    planner = TimedPolicyPlanner(straight, scene, CFG, seed=2)
+    phase = queries.phase.numpy()
+    first = planner.plan(queries.start[:3], queries.goal[:3], queries.obstacles[:3], phase=phase[:3])
+    planner.plan(queries.start[3:6], queries.goal[3:6], queries.obstacles[3:6], phase=phase[3:6])
+    again = planner.plan(queries.start[:3], queries.goal[:3], queries.obstacles[:3], phase=phase[:3])
+    for a, b in zip(first.paths, again.paths, strict=True):
+        assert (a is None and b is None) or np.array_equal(a, b)
