@@ -101,6 +101,7 @@ def run(
     instants: int = 20,
     scene_name: str | None = None,
     attempts: int | None = None,
+    action_noise: float | None = None,
 ) -> dict[str, dict[str, float]]:
     """Print both tables and the verdicts; return each row's figures. Without ``run_dir``, the
     baselines alone on ``scene_name`` (the horizon then from the default MDP)."""
@@ -116,6 +117,8 @@ def run(
             )
         if attempts is not None:
             options["attempts"] = attempts
+        if action_noise is not None:
+            options["action_noise"] = action_noise
         learned = TimedPolicyPlanner(actor, scene, env_cfg, seed=seed, **options)  # as from_run
     elif scene_name is None:
         raise ValueError("give a run (--run) or, for the baselines alone, a scene (--scene)")
