@@ -3,6 +3,6 @@
 train:
   max_wall_time_s: 3600   # 60 minutes on the 2-core machine
 eval:
-  attempts: 64            # racing rollouts per query (docs/moving.md: chosen on seed 1's stream)
-  action_noise: 0.3       # the noise on the mean's moves of all but the mean's rollout
+  action_noise: 0.5       # retries put a fixed noise on the mean's moves (as dual_arm_layouts); the
+                          # planning procedure after training races 64 at 0.3 (docs/moving.md)
   every_frames: 100000
