@@ -232,25 +232,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--scene", help="the run's scene; without --run, the baselines alone on this scene")
     p.add_argument("--queries", type=int, default=1000)
     p.add_argument("--single", type=int, default=200, help="queries the learned planner plans one at a time")
-    p.add_argument(
-        "--baseline-queries", type=int, default=None, help="queries the baselines plan (default: all)"
-    )
+    p.add_argument("--baseline-queries", type=int, help="queries the baselines plan (default: all)")
     p.add_argument("--time-limit", type=float, default=2.0, help="the space-time search's seconds per query")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--attempts", type=int, help="the learned planner's racing rollouts (default: the run's)")
     p.add_argument(
-        "--attempts",
-        type=int,
-        default=None,
-        help="the learned planner's racing rollouts (default: the run's)",
+        "--action-noise", type=float, help="the noise of all racers but the mean (default: the run's)"
     )
     a = p.parse_args(argv)
     run(
-        a.run,
-        a.queries,
-        a.single,
-        a.baseline_queries,
-        a.seed,
-        a.time_limit,
-        scene_name=a.scene,
-        attempts=a.attempts,
-    )
+        a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit,
+        scene_name=a.scene, attempts=a.attempts, action_noise=a.action_noise,
+    )  # fmt: skip
