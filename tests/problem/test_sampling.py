@@ -8,8 +8,8 @@ from mammrl.envs import Stream, stream_generator
 
 
 def test_every_stream_has_its_own_id_and_draws():
-    assert [int(s) for s in Stream] == [0, 1, 2, 3, 4, 5, 6]  # part of what a seed reproduces
-    assert [s.name for s in Stream] == ["TRAIN", "EVAL", "HER", "PRM", "DEMO", "LAYOUT", "PLAN"]
+    assert [int(s) for s in Stream] == [0, 1, 2, 3, 4, 5, 6, 7]  # part of what a seed reproduces
+    assert [s.name for s in Stream] == ["TRAIN", "EVAL", "HER", "PRM", "DEMO", "LAYOUT", "PLAN", "SHIFT"]
     draws = [torch.rand(8, generator=stream_generator(7, s)) for s in Stream]
     for i in range(len(draws)):
         for j in range(i):
@@ -28,6 +28,6 @@ def test_unknown_stream_is_an_error():
     with pytest.raises(
         ValueError,
         match=r"stream 9 is unknown; expected one of "
-        r"\['TRAIN', 'EVAL', 'HER', 'PRM', 'DEMO', 'LAYOUT', 'PLAN'\]",
+        r"\['TRAIN', 'EVAL', 'HER', 'PRM', 'DEMO', 'LAYOUT', 'PLAN', 'SHIFT'\]",
     ):
         stream_generator(0, 9)
