@@ -60,17 +60,31 @@ class ClosedLoop:
 
 
 def closed_loop(
-    planner: TimedPolicyPlanner, start: Any, goal: Any, phase: Any, obstacles: Any = None
+    planner: TimedPolicyPlanner,
+    start: Any,
+    goal: Any,
+    phase: Any,
+    obstacles: Any = None,
+    replan: bool = False,
 ) -> ClosedLoop:
     """Execute every query (start, goal (B, dof)) with the policy acting on the world as it is
-    at each step, the obstacles at phases ``phase`` (B, K) (module docstring)."""
+    at each step, the obstacles at phases ``phase`` (B, K) (module docstring). ``replan``: each
+    step the planner plans afresh from the configuration and the world as sensed (the phases
+    that put the obstacles where they are now, ``LayoutSpace.sensed_phases``), and the
+    executor commands the plan's first step (the policy's own action where no plan is found)."""
     t0 = time.perf_counter()
     s = torch.as_tensor(start, dtype=torch.float64)
     g = torch.as_tensor(goal, dtype=torch.float64)
     n = len(s)
-    ph = np.broadcast_to(np.asarray(phase, dtype=np.float64), (n, planner.scene.layouts.shape[0]))
+    space = planner.scene.layouts
+    ph = np.broadcast_to(np.asarray(phase, dtype=np.float64), (n, space.shape[0]))
+    lay = None if obstacles is None else np.broadcast_to(np.asarray(obstacles), (n, *space.shape))
     env = MAMEnv(planner.scene, n, planner.env_config, planner.seed)
     td = env.reset_to(s, g, obstacles=obstacles, phase=ph)
+    fresh = TimedPolicyPlanner(
+        planner.actor, planner.scene, planner.env_config, planner.attempts, planner.action_noise,
+        planner.seed, retime=False,
+    )  # fmt: skip
     ended = np.full(n, -1)
     reached = np.zeros(n, dtype=bool)
     contact = np.zeros(n, dtype=bool)
@@ -79,6 +93,8 @@ def closed_loop(
         td["action"] = planner.act(
             td["observation"], td["desired_goal"], td["obstacles"], td["obstacle_velocity"]
         )
+        if replan:
+            _replanned(fresh, td, g, lay, np.flatnonzero(ended < 0))
         out = env.step(td)["next"]
         new = (ended < 0) & out["done"].reshape(-1).numpy()
         ended[new] = k + 1
@@ -92,19 +108,24 @@ def closed_loop(
     step_time = env.step_time
     if len(rows):  # the last move onto the goal itself
         t_last = ended[rows] * step_time
-        lay = (
-            None if obstacles is None else np.broadcast_to(np.asarray(obstacles), (n, *ph.shape[1:], 9))[rows]
-        )
         free = moving_segments_valid(
-            planner.scene,
-            last[rows],
-            g[rows].numpy(),
-            t_last,
-            t_last + step_time,
-            ph[rows],
-            planner.step,
-            lay,
-        )
+            planner.scene, last[rows], g[rows].numpy(), t_last, t_last + step_time, ph[rows], planner.step,
+            None if lay is None else lay[rows],
+        )  # fmt: skip
         reached[rows[~free]] = False
     duration = np.where(reached, (ended + 1) * step_time, np.inf)
     return ClosedLoop(reached, contact, duration, time.perf_counter() - t0)
+
+
+def _replanned(planner: TimedPolicyPlanner, td: Any, goal: torch.Tensor, lay: Any, live: np.ndarray) -> None:
+    """Replace the actions of rows ``live`` by the first step of a fresh plan from where each
+    row is, in the world it senses."""
+    sensed = planner.scene.layouts.sensed_phases(
+        td["obstacles"][live].double().numpy(), td["obstacle_velocity"][live].double().numpy()
+    )
+    q = td["observation"][live].double()
+    plan = planner.plan(q, goal[live], None if lay is None else lay[live], phase=sensed)
+    for j, i in enumerate(live):
+        if plan.success[j]:
+            step = (torch.as_tensor(plan.paths[j][1]) - q[j]) / planner.env_config.alpha
+            td["action"][i] = (step / step.norm().clamp(min=1.0)).to(td["action"].dtype)

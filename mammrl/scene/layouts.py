@@ -15,6 +15,7 @@ and turns them into box poses for the checkers; the networks read the drawn para
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 
 from mammrl.errors import UserError
-from mammrl.scene.motion import EpisodeMotion, rows_at, velocities_at
+from mammrl.scene.motion import EpisodeMotion, _terms, rows_at, velocities_at
 from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
 __all__ = ["MOVING_MARGIN", "LayoutError", "LayoutSpace", "rpy_matrices"]
@@ -160,6 +161,24 @@ class LayoutSpace:
                 f"{p.shape}{'' if np.isfinite(p).all() else ' with NaN or inf'}"
             )
         return np.array(p)
+
+    def sensed_phases(self, rows: Any, velocities: Any) -> np.ndarray:
+        """(B, K) the phases at which each moving row of ``rows`` (B, K, 9) with centre velocities
+        ``velocities`` (B, K, 3) is at t = 0: what an executor that sees the obstacles now plans
+        with (the world now is the world at t = 0 with these phases). A least-squares fit of
+        cos u and sin u to the centre's displacement and velocity (0 for fixed rows)."""
+        r = np.asarray(rows, dtype=np.float64)
+        v = np.asarray(velocities, dtype=np.float64)
+        out = np.zeros(r.shape[:2])
+        for row in self.moving:
+            motion = self.motions[row]
+            a, b, c = (x.numpy() for x in _terms(motion, torch.as_tensor(self.nominal[row, 0:3])))
+            omega = 2 * math.pi / motion.period
+            m = np.concatenate([np.stack([a, b], 1), np.stack([b, -a], 1)])  # (6, 2)
+            y = np.concatenate([r[:, row, 0:3] - self.nominal[row, 0:3] - c, v[:, row] / omega], 1)  # (B, 6)
+            cs = np.linalg.lstsq(m, y.T, rcond=None)[0]  # (2, B)
+            out[:, row] = np.arctan2(cs[1], cs[0])
+        return out
 
     def episode(self, phase: Any = None, layout: Any = None) -> EpisodeMotion:
         """One episode's rows in closed form (:class:`~mammrl.scene.motion.EpisodeMotion`):

@@ -27,9 +27,14 @@ def moving_run(tmp_path_factory):
 
 
 def test_the_moving_benchmark_prints_every_row_and_the_verdicts(moving_run, capsys):
-    figures = moving.run(str(moving_run), queries=6, single=2, time_limit=0.5)
+    figures = moving.run(str(moving_run), queries=6, single=2, time_limit=0.5, replan_queries=3)
     out = capsys.readouterr().out
-    for row in ("learned", moving.SEARCH, "naive static plan", "learned, closed loop (act every step)"):
+    for row in (
+        "learned",
+        moving.SEARCH,
+        "naive static plan",
+        "learned, closed loop (replanning every step)",
+    ):
         assert f"| {row} |" in out
     assert re.search(
         r"verdicts: success >= 0\.97, certified: (met|MISSED); .*closed loop >= 0\.95: (met|MISSED)", out

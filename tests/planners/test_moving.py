@@ -105,3 +105,25 @@ def test_a_query_plans_the_same_whatever_came_before(scene, queries):
     again = planner.plan(queries.start[:3], queries.goal[:3], queries.obstacles[:3], phase=phase[:3])
     for a, b in zip(first.paths, again.paths, strict=True):
         assert (a is None and b is None) or np.array_equal(a, b)
+
+
+def test_replanning_from_the_sensed_world_executes_safely(scene, queries):
+    planner = TimedPolicyPlanner(straight, scene, EnvConfig.from_file(max_steps=20), seed=2, attempts=2)
+    phase = queries.phase.numpy()[:6] + 2.3  # a world the queries were not drawn for
+    once = closed_loop(planner, queries.start[:6], queries.goal[:6], phase, queries.obstacles[:6])
+    again = closed_loop(
+        planner, queries.start[:6], queries.goal[:6], phase, queries.obstacles[:6], replan=True
+    )
+    assert again.reached.sum() >= once.reached.sum() >= 3
+    assert not (again.reached & again.contact).any() and np.isfinite(again.duration[again.reached]).all()
+
+
+def test_the_sensed_phases_put_the_obstacles_where_they_are():
+    for name in ("dual_arm_moving", "triple_arm_moving"):
+        scene = load_scene(name)
+        gen = np.random.default_rng(4)
+        phase, t = gen.uniform(-7, 7, (30, 1)), gen.uniform(0, 20, 30)
+        rows, velocity = scene.obstacles_at(t, phase), scene.layouts.velocities(t, phase).numpy()
+        sensed = scene.layouts.sensed_phases(rows, velocity)
+        np.testing.assert_allclose(scene.obstacles_at(0.0, sensed), rows, atol=1e-12)
+        np.testing.assert_allclose(scene.layouts.velocities(0.0, sensed).numpy(), velocity, atol=1e-12)
