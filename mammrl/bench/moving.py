@@ -259,6 +259,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--action-noise", type=float, help="the noise of all racers but the mean (default: the run's)"
     )
+    p.add_argument("--replan-queries", type=int, default=200, help="queries executed replanning every step")
     a = p.parse_args(argv)
     run(
         a.run, a.queries, a.single, a.baseline_queries, a.seed, a.time_limit,
