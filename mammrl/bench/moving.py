@@ -188,27 +188,24 @@ def run(
     shifted = phase + shift * (scene.layouts.phase_high > scene.layouts.phase_low)  # a drawn phase only
     loop_rows = []
     if learned is not None:
-        loop = closed_loop(learned, qs.start, qs.goal, shifted, qs.obstacles)
-        figures["closed_loop"] = {
-            "reached": float(loop.reached.mean()),
-            "contact": float(loop.contact.mean()),
-        }
-        loop_rows.append([
-            "learned, closed loop (act every step)", f"{queries}", f"{loop.reached.mean():.3f}",
-            f"{loop.contact.mean():.3f}",
-        ])  # fmt: skip
         m = min(replan_queries, queries)
-        again = closed_loop(
-            learned, qs.start[:m], qs.goal[:m], shifted[:m], _rows(qs, slice(0, m)), replan=True
-        )
-        figures["closed_loop_replan"] = {
-            "reached": float(again.reached.mean()),
-            "contact": float(again.contact.mean()),
-        }
-        loop_rows.append([
-            "learned, closed loop (replanning every step)", f"{m}", f"{again.reached.mean():.3f}",
-            f"{again.contact.mean():.3f}",
-        ])  # fmt: skip
+        for key, label, count, replan in (
+            ("closed_loop", "act every step", queries, False),
+            ("closed_loop_replan", "replanning every step", m, True),
+        ):
+            loop = closed_loop(
+                learned,
+                qs.start[:count],
+                qs.goal[:count],
+                shifted[:count],
+                _rows(qs, slice(0, count)),
+                replan,
+            )
+            figures[key] = {"reached": float(loop.reached.mean()), "contact": float(loop.contact.mean())}
+            loop_rows.append([
+                f"learned, closed loop ({label})", f"{count}", f"{loop.reached.mean():.3f}",
+                f"{loop.contact.mean():.3f}",
+            ])  # fmt: skip
     for name, res in results.items():
         m, played = len(res.success), res.success
         met = execute_plans(scene, res, shifted[:m], _rows(qs, slice(0, m)))
