@@ -35,7 +35,7 @@ import torch
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.bench.common import check_counts, print_table
-from mammrl.envs import EnvConfig, MAMEnv
+from mammrl.envs import EnvConfig
 from mammrl.evaluation.moving import closed_loop, execute_plans
 from mammrl.planners.moving import TimedPolicyPlanner
 from mammrl.planners.result import TimedPlanResult
@@ -43,6 +43,7 @@ from mammrl.planners.spacetime import SpaceTimePlanner, StaticTimedPlanner
 from mammrl.problem import make_query_set
 from mammrl.problem.sampling import Stream, stream_generator
 from mammrl.scene import load_scene
+from mammrl.scene.spacetime import scene_step_duration
 
 __all__ = ["dense_contact", "run"]
 
@@ -131,7 +132,7 @@ def run(
         scene, env_cfg = load_scene(scene_name), EnvConfig.from_file()
         if scene.layouts is None or not scene.layouts.moving:
             raise ValueError(f"--scene {scene_name!r} has no moving obstacle")
-    step_time = MAMEnv(scene, 1, env_cfg).step_time
+    step_time = scene_step_duration(scene, env_cfg.alpha, env_cfg.noise_std)  # the timed MDP's
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)
     phase = qs.phase.numpy()
     search = SpaceTimePlanner(scene, time_limit=time_limit, horizon=env_cfg.max_steps * step_time, seed=seed)

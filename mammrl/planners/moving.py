@@ -31,7 +31,7 @@ from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.envs.mammdp import TIMED_CHECK_STEP
 from mammrl.planners.result import TimedPlanResult, path_costs
 from mammrl.scene import Scene
-from mammrl.scene.spacetime import min_move_time, moving_segments_valid
+from mammrl.scene.spacetime import min_move_time, moving_segments_valid, scene_step_duration
 
 __all__ = ["TimedPolicyPlanner"]
 
@@ -72,7 +72,8 @@ class TimedPolicyPlanner:
 
     @property
     def step_time(self) -> float:
-        return self._env(1).step_time
+        """Seconds per step of the timed MDP the plans are made in (the env's own rule)."""
+        return scene_step_duration(self.scene, self.env_config.alpha, self.env_config.noise_std)
 
     def _env(self, n: int) -> MAMEnv:
         """The timed MDP for ``n`` rows, built once (a few ms) and its noise stream restarted,
