@@ -117,7 +117,7 @@ def run(
         actor, scene, env_cfg, options = restore_actor(run_dir)
         if scene_name is not None and scene_name != scene.name:
             raise ValueError(f"--scene {scene_name!r}: run {run_dir!r} was trained on scene {scene.name!r}")
-        if scene.layouts is None or not scene.layouts.moving:
+        if not scene.has_motion:
             raise ValueError(
                 f"run {run_dir!r} was trained on scene {scene.name!r}, which has no moving obstacle"
             )
@@ -130,7 +130,7 @@ def run(
         raise ValueError("give a run (--run) or, for the baselines alone, a scene (--scene)")
     else:
         scene, env_cfg = load_scene(scene_name), EnvConfig.from_file()
-        if scene.layouts is None or not scene.layouts.moving:
+        if not scene.has_motion:
             raise ValueError(f"--scene {scene_name!r} has no moving obstacle")
     step_time = scene_step_duration(scene, env_cfg.alpha, env_cfg.noise_std)  # the timed MDP's
     qs = make_query_set(scene, queries, seed, env_cfg.goal_tolerance)

@@ -94,7 +94,7 @@ class MAMEnv(EnvBase):
         )
         #: moving obstacles: each episode's phases (N, K), its drawn rows (N, K, 9, the moving
         #: ones about their file centres) and the seconds per step; else None
-        self.moving = self.layouts is not None and bool(self.layouts.moving)
+        self.moving = scene.has_motion
         self._phase = None if not self.moving else torch.zeros(n, self.layouts.shape[0], dtype=dt, device=dev)
         self._base = None if not self.moving else self._layout.clone()
         self._hit = torch.zeros(n, dtype=torch.bool, device=dev)

@@ -50,7 +50,7 @@ class TimedPolicyPlanner:
         retime: bool = True,
         **_: Any,
     ):
-        if scene.layouts is None or not scene.layouts.moving:
+        if not scene.has_motion:
             raise ValueError(f"scene {scene.name!r} has no moving obstacle: plan it with PolicyPlanner")
         if not (isinstance(attempts, int) and attempts >= 1):
             raise ValueError(f"attempts must be an integer >= 1, got {attempts!r}")

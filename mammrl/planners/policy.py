@@ -132,7 +132,7 @@ class PolicyPlanner:
         fallback_time_limit: float = FALLBACK_TIME_LIMIT,
         fallback_from: str = "approach",
     ):
-        if scene.layouts is not None and scene.layouts.moving:
+        if scene.has_motion:
             raise ValueError(
                 f"scene {scene.name!r} has moving obstacles: plan it in time with "
                 "mammrl.planners.moving.TimedPolicyPlanner (TimedPolicyPlanner.from_run)"

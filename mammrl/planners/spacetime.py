@@ -37,7 +37,7 @@ _PLANNERS = {"rrt_connect": "RRTConnect", "rrt": "RRT"}
 
 
 def _moving(scene: Scene) -> None:
-    if scene.layouts is None or not scene.layouts.moving:
+    if not scene.has_motion:
         raise ValueError(f"scene {scene.name!r} has no moving obstacle: plan it with OMPLPlanner")
 
 

@@ -265,7 +265,7 @@ def make_query_set(
         layouts = scene.sample_layouts(n // per, generator=layout_gen)
         obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0)).to(scene.device)
     phase = None
-    if scene.layouts is not None and scene.layouts.moving:  # every query its own phases
+    if scene.has_motion:  # every query its own phases
         phase = scene.layouts.sample_phases(n, layout_gen)
         obstacles = scene.layouts.at(0.0, phase, obstacles).to(scene.device)
     start, goal = sample_queries(
@@ -276,7 +276,7 @@ def make_query_set(
 
 def _file_phases(path: Path, arrays: dict, scene: Scene, n: int) -> torch.Tensor | None:
     """A query file's ``phase`` (B, K), checked: needed among moving obstacles, else refused."""
-    moving = scene.layouts is not None and bool(scene.layouts.moving)
+    moving = scene.has_motion
     if "phase" not in arrays:
         if moving:
             raise ValueError(

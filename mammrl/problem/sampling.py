@@ -175,11 +175,7 @@ def sample_valid(
         cand = scene.sample_uniform(need.numel(), generator)
         own = None if obstacles is None else obstacles[need]
         # among moving obstacles a start or goal is a pose the arms can rest at
-        ok = (
-            scene.rest_valid(cand, own)
-            if scene.layouts is not None and scene.layouts.moving
-            else scene.is_valid(cand, own)
-        )
+        ok = scene.rest_valid(cand, own) if scene.has_motion else scene.is_valid(cand, own)
         if avoid is not None:
             ok &= torch.linalg.vector_norm(cand - avoid[need], dim=-1) > min_distance
         out[need[ok]] = cand[ok]

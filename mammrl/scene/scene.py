@@ -92,7 +92,7 @@ class Scene:
         self.certified_pairs = tables.certified_pairs
         #: (K_arm, dof): metres per radian a point of each arm box can travel (bounds.lever_arms)
         self.lever_arms = kernel.lever_arms
-        if self.layouts is not None and self.layouts.moving:
+        if self.has_motion:
             self._check_motions_clear()
 
     # ------------------------------------------------------------------ public API
@@ -129,6 +129,11 @@ class Scene:
         return self._layouts_or_fail().sample_free(
             n, generator, lambda t: self._kernel.layout_geometry(t.to(self.device)).blocked.to(t.device)
         )
+
+    @property
+    def has_motion(self) -> bool:
+        """Some obstacle moves (:mod:`mammrl.scene.motion`): plans are then timed."""
+        return self.layouts is not None and bool(self.layouts.moving)
 
     def obstacles_at(self, t: Any, phase: Any = None, layout: Any = None) -> np.ndarray:
         """(B, K, 9) float64 layouts at times ``t`` (s; a number or (B,)): the moving obstacles
@@ -237,12 +242,12 @@ class Scene:
         ``obstacles``'), so the arms can rest at ``q`` whenever they arrive: a start or a goal
         of a query among moving obstacles. Certified as the motion check above: the instants
         are at most ``2 * MOVING_MARGIN`` of travel apart, each box grown by ``MOVING_MARGIN``."""
-        space = self._layouts_or_fail()
-        q, batched = self._q(q)
-        if not space.moving:
+        if not self.has_motion:
             raise ValueError(
                 f"scene {self.name!r} has no moving obstacle: check its configurations with is_valid"
             )
+        space = self.layouts
+        q, batched = self._q(q)
         travel = max(
             2 * math.pi * space.motions[k].radius(tuple(space.nominal[k, 0:3])) for k in space.moving
         )

@@ -69,7 +69,7 @@ def moving_segments_valid(
     a = np.atleast_2d(np.asarray(q0, dtype=np.float64))
     b = np.atleast_2d(np.asarray(q1, dtype=np.float64))
     space = scene.layouts
-    if space is None or not space.moving:
+    if not scene.has_motion:
         raise ValueError(f"scene {scene.name!r} has no moving obstacle: check its moves with segment_valid")
     n_seg = len(a)
     start = np.broadcast_to(np.asarray(t0, dtype=np.float64), (n_seg,))

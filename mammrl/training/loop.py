@@ -202,7 +202,7 @@ def make_eval_planner(
 ) -> PolicyPlanner | TimedPolicyPlanner:
     noise = cfg.eval.noise_std
     eval_env_cfg = env_cfg if noise is None else env_cfg.replace(noise_std=float(noise))
-    kind = TimedPolicyPlanner if scene.layouts is not None and scene.layouts.moving else PolicyPlanner
+    kind = TimedPolicyPlanner if scene.has_motion else PolicyPlanner
     return kind(algo.actor, scene, eval_env_cfg, seed=int(cfg.seed), **planner_options(cfg))
 
 
