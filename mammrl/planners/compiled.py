@@ -76,6 +76,9 @@ class CompiledPolicy:
     #: weight and bias, qkv weight and bias, out weight and bias, norm2 weight and bias, the
     #: feed-forward layers' weights and biases, then the head's weight and bias); arms 0: an MLP
     arms: tuple
+    #: the network's obstacle-velocity input among moving obstacles: (velocity_index, its
+    #: scale), or None
+    velocity: Any = None
 
 
 def _no_arms() -> tuple:
@@ -164,6 +167,9 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
     layout = None
     if getattr(net, "takes_layout", False):
         layout = (net.layout_index.cpu().numpy(), arr(net.layout_centre), arr(net.layout_radius))
+    velocity = None
+    if getattr(net, "takes_velocity", False):
+        velocity = (net.velocity_index.cpu().numpy(), arr(net.velocity_scale))
     return CompiledPolicy(
         weights=tuple(w.detach().numpy() for w, _ in layers),  # views: no copy
         biases=tuple(b.detach().numpy() for _, b in layers),
@@ -178,6 +184,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         scale_lb=lb,
         layout=layout,
         arms=arms,
+        velocity=velocity,
     )
 
 

@@ -24,14 +24,20 @@ from typing import Any
 import numpy as np
 import torch
 from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from mammrl.agents.checkpoint import restore_actor
 from mammrl.envs import EnvConfig, MAMEnv
 from mammrl.envs.mammdp import TIMED_CHECK_STEP
+from mammrl.planners.compiled import CompiledPolicy, compile_policy
+from mammrl.planners.moving_compiled import HIT, plan_timed_compiled, supports
+from mammrl.planners.policy import _PlainPolicy
 from mammrl.planners.result import TimedPlanResult, path_costs
+from mammrl.problem.queries import check_queries
+from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
-from mammrl.scene.spacetime import min_move_time, moving_segments_valid, scene_step_duration
+from mammrl.scene.spacetime import min_move_time, motion_tables, moving_segments_valid, scene_step_duration
 
 __all__ = ["TimedPolicyPlanner"]
 
@@ -48,6 +54,7 @@ class TimedPolicyPlanner:
         action_noise: float | None = 0.5,
         seed: int = 0,
         retime: bool = True,
+        rollout: str = "compiled",
         **_: Any,
     ):
         if not scene.has_motion:
@@ -59,6 +66,10 @@ class TimedPolicyPlanner:
         self.action_noise = 0.5 if action_noise is None else float(action_noise)
         self.step = env_config.exact_check_step or TIMED_CHECK_STEP
         self.retime = bool(retime)
+        if rollout not in ("compiled", "env"):
+            raise ValueError(f"rollout must be 'compiled' or 'env', got {rollout!r}")
+        self.rollout = rollout
+        self._kernel_policy: CompiledPolicy | None | bool = False  # built on first use
         self._envs: dict[int, tuple[MAMEnv, torch.Tensor]] = {}  # by batch size: env, its fresh noise state
 
     @classmethod
@@ -110,34 +121,41 @@ class TimedPolicyPlanner:
         t0 = time.perf_counter()
         s = torch.as_tensor(start, dtype=torch.float64).reshape(-1, self.scene.dof)
         g = torch.as_tensor(goal, dtype=torch.float64).reshape(-1, self.scene.dof)
-        n, k = len(s), self.scene.layouts.shape[0]
-        ph = self.scene.layouts.phases(phase, n)
-        lay = None if obstacles is None else np.broadcast_to(np.asarray(obstacles), (n, k, 9))
-        reps = self.attempts  # every attempt of every query in one batch, attempt-major
-        noise = torch.full((reps * n, 1), self.action_noise, dtype=torch.float64)
-        noise[:n] = 0.0  # the mean's rollout
-        got, was_hit = self._rollout(
-            s.repeat(reps, 1),
-            g.repeat(reps, 1),
-            np.tile(ph, (reps, 1)),
-            None if lay is None else np.tile(lay, (reps, 1, 1)),
-            allow_outside,
-            noise,
-            torch.Generator().manual_seed(self.seed),
-            np.tile(np.arange(n), reps),
+        n, space = len(s), self.scene.layouts
+        # the environment keeps phases and layouts in the scene's dtype: every check here takes
+        # the same numbers
+        ph = _rounded(space.phases(phase, n), self.scene.dtype)
+        given = None if obstacles is None else space.check(obstacles, allow_outside, "plan: obstacles", n)[0]
+        base = _rounded(
+            np.broadcast_to(space.nominal if given is None else given.numpy(), (n, *space.shape)),
+            self.scene.dtype,
         )
-        paths: list[np.ndarray | None] = [None] * n
-        times: list[np.ndarray | None] = [None] * n
-        hit = was_hit.reshape(reps, n).all(0)
-        for i in range(n):  # the rollout that arrived first; the mean's on a tie
-            arrived = [got[r * n + i] for r in range(reps) if got[r * n + i] is not None]
-            if arrived:
-                paths[i], times[i] = min(arrived, key=lambda pt: pt[1][-1])
-                if self.retime:
-                    own = None if lay is None else lay[i]
-                    paths[i], times[i] = self._retimed(paths[i], times[i], ph[i], own)
+        keys = query_keys(self.seed, s.numpy(), g.numpy(), np.concatenate([base.reshape(n, -1), ph], 1))
+        kernel = self._kernel()
+        if kernel is not None:
+            check_queries(
+                self.scene,
+                s,
+                g,
+                self.env_config.goal_tolerance,
+                "plan",
+                space.at(0.0, ph, base).to(self.scene.dtype),
+            )
+            cfg = self.env_config
+            paths, times, status = plan_timed_compiled(
+                kernel, self.scene.compiled, motion_tables(self.scene, ph, base, n), s.numpy(), g.numpy(),
+                keys, alpha=cfg.alpha, noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance,
+                max_steps=cfg.max_steps,
+                step_time=self.step_time, check_step=self.step, attempts=self.attempts,
+                action_noise=self.action_noise, retime=self.retime,
+                velocity_limits=self.scene.velocity_limits.cpu().double().numpy(),
+                acceleration_limits=self.scene.acceleration_limits.cpu().double().numpy(),
+            )  # fmt: skip
+            hit = status == HIT
+        else:
+            paths, times, hit = self._plan_env(s, g, ph, None if given is None else base, allow_outside, keys)
         success = np.array([p is not None for p in paths])
-        hit &= ~success
+        hit = np.asarray(hit) & ~success
         reason = [
             "" if ok else ("hit by a moving obstacle" if h else "no rollout reached the goal")
             for ok, h in zip(success, hit, strict=True)
@@ -152,6 +170,49 @@ class TimedPolicyPlanner:
             times=times,
             collided=hit,
         )
+
+    def _kernel(self) -> CompiledPolicy | None:
+        """The actor's arrays for the compiled race, or None where it does not apply: the env
+        rollout chosen, a scene without the compiled checker, an actor the kernel does not compute."""
+        if self.rollout != "compiled" or not self.scene.use_compiled:
+            return None
+        if self._kernel_policy is False:
+            policy = (
+                compile_policy(_PlainPolicy(self.actor))
+                if isinstance(self.actor, TensorDictModuleBase)
+                else None
+            )
+            self._kernel_policy = policy if supports(policy) else None
+        return self._kernel_policy
+
+    def _plan_env(self, s, g, ph, lay, allow_outside, keys):
+        """The race in the TorchRL environment (``rollout="env"``, the kernel's oracle): every
+        attempt of every query in one batch, attempt-major; the paths, times and hits."""
+        n, reps = len(s), self.attempts
+        noise = torch.full((reps * n, 1), self.action_noise, dtype=torch.float32)
+        noise[:n] = 0.0  # the mean's rollout
+        got, was_hit = self._rollout(
+            s.repeat(reps, 1),
+            g.repeat(reps, 1),
+            np.tile(ph, (reps, 1)),
+            None if lay is None else np.tile(lay, (reps, 1, 1)),
+            allow_outside,
+            noise,
+            row_keys(np.tile(keys, reps), np.repeat(np.arange(reps), n)),
+            np.tile(np.arange(n), reps),
+        )
+        paths: list[np.ndarray | None] = [None] * n
+        times: list[np.ndarray | None] = [None] * n
+        for i in range(n):  # the rollout that arrived first; the earlier attempt on a tie
+            arrived = [got[r * n + i] for r in range(reps) if got[r * n + i] is not None]
+            if arrived:
+                paths[i], times[i] = min(arrived, key=lambda pt: pt[1][-1])
+                if self.retime:
+                    own = self.scene.layouts.nominal if lay is None else lay[i]
+                    paths[i], times[i] = self._retimed(
+                        paths[i], times[i], ph[i], _rounded(own, self.scene.dtype)
+                    )
+        return paths, times, was_hit.reshape(reps, n).all(0)
 
     def _retimed(self, path: np.ndarray, times: np.ndarray, phase: np.ndarray, layout: Any):
         """The plan with its waypoints joined and each move at its shortest rest-to-rest time
@@ -177,55 +238,53 @@ class TimedPolicyPlanner:
             return path, times
         return np.stack(q), np.array(t)
 
-    def _rollout(self, s, g, phase, lay, allow_outside, noise, gen, query):
-        """One rollout per row, rows of the same ``query`` (R,) racing: the batch stops once every
-        query has a row at the goal or has every row ended. Per row the timed path (waypoints,
-        times) or None, and whether it ended with the arm hit."""
-        n = len(s)
+    def _rollout(self, s, g, phase, lay, allow_outside, noise, keys, query):
+        """One rollout per row, rows of the same ``query`` (R,) racing, each from its stream
+        ``keys`` (noise: draw 2 t; action noise: 2 t + 1): a row within the goal's tolerance
+        takes one timed step onto the goal, and its query is done once that step is free; the
+        batch stops once every query is done or has every row ended. Per row the timed path
+        (waypoints, times) or None, and whether it ended with the arm hit."""
+        n, dof = s.shape
         env = self._env(n)
-        td = env.reset_to(s, g, obstacles=lay, allow_outside=allow_outside, phase=phase)
+        td = env.reset_to(s, g, obstacles=lay, allow_outside=allow_outside, phase=phase, noise_keys=keys)
+        step_time = env.step_time
         traj = [s.numpy()]
         ended = np.full(n, -1)
-        reached = np.zeros(n, dtype=bool)
         hit = np.zeros(n, dtype=bool)
+        result: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n
         queries = int(query.max()) + 1
+        solved = np.zeros(queries, dtype=bool)
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             for t in range(self.env_config.max_steps):
                 td = self.actor(td)
                 if bool((noise > 0).any()):
-                    eps = torch.randn(td["action"].shape, generator=gen, dtype=torch.float64)
-                    td["action"] = (td["action"] + (noise * eps).to(td["action"].dtype)).clamp(-1.0, 1.0)
+                    eps = torch.from_numpy(keyed_normal(keys, 2 * t + 1, dof)).to(torch.float32)
+                    td["action"] = (td["action"] + noise * eps).clamp(-1.0, 1.0)
                 out = env.step(td)["next"]
                 traj.append(out["observation"].double().numpy())
                 new = (ended < 0) & out["done"].reshape(-1).numpy()
                 ended[new] = t + 1
-                reached |= new & out["success"].reshape(-1).numpy()
                 hit |= new & out["collided"].reshape(-1).numpy()
-                done = np.bincount(query[ended >= 0], minlength=queries) == np.bincount(
+                rows = np.flatnonzero(new & out["success"].reshape(-1).numpy())
+                if len(rows):  # the step onto the goal itself, timed and checked like any other
+                    last, t_last = traj[-1][rows], (t + 1) * step_time
+                    ok = moving_segments_valid(
+                        self.scene, last, g[rows].numpy(), t_last, t_last + step_time, phase[rows], self.step,
+                        None if lay is None else lay[rows],
+                    )  # fmt: skip
+                    for i in rows[ok]:
+                        p = np.concatenate([np.stack([x[i] for x in traj]), g[i : i + 1].numpy()])
+                        result[i] = (p, np.arange(len(p)) * step_time)
+                        solved[query[i]] = True
+                over = np.bincount(query[ended >= 0], minlength=queries) == np.bincount(
                     query, minlength=queries
                 )
-                if (done | (np.bincount(query[reached], minlength=queries) > 0)).all():
+                if (over | solved).all():
                     break
                 td = out
-        step_time = env.step_time
-        path = np.stack(traj, axis=1)  # (n, T + 1, dof)
-        rows = np.flatnonzero(reached)
-        result: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n
-        if len(rows):  # the last step onto the goal itself, timed and checked like any other
-            last = path[rows, ended[rows]]
-            t_last = ended[rows] * step_time
-            ok = moving_segments_valid(
-                self.scene,
-                last,
-                g[rows].numpy(),
-                t_last,
-                t_last + step_time,
-                phase[rows],
-                self.step,
-                None if lay is None else lay[rows],
-            )
-            for j, i in enumerate(rows):
-                if ok[j]:
-                    p = np.concatenate([path[i, : ended[i] + 1], g[i : i + 1].numpy()])
-                    result[i] = (p, np.arange(len(p)) * step_time)
         return result, hit
+
+
+def _rounded(x: Any, dtype: torch.dtype) -> np.ndarray:
+    """float64 copies of ``x``'s numbers rounded to ``dtype``, as the environment stores them."""
+    return torch.as_tensor(np.array(x, dtype=np.float64)).to(dtype).double().numpy()

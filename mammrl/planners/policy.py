@@ -89,7 +89,11 @@ from mammrl.scene import Scene
 __all__ = ["PAPER_PROCEDURE", "PolicyPlanner"]
 
 SAMPLING = ("stuck", "always")
-_INPUTS = (["observation", "desired_goal"], ["observation", "desired_goal", "obstacles"])
+_INPUTS = (
+    ["observation", "desired_goal"],
+    ["observation", "desired_goal", "obstacles"],
+    ["observation", "desired_goal", "obstacles", "obstacle_velocity"],  # the timed planner's kernel alone
+)
 ROLLOUTS = ("compiled", "fast", "env")
 DETERMINISTIC_NOISE = 0.2  # a deterministic actor's sampling noise by default (TD3's exploration noise)
 #: the network sees its rows in blocks of this many (padded): a row's numbers are then the same

@@ -119,6 +119,7 @@ class EpisodeMotion:
         self.a, self.b, self.c = (np.stack([t[j].numpy() for t in terms]) for j in range(3))  # (M, 3)
         self.omega = np.array([2 * math.pi / motions[k].period for k in self.rows])
         self.phase = np.asarray(phase, dtype=np.float64).reshape(-1)[self.rows]
+        self._tables: tuple | None = None  # the compiled check's tables, built on first use
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         tt = np.atleast_1d(np.asarray(t, dtype=np.float64))

@@ -8,22 +8,36 @@ against the obstacles at the piece's middle instant, each moving box grown by ho
 travels in half the piece. That grown box holds the box at every instant of the piece, and the
 certified check covers every configuration of the sub-segment. So a valid move is free at
 every instant of [t0, t1], whatever the timing inside a piece.
+
+On a CPU scene the rule runs compiled (:func:`kernel_moving_segment`, which the learned
+planner's compiled rollout calls per move): the moving rows in closed form
+(:class:`MotionTables`), each piece's boxes set into the checker's tables and its sub-segment
+certified by :func:`~mammrl.scene.compiled.kernel_segment`. The torch path is the same rule
+for a scene on another device.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 import torch
 
+from mammrl.scene.compiled import kernel_segment, kernel_workspace, set_layout
 from mammrl.scene.layouts import MOVING_MARGIN
-from mammrl.scene.motion import EpisodeMotion
+from mammrl.scene.motion import EpisodeMotion, _terms
 from mammrl.scene.scene import Scene
 
 __all__ = [
     "NOISE_SIGMAS",
+    "MotionTables",
+    "kernel_moving_segment",
+    "kernel_rows_at",
+    "kernel_velocities_at",
+    "motion_tables",
     "min_move_time",
     "moving_segments_valid",
     "rest_to_rest",
@@ -78,6 +92,20 @@ def moving_segments_valid(
         raise ValueError(f"q0 and q1 must both be (S, {scene.dof}), got {a.shape} and {b.shape}")
     if not (np.isfinite(start).all() and np.isfinite(end).all() and (end > start).all()):
         raise ValueError("each move needs finite times t0 < t1")
+    if scene.use_compiled:
+        if episode is not None:  # built once per episode: a search checks one move at a time
+            if getattr(episode, "_tables", None) is None:
+                episode._tables = motion_tables(scene, episode=episode).as_tuple()
+            motion, which = episode._tables, np.zeros(n_seg, dtype=np.int64)
+        else:
+            ph = None if phase is None else _per_segment(phase, n_seg, space.shape[0])
+            base = None if layout is None else _per_segment(layout, n_seg, space.shape)
+            motion, which = motion_tables(scene, ph, base, n_seg).as_tuple(), np.arange(n_seg)
+        out = np.empty(n_seg, dtype=bool)
+        _moving_segments(
+            a, b, start, end, which, float(max_step), motion, scene.compiled.kernel_tables(), out
+        )
+        return out
     speed = max(
         space.motions[row].max_speed(tuple(space.nominal[row, 0:3])) for row in space.moving
     )  # m/s: the fastest moving box's
@@ -99,13 +127,10 @@ def moving_segments_valid(
     for row in space.moving:  # grown by the box's travel in half a piece, either way
         travel = space.motions[row].max_speed(tuple(space.nominal[row, 0:3])) * duration / pieces[seg] / 2
         rows[:, row, 3:6] += (2 * travel)[:, None]
-    if scene.use_compiled:
-        ok = scene.compiled.segment_valid(lo, hi, max_step, obstacles=rows)
-    else:
-        ok = scene.segment_valid(
-            torch.as_tensor(lo), torch.as_tensor(hi), max_step, obstacles=torch.as_tensor(rows)
-        )
-        ok = ok.cpu().numpy()
+    ok = scene.segment_valid(
+        torch.as_tensor(lo), torch.as_tensor(hi), max_step, obstacles=torch.as_tensor(rows)
+    )
+    ok = ok.cpu().numpy()
     out = np.ones(n_seg, dtype=bool)
     np.logical_and.at(out, seg, ok)
     return out
@@ -147,3 +172,137 @@ def scene_step_duration(scene: Scene, alpha: float, noise_std: float = 0.0) -> f
     reach = alpha + NOISE_SIGMAS * noise_std
     limits = zip(scene.velocity_limits.tolist(), scene.acceleration_limits.tolist(), strict=True)
     return max(step_duration(reach, v, a) for v, a in limits)
+
+
+@dataclass(frozen=True)
+class MotionTables:
+    """A batch of episodes' obstacles for compiled callers, in closed form: episode i's row r at
+    time t is ``base[i, r]``, a moving row m (layout row ``rows[m]``) displaced by
+    ``a cos u + b sin u + c`` with ``u = omega t + phase`` (:class:`~mammrl.scene.motion.EpisodeMotion`'s
+    terms); ``speed`` (M,) each moving row's speed bound, ``boxes`` the checker's box indices of
+    the layout rows."""
+
+    boxes: np.ndarray  # (K,) int64
+    base: np.ndarray  # (B, K, 9) float64
+    rows: np.ndarray  # (M,) int64
+    a: np.ndarray  # (B, M, 3)
+    b: np.ndarray  # (B, M, 3)
+    c: np.ndarray  # (B, M, 3)
+    omega: np.ndarray  # (M,) rad/s
+    phase: np.ndarray  # (B, M) rad
+    speed: np.ndarray  # (M,) m/s
+
+    def as_tuple(self) -> tuple:
+        return (
+            self.boxes, self.base, self.rows, self.a, self.b, self.c, self.omega, self.phase,
+            self.speed, float(MOVING_MARGIN),
+        )  # fmt: skip
+
+
+def motion_tables(
+    scene: Scene, phase: Any = None, layout: Any = None, n: int = 1, episode: EpisodeMotion | None = None
+) -> MotionTables:
+    """The :class:`MotionTables` of ``n`` episodes with phases ``phase`` ((K,) or (n, K); None:
+    each range's low end) and other rows ``layout``'s ((K, 9) or (n, K, 9); None: nominal), or of
+    one ``episode``."""
+    space = scene.layouts
+    rows = np.array(space.moving, dtype=np.int64)
+    speed = np.array([space.motions[r].max_speed(tuple(space.nominal[r, 0:3])) for r in space.moving])
+    boxes = scene.compiled.layout_boxes
+    if episode is not None:
+        return MotionTables(
+            boxes, episode.base[None].copy(), rows, episode.a[None], episode.b[None], episode.c[None],
+            np.asarray(episode.omega, dtype=np.float64), episode.phase[None].copy(), speed,
+        )  # fmt: skip
+    ph = space.phases(phase, n)
+    base = np.array(
+        np.broadcast_to(
+            space.nominal if layout is None else np.asarray(layout, dtype=np.float64), (n, *space.shape)
+        )
+    )
+    base[:, rows, 0:3] = space.nominal[
+        rows, 0:3
+    ]  # a moving row's path is about its file centre (LayoutSpace.at)
+    centre = torch.as_tensor(base[:, rows, 0:3])
+    terms = [_terms(space.motions[r], centre[:, m]) for m, r in enumerate(space.moving)]
+    a, b, c = (np.stack([t[j].numpy() for t in terms], axis=1) for j in range(3))  # (n, M, 3)
+    omega = np.array([2 * math.pi / space.motions[r].period for r in space.moving])
+    return MotionTables(boxes, base, rows, a, b, c, omega, np.ascontiguousarray(ph[:, rows]), speed)
+
+
+@numba.njit(cache=True, fastmath=False)
+def kernel_rows_at(motion, i, t, out):
+    """``out`` (K, 9): episode i's layout rows at time t (s)."""
+    _, base, rows, a, b, c, omega, phase, _, _ = motion
+    e = i if base.shape[0] > 1 else 0
+    for k in range(base.shape[1]):
+        for j in range(9):
+            out[k, j] = base[e, k, j]
+    for m in range(rows.shape[0]):
+        u = omega[m] * t + phase[e, m]
+        cu, su = math.cos(u), math.sin(u)
+        for j in range(3):
+            out[rows[m], j] += a[e, m, j] * cu + b[e, m, j] * su + c[e, m, j]
+
+
+@numba.njit(cache=True, fastmath=False)
+def kernel_velocities_at(motion, i, t, out):
+    """``out`` (K, 3): episode i's rows' centre velocities at time t (m/s; 0 for a fixed row)."""
+    _, base, rows, a, b, _, omega, phase, _, _ = motion
+    e = i if base.shape[0] > 1 else 0
+    out[:] = 0.0
+    for m in range(rows.shape[0]):
+        u = omega[m] * t + phase[e, m]
+        cu, su = math.cos(u), math.sin(u)
+        for j in range(3):
+            out[rows[m], j] = omega[m] * (b[e, m, j] * cu - a[e, m, j] * su)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _rest_to_rest(u):
+    return 2 * u * u if u <= 0.5 else 1 - 2 * (1 - u) ** 2
+
+
+@numba.njit(cache=True, fastmath=False)
+def kernel_moving_segment(q0, q1, t0, t1, step, motion, i, tables, geo, half, work, scratch):
+    """:func:`moving_segments_valid` of one move q0 -> q1 (float64) over [t0, t1] in episode i of
+    ``motion`` (:meth:`MotionTables.as_tuple`), for compiled callers: ``geo`` and ``half`` copies
+    of the checker's tables that this overwrites with each piece's boxes, ``work`` from
+    :func:`~mammrl.scene.compiled.kernel_workspace`; ``scratch`` = (rows (1, K, 9), lo, hi (dof,))."""
+    boxes, _, rows, _, _, _, _, _, speed, margin = motion
+    lay, lo, hi = scratch
+    top = 0.0
+    for m in range(speed.shape[0]):
+        top = max(top, speed[m])
+    duration = t1 - t0
+    pieces = max(1, int(math.ceil(top * duration / (2 * margin))))
+    for k in range(pieces):
+        u0, u1 = k / pieces, (k + 1) / pieces
+        s0, s1 = _rest_to_rest(u0), _rest_to_rest(u1)
+        for j in range(q0.shape[0]):
+            lo[j] = q0[j] + s0 * (q1[j] - q0[j])
+            hi[j] = q0[j] + s1 * (q1[j] - q0[j])
+        kernel_rows_at(motion, i, t0 + (u0 + u1) / 2 * duration, lay[0])
+        for m in range(rows.shape[0]):  # grown by the box's travel in half a piece, either way
+            travel = speed[m] * duration / pieces / 2
+            for j in range(3):
+                lay[0, rows[m], 3 + j] += 2 * travel
+        set_layout(0, geo, half, (boxes, lay))
+        if not kernel_segment(lo, hi, step, True, tables, geo, half, work):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _moving_segments(q0, q1, t0, t1, which, step, motion, tables, out):
+    """:func:`kernel_moving_segment` per segment s, in episode ``which[s]``."""
+    base_geo = tables[0]
+    geo = (base_geo[0], base_geo[1], base_geo[2], base_geo[3], base_geo[4], base_geo[5], base_geo[6],
+           base_geo[7], base_geo[8].copy(), base_geo[9].copy())  # fmt: skip
+    half = tables[1].copy()
+    work = kernel_workspace(geo, q0.shape[1])
+    scratch = (np.empty((1, motion[1].shape[1], 9)), np.empty(q0.shape[1]), np.empty(q0.shape[1]))
+    for s in range(q0.shape[0]):
+        out[s] = kernel_moving_segment(
+            q0[s], q1[s], t0[s], t1[s], step, motion, which[s], tables, geo, half, work, scratch
+        )
