@@ -37,6 +37,7 @@ from mammrl.planners.result import TimedPlanResult, path_costs
 from mammrl.problem.queries import check_queries
 from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
+from mammrl.scene.scene import NUMPY_DTYPES
 from mammrl.scene.spacetime import min_move_time, motion_tables, moving_segments_valid, scene_step_duration
 
 __all__ = ["TimedPolicyPlanner"]
@@ -55,6 +56,7 @@ class TimedPolicyPlanner:
         seed: int = 0,
         retime: bool = True,
         rollout: str = "compiled",
+        lazy_attempts: bool = True,
         **_: Any,
     ):
         if not scene.has_motion:
@@ -69,6 +71,7 @@ class TimedPolicyPlanner:
         if rollout not in ("compiled", "env"):
             raise ValueError(f"rollout must be 'compiled' or 'env', got {rollout!r}")
         self.rollout = rollout
+        self.lazy_attempts = bool(lazy_attempts)
         self._kernel_policy: CompiledPolicy | None | bool = False  # built on first use
         self._envs: dict[int, tuple[MAMEnv, torch.Tensor]] = {}  # by batch size: env, its fresh noise state
 
@@ -133,21 +136,20 @@ class TimedPolicyPlanner:
         keys = query_keys(self.seed, s.numpy(), g.numpy(), np.concatenate([base.reshape(n, -1), ph], 1))
         kernel = self._kernel()
         if kernel is not None:
-            check_queries(
-                self.scene,
-                s,
-                g,
-                self.env_config.goal_tolerance,
-                "plan",
-                space.at(0.0, ph, base).to(self.scene.dtype),
-            )
+            motion = motion_tables(self.scene, ph, base, n)
+            now = motion.at(0.0)
+            s64, g64 = s.numpy(), g.numpy()
+            apart = np.linalg.norm(s64 - g64, axis=-1) > self.env_config.goal_tolerance
+            if not (
+                apart.all() and self.scene.all_valid(np.concatenate([s64, g64]), np.concatenate([now, now]))
+            ):
+                check_queries(self.scene, s, g, self.env_config.goal_tolerance, "plan", torch.as_tensor(now))
             cfg = self.env_config
             paths, times, status = plan_timed_compiled(
-                kernel, self.scene.compiled, motion_tables(self.scene, ph, base, n), s.numpy(), g.numpy(),
-                keys, alpha=cfg.alpha, noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance,
-                max_steps=cfg.max_steps,
+                kernel, self.scene.compiled, motion, s64, g64, keys, alpha=cfg.alpha,
+                noise_std=cfg.noise_std, tolerance=cfg.goal_tolerance, max_steps=cfg.max_steps,
                 step_time=self.step_time, check_step=self.step, attempts=self.attempts,
-                action_noise=self.action_noise, retime=self.retime,
+                action_noise=self.action_noise, retime=self.retime, lazy=self.lazy_attempts,
                 velocity_limits=self.scene.velocity_limits.cpu().double().numpy(),
                 acceleration_limits=self.scene.acceleration_limits.cpu().double().numpy(),
             )  # fmt: skip
@@ -186,33 +188,45 @@ class TimedPolicyPlanner:
         return self._kernel_policy
 
     def _plan_env(self, s, g, ph, lay, allow_outside, keys):
-        """The race in the TorchRL environment (``rollout="env"``, the kernel's oracle): every
-        attempt of every query in one batch, attempt-major; the paths, times and hits."""
-        n, reps = len(s), self.attempts
-        noise = torch.full((reps * n, 1), self.action_noise, dtype=torch.float32)
-        noise[:n] = 0.0  # the mean's rollout
-        got, was_hit = self._rollout(
-            s.repeat(reps, 1),
-            g.repeat(reps, 1),
-            np.tile(ph, (reps, 1)),
-            None if lay is None else np.tile(lay, (reps, 1, 1)),
-            allow_outside,
-            noise,
-            row_keys(np.tile(keys, reps), np.repeat(np.arange(reps), n)),
-            np.tile(np.arange(n), reps),
-        )
+        """The race in the TorchRL environment (``rollout="env"``, the kernel's oracle): the
+        attempts of every query in one batch, attempt-major (with ``lazy_attempts``, the mean's
+        first, then the sampled ones of the queries it did not solve); the paths, times and hits."""
+        n = len(s)
         paths: list[np.ndarray | None] = [None] * n
         times: list[np.ndarray | None] = [None] * n
-        for i in range(n):  # the rollout that arrived first; the earlier attempt on a tie
-            arrived = [got[r * n + i] for r in range(reps) if got[r * n + i] is not None]
-            if arrived:
-                paths[i], times[i] = min(arrived, key=lambda pt: pt[1][-1])
-                if self.retime:
+        hit = np.ones(n, dtype=bool)
+        every = list(range(self.attempts))
+        todo = np.arange(n)
+        for ids in [every[:1], every[1:]] if self.lazy_attempts else [every]:
+            m, reps = len(todo), len(ids)
+            if not (m and reps):
+                continue
+            attempt = np.repeat(ids, m)
+            noise = torch.from_numpy(np.where(attempt == 0, 0.0, self.action_noise)).float()[:, None]
+            got, was_hit = self._rollout(
+                s[todo].repeat(reps, 1),
+                g[todo].repeat(reps, 1),
+                np.tile(ph[todo], (reps, 1)),
+                None if lay is None else np.tile(lay[todo], (reps, 1, 1)),
+                allow_outside,
+                noise,
+                row_keys(np.tile(keys[todo], reps), attempt),
+                np.tile(np.arange(m), reps),
+            )
+            hit[todo] &= was_hit.reshape(reps, m).all(0)
+            for j, i in enumerate(todo):  # the rollout that arrived first; the earlier attempt on a tie
+                arrived = [got[r * m + j] for r in range(reps) if got[r * m + j] is not None]
+                if arrived:
+                    paths[i], times[i] = min(arrived, key=lambda pt: pt[1][-1])
+            todo = np.array([i for i in todo if paths[i] is None], dtype=int)
+        if self.retime:
+            for i in range(n):
+                if paths[i] is not None:
                     own = self.scene.layouts.nominal if lay is None else lay[i]
                     paths[i], times[i] = self._retimed(
                         paths[i], times[i], ph[i], _rounded(own, self.scene.dtype)
                     )
-        return paths, times, was_hit.reshape(reps, n).all(0)
+        return paths, times, hit
 
     def _retimed(self, path: np.ndarray, times: np.ndarray, phase: np.ndarray, layout: Any):
         """The plan with its waypoints joined and each move at its shortest rest-to-rest time
@@ -287,4 +301,4 @@ class TimedPolicyPlanner:
 
 def _rounded(x: Any, dtype: torch.dtype) -> np.ndarray:
     """float64 copies of ``x``'s numbers rounded to ``dtype``, as the environment stores them."""
-    return torch.as_tensor(np.array(x, dtype=np.float64)).to(dtype).double().numpy()
+    return np.asarray(x, dtype=np.float64).astype(NUMPY_DTYPES.get(dtype, np.float64)).astype(np.float64)

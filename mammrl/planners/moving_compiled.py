@@ -10,11 +10,12 @@ query to :func:`_plan_timed`, a numba kernel that runs the planner's procedure:
    in space-time (:func:`~mammrl.scene.spacetime.kernel_moving_segment`), the arm standing
    where it is refused and hit where standing is not free either; on arrival, one timed step
    onto the goal itself;
-2. then ``attempts - 1`` rollouts with ``action_noise`` on the mean's moves, each stopped as
-   soon as it can no longer arrive before the best arrival so far: its distance to the goal
-   more than every step left could cover (alpha plus that step's own noise, known in advance
-   from the stream). The first to arrive wins, the earlier attempt on a tie, as in the
-   TorchRL environment's race, so the pruning never changes the answer;
+2. then (with ``lazy``, only where the mean did not arrive) ``attempts - 1`` rollouts with
+   ``action_noise`` on the mean's moves, each stopped as soon as it can no longer arrive
+   before the best arrival so far: its distance to the goal more than every step left could
+   cover (alpha plus that step's own noise, known in advance from the stream). The first to
+   arrive wins, the earlier attempt on a tie, as in the TorchRL environment's race, so the
+   pruning never changes the answer;
 3. the winner retimed (``retime``): waypoints joined and each move at the joints' limits
    wherever that stays free in space-time (the planner's ``_retimed`` rule).
 
@@ -79,6 +80,7 @@ def plan_timed_compiled(
     attempts: int,
     action_noise: float,
     retime: bool,
+    lazy: bool,
     velocity_limits: np.ndarray,
     acceleration_limits: np.ndarray,
 ) -> tuple[list[np.ndarray | None], list[np.ndarray | None], np.ndarray]:
@@ -100,7 +102,7 @@ def plan_timed_compiled(
         f32(alpha), f32(noise_std), f32(tolerance), int(max_steps), float(step_time), f32(step_time),
         float(check_step), int(attempts), f32(action_noise), bool(retime), low32, high32,
         np.ascontiguousarray(velocity_limits, dtype=np.float64),
-        np.ascontiguousarray(acceleration_limits, dtype=np.float64),
+        np.ascontiguousarray(acceleration_limits, dtype=np.float64), bool(lazy),
     )  # fmt: skip
     out = np.zeros((n, max_steps + 2, dof))
     out_t = np.zeros((n, max_steps + 2))
@@ -145,7 +147,7 @@ def _rollout(
     the waypoints (the start, k states, the goal); 0 if it did not arrive (or was stopped: it
     could not arrive in fewer than ``best`` steps); ``hit``: it ended hit by an obstacle."""
     (weights, biases, features, centre, radius, nalpha, clamp, li, lc, lr, vi, vs) = net
-    (alpha, noise_std, tol, max_steps, dt, dt32, check, _, noise, _, low, high, _, _) = mdp
+    (alpha, noise_std, tol, max_steps, dt, dt32, check, _, noise, _, low, high, _, _, _) = mdp
     x, hidden, y, q, qh, a, q64, h64, rows, vel, reach = sc
     dof, nf = s32.shape[0], features.shape[0]
     f32 = np.float32
@@ -263,7 +265,7 @@ def _plan_timed(
 ):
     """The procedure (module docstring) of queries lo .. hi - 1, without the GIL."""
     weights = net[0]
-    max_steps, attempts, retime = mdp[3], mdp[7], mdp[9]
+    max_steps, attempts, retime, lazy = mdp[3], mdp[7], mdp[9], mdp[14]
     dof = start.shape[1]
     width = 0
     for layer in range(len(weights)):
@@ -287,6 +289,8 @@ def _plan_timed(
     for i in range(lo, hi):
         best, all_hit = max_steps + 1, True
         for att in range(attempts):
+            if lazy and att == 1 and best <= max_steps:
+                break  # the mean arrived: no sampled attempts
             k, hit = _rollout(
                 i, start[i], goal[i], start64[i], goal64[i], row_key(keys[i], att), att > 0, best,
                 net, mdp, motion, tables, geo, half, work, ts, pts, sc,

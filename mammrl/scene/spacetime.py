@@ -28,7 +28,7 @@ import torch
 
 from mammrl.scene.compiled import kernel_segment, kernel_workspace, set_layout
 from mammrl.scene.layouts import MOVING_MARGIN
-from mammrl.scene.motion import EpisodeMotion, _terms
+from mammrl.scene.motion import EpisodeMotion
 from mammrl.scene.scene import Scene
 
 __all__ = [
@@ -178,16 +178,16 @@ def scene_step_duration(scene: Scene, alpha: float, noise_std: float = 0.0) -> f
 class MotionTables:
     """A batch of episodes' obstacles for compiled callers, in closed form: episode i's row r at
     time t is ``base[i, r]``, a moving row m (layout row ``rows[m]``) displaced by
-    ``a cos u + b sin u + c`` with ``u = omega t + phase`` (:class:`~mammrl.scene.motion.EpisodeMotion`'s
-    terms); ``speed`` (M,) each moving row's speed bound, ``boxes`` the checker's box indices of
-    the layout rows."""
+    ``a cos u + b sin u + c`` with ``u = omega t + phase[i, m]`` (the scene's
+    ``LayoutSpace.path_terms``, as :class:`~mammrl.scene.motion.EpisodeMotion`'s); ``speed`` (M,)
+    each moving row's speed bound, ``boxes`` the checker's box indices of the layout rows."""
 
     boxes: np.ndarray  # (K,) int64
-    base: np.ndarray  # (B, K, 9) float64
+    base: np.ndarray  # (B, K, 9) float64, each moving row at its file centre
     rows: np.ndarray  # (M,) int64
-    a: np.ndarray  # (B, M, 3)
-    b: np.ndarray  # (B, M, 3)
-    c: np.ndarray  # (B, M, 3)
+    a: np.ndarray  # (M, 3)
+    b: np.ndarray  # (M, 3)
+    c: np.ndarray  # (M, 3)
     omega: np.ndarray  # (M,) rad/s
     phase: np.ndarray  # (B, M) rad
     speed: np.ndarray  # (M,) m/s
@@ -198,6 +198,13 @@ class MotionTables:
             self.speed, float(MOVING_MARGIN),
         )  # fmt: skip
 
+    def at(self, t: float) -> np.ndarray:
+        """(B, K, 9) every episode's rows at time ``t`` (s)."""
+        out = self.base.copy()
+        u = (self.omega * t + self.phase)[..., None]  # (B, M, 1)
+        out[:, self.rows, 0:3] += self.a * np.cos(u) + self.b * np.sin(u) + self.c
+        return out
+
 
 def motion_tables(
     scene: Scene, phase: Any = None, layout: Any = None, n: int = 1, episode: EpisodeMotion | None = None
@@ -207,27 +214,20 @@ def motion_tables(
     one ``episode``."""
     space = scene.layouts
     rows = np.array(space.moving, dtype=np.int64)
-    speed = np.array([space.motions[r].max_speed(tuple(space.nominal[r, 0:3])) for r in space.moving])
+    a, b, c = space.path_terms
     boxes = scene.compiled.layout_boxes
     if episode is not None:
         return MotionTables(
-            boxes, episode.base[None].copy(), rows, episode.a[None], episode.b[None], episode.c[None],
-            np.asarray(episode.omega, dtype=np.float64), episode.phase[None].copy(), speed,
+            boxes, episode.base[None].copy(), rows, episode.a, episode.b, episode.c,
+            np.asarray(episode.omega, dtype=np.float64), episode.phase[None].copy(), space.path_speeds,
         )  # fmt: skip
     ph = space.phases(phase, n)
-    base = np.array(
-        np.broadcast_to(
-            space.nominal if layout is None else np.asarray(layout, dtype=np.float64), (n, *space.shape)
-        )
+    lay = space.nominal if layout is None else np.asarray(layout, dtype=np.float64)
+    base = np.array(np.broadcast_to(lay, (n, *space.shape)))
+    base[:, rows, 0:3] = space.nominal[rows, 0:3]  # a moving row's path is about its file centre
+    return MotionTables(
+        boxes, base, rows, a, b, c, space.path_rates, np.ascontiguousarray(ph[:, rows]), space.path_speeds
     )
-    base[:, rows, 0:3] = space.nominal[
-        rows, 0:3
-    ]  # a moving row's path is about its file centre (LayoutSpace.at)
-    centre = torch.as_tensor(base[:, rows, 0:3])
-    terms = [_terms(space.motions[r], centre[:, m]) for m, r in enumerate(space.moving)]
-    a, b, c = (np.stack([t[j].numpy() for t in terms], axis=1) for j in range(3))  # (n, M, 3)
-    omega = np.array([2 * math.pi / space.motions[r].period for r in space.moving])
-    return MotionTables(boxes, base, rows, a, b, c, omega, np.ascontiguousarray(ph[:, rows]), speed)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -242,7 +242,7 @@ def kernel_rows_at(motion, i, t, out):
         u = omega[m] * t + phase[e, m]
         cu, su = math.cos(u), math.sin(u)
         for j in range(3):
-            out[rows[m], j] += a[e, m, j] * cu + b[e, m, j] * su + c[e, m, j]
+            out[rows[m], j] += a[m, j] * cu + b[m, j] * su + c[m, j]
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -255,7 +255,7 @@ def kernel_velocities_at(motion, i, t, out):
         u = omega[m] * t + phase[e, m]
         cu, su = math.cos(u), math.sin(u)
         for j in range(3):
-            out[rows[m], j] = omega[m] * (b[e, m, j] * cu - a[e, m, j] * su)
+            out[rows[m], j] = omega[m] * (b[m, j] * cu - a[m, j] * su)
 
 
 @numba.njit(cache=True, fastmath=False)
