@@ -140,9 +140,12 @@ class TimedPolicyPlanner:
             now = motion.at(0.0)
             s64, g64 = s.numpy(), g.numpy()
             apart = np.linalg.norm(s64 - g64, axis=-1) > self.env_config.goal_tolerance
-            if not (
-                apart.all() and self.scene.all_valid(np.concatenate([s64, g64]), np.concatenate([now, now]))
-            ):
+            ends = _rounded(np.concatenate([s64, g64]), self.scene.dtype)  # checked as is_valid checks
+            free = (
+                np.isfinite(ends).all()
+                and self.scene.compiled.is_valid(ends, np.concatenate([now, now])).all()
+            )
+            if not (apart.all() and free):  # the errors' messages
                 check_queries(self.scene, s, g, self.env_config.goal_tolerance, "plan", torch.as_tensor(now))
             cfg = self.env_config
             paths, times, status = plan_timed_compiled(

@@ -314,6 +314,32 @@ class LayoutSpace:
         rows = torch.arange(self.shape[0], device=t.device).unsqueeze(-1)
         return out | ((t - t[:, rows, src]).abs() > _TOLERANCE)
 
+    def _checked_fast(
+        self, layout: Any, allow_outside: bool, batch: int | None
+    ) -> tuple[torch.Tensor, np.ndarray] | None:
+        """:meth:`check` of a well-formed CPU layout in numpy (a planner checks one per query); None
+        where the tensor path must run, for its conversions or for its error's message."""
+        if torch.is_tensor(layout):
+            if layout.device.type != "cpu":
+                return None
+            layout = layout.detach().numpy()
+        if not isinstance(layout, np.ndarray) or layout.ndim not in (2, 3) or layout.shape[-2:] != self.shape:
+            return None
+        arr = np.asarray(layout, dtype=np.float64).reshape(-1, *self.shape)
+        if batch is not None and len(arr) != batch:
+            if len(arr) != 1:
+                return None
+            arr = np.repeat(arr, batch, axis=0)
+        if not (np.isfinite(arr).all() and (arr[..., 3:6] > 0).all()):
+            return None
+        rows = np.arange(self.shape[0])[:, None]
+        out = (arr < self.low - _TOLERANCE) | (arr > self.high + _TOLERANCE)
+        out |= np.abs(arr - arr[:, rows, self.source]) > _TOLERANCE
+        outside = out.reshape(len(arr), -1).any(-1)
+        if outside.any() and not allow_outside:
+            return None
+        return torch.from_numpy(np.array(arr)), outside
+
     def check(
         self, layout: Any, allow_outside: bool = False, name: str = "obstacles", batch: int | None = None
     ) -> tuple[torch.Tensor, np.ndarray]:
@@ -323,6 +349,9 @@ class LayoutSpace:
         A row outside the declared ranges is an error naming the rows and the first bad value,
         unless ``allow_outside`` (planning outside the trained distribution), when it is flagged.
         """
+        fast = self._checked_fast(layout, allow_outside, batch)
+        if fast is not None:
+            return fast
         t = self.as_tensor(layout, name, batch=batch)
         out = self.outside(t)
         rows = out.reshape(len(t), -1).any(-1)
