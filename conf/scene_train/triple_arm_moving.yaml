@@ -1,6 +1,8 @@
 # @package _global_
-# triple_arm_moving: the timed MDP around the circling post (docs/moving.md). PRM's demonstrations
-# are static paths, not timed ones, so none start the replay.
+# triple_arm_moving: the timed MDP around the circling post (docs/moving.md).
+demos:
+  episodes: 2000          # without them a 60-minute run learned nothing (docs/moving.md): the timed
+                          # MDP's own episodes that a straight-at-the-goal policy brings home start the replay
 train:
   max_wall_time_s: 3600   # 60 minutes on the 2-core machine
 eval:

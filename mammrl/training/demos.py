@@ -12,6 +12,10 @@ The episode ends at the first point within eta * alpha of the goal, as an episod
 environment would. Demonstrated moves carry no environment noise. The episodes enter the
 replay as the collector's do (:meth:`mammrl.agents.HindsightReplay.add_episodes`), and HER
 relabels them like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
+
+Among moving obstacles a PRM path is not timed: the demonstrations are episodes of the timed
+MDP itself (:func:`scripted_episodes`), from the environment's own random resets, by a
+scripted policy that heads straight at the goal; the episodes that arrive are kept.
 """
 
 from __future__ import annotations
@@ -21,13 +25,13 @@ import torch
 from tensordict import TensorDict
 
 from mammrl.agents import HindsightReplay
-from mammrl.envs import EnvConfig, goal_reached, goal_reward
+from mammrl.envs import EnvConfig, MAMEnv, goal_reached, goal_reward
 from mammrl.planners import PRMPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 
-__all__ = ["add_demonstrations", "demonstration_episodes", "path_moves"]
+__all__ = ["add_demonstrations", "demonstration_episodes", "path_moves", "scripted_episodes"]
 
 
 def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
@@ -102,6 +106,10 @@ def add_demonstrations(
     were written."""
     if episodes <= 0:
         return 0
+    if scene.has_motion:
+        ep, length = scripted_episodes(scene, env_cfg, episodes, seed)
+        replay.add_episodes(ep, length)
+        return len(length)
     if scene.layouts is not None:
         raise ValueError(
             f"demos.episodes={episodes}: PRM demonstrations plan one fixed workcell, and scene "
@@ -119,3 +127,38 @@ def add_demonstrations(
     ep, length = demonstration_episodes(scene, env_cfg, paths, goal[ok].cpu())
     replay.add_episodes(ep, length)  # the path of the collector's finished episodes
     return len(length)
+
+
+def scripted_episodes(
+    scene: Scene, env_cfg: EnvConfig, episodes: int, seed: int, batch: int = 256, max_batches: int = 100
+) -> tuple[TensorDict, torch.Tensor]:
+    """``episodes`` arriving episodes (E, max_steps) of the timed MDP, in the collector's layout,
+    and their lengths (E,): each step the action straight at the goal (its displacement over
+    alpha, on the unit ball), from the environment's resets (its own stream of the seed's
+    DEMO stream); fewer if ``max_batches`` batches of ``batch`` episodes do not hold as many."""
+    env_seed = int(torch.randint(2**31 - 1, (1,), generator=stream_generator(seed, Stream.DEMO)))
+    env = MAMEnv(scene, batch, env_cfg, env_seed)
+    kept: list[TensorDict] = []
+    lengths: list[torch.Tensor] = []
+    for _ in range(max_batches):
+        if sum(len(x) for x in lengths) >= episodes:
+            break
+        td, steps = env.reset(), []
+        state = list(td.keys())  # what an observation holds: each step's and the next state's
+        for _ in range(env_cfg.max_steps):
+            d = (td["desired_goal"] - td["observation"]) / env_cfg.alpha
+            td["action"] = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp(min=1.0)
+            td = env.step(td)
+            steps.append(td.select(*state, "action", "next").clone())
+            td = td["next"].select(*state)
+        run = torch.stack(steps, 1)  # (batch, T)
+        done = run["next", "done"].reshape(batch, -1)
+        first = done.float().argmax(-1)  # each episode ends at its first done step
+        rows = torch.arange(batch)
+        arrived = done.any(-1) & run["next", "success"].reshape(batch, -1)[rows, first]
+        kept.append(run[arrived])
+        lengths.append(first[arrived] + 1)
+    ep, length = torch.cat(kept)[:episodes], torch.cat(lengths)[:episodes]
+    t = torch.arange(ep.shape[1]).expand(len(length), -1)
+    ep["next", "done"][t >= length.unsqueeze(-1)] = False  # steps past an episode's end do not count
+    return ep, length

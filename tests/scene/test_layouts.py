@@ -117,6 +117,25 @@ def test_check_names_the_bad_value(scene):
         space.check(flat, allow_outside=True)
 
 
+def test_check_gives_the_same_for_arrays_tensors_and_lists(scene):
+    """A well-formed CPU array or tensor is checked in numpy, anything else as tensors: the
+    same layouts and flags either way, one layout repeated for a batch."""
+    space = scene.layouts
+    good = scene.sample_layouts(3, seed=1)
+    bad = good.copy()
+    bad[1, 0, 0] = 0.5
+    for x in (good, bad):
+        want, flags = space.check(x.tolist(), allow_outside=True)  # a list: the tensor path
+        for same in (x, torch.as_tensor(x)):
+            got, got_flags = space.check(same, allow_outside=True)
+            assert got.dtype == torch.float64 and torch.equal(got, want)
+            assert got_flags.tolist() == flags.tolist()
+    one, flags = space.check(good[0], batch=3)
+    assert one.shape == (3, 2, 9) and torch.equal(one[2], torch.as_tensor(good[0])) and not flags.any()
+    with pytest.raises(LayoutError, match=r"expected one layout or 4 \(one per query\), got 3"):
+        space.check(good, batch=4)
+
+
 def test_a_fixed_scene_takes_no_layout(dual_arm):
     with pytest.raises(LayoutError, match="'dual_arm' has no randomised obstacles"):
         dual_arm.in_collision(torch.zeros(3, 6), obstacles=np.zeros((2, 9)))

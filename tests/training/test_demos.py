@@ -97,3 +97,27 @@ def test_a_run_with_demonstrations_starts_from_them(tmp_path, caplog):
     with caplog.at_level("INFO", logger="mammrl.train"):
         train(cfg, tmp_path / "run")
     assert "PRM demonstrations into the replay" in caplog.text
+
+
+def test_moving_scene_demonstrations_are_the_timed_mdps_own_arrivals():
+    """Among moving obstacles the demonstrations are episodes of the timed MDP: each one a chain
+    of the environment's steps (the straight action, legal), ending done at its first arrival,
+    free of hits; they go into the replay like any other episode."""
+    from mammrl.training.demos import scripted_episodes
+
+    scene, cfg = load_scene("dual_arm_moving"), EnvConfig.from_file()
+    ep, length = scripted_episodes(scene, cfg, 20, seed=0)
+    assert len(length) == 20
+    for r, n in enumerate(length.tolist()):
+        q, a, q_next = ep["observation"][r, :n], ep["action"][r, :n], ep["next", "observation"][r, :n]
+        assert (torch.linalg.vector_norm(a, dim=-1) <= 1 + 1e-5).all()
+        torch.testing.assert_close(q[1:], q_next[:-1])
+        torch.testing.assert_close(ep["time"][r, 1:n], ep["next", "time"][r, : n - 1])
+        done = ep["next", "done"][r, :, 0]
+        assert done[:n].tolist() == [False] * (n - 1) + [True] and not done[n:].any()
+        assert bool(ep["next", "success"][r, n - 1]) and not ep["next", "collided"][r, :n].any()
+        dist = torch.linalg.vector_norm(q_next[-1] - ep["desired_goal"][r, 0])
+        assert dist <= cfg.goal_tolerance
+    replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 64, HERConfig("future", 2))
+    assert add_demonstrations(replay, scene, cfg, 20, seed=0, prm={}, cache_dir=None) == 20
+    assert replay.transitions_written == int(length.sum())
