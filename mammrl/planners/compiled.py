@@ -279,13 +279,7 @@ def plan_compiled(
         length,
         status,
     )
-    threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
-    if threads == 1:
-        _plan_queries(0, n, *args)
-    else:
-        bounds = np.linspace(0, n, threads + 1).astype(int)
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(lambda k: _plan_queries(bounds[k], bounds[k + 1], *args), range(threads)))
+    split_queries(_plan_queries, n, args)
     paths, approaches = [], []
     for i in range(n):
         path, near = None, None
@@ -298,6 +292,18 @@ def plan_compiled(
         paths.append(path)
         approaches.append(near)
     return paths, status, approaches
+
+
+def split_queries(kernel: Any, n: int, args: tuple) -> None:
+    """``kernel(lo, hi, *args)`` over queries 0 .. n - 1, split over torch's number of threads
+    (the kernel runs without the GIL), at least ``_MIN_PER_THREAD`` queries each."""
+    threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
+    if threads == 1:
+        kernel(0, n, *args)
+        return
+    bounds = np.linspace(0, n, threads + 1).astype(int)
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(lambda k: kernel(bounds[k], bounds[k + 1], *args), range(threads)))
 
 
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})

@@ -29,14 +29,12 @@ split over torch's number of threads.
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
 import numpy as np
-import torch
 
-from mammrl.planners.compiled import CompiledPolicy, _dist32, _mlp, _norm32
+from mammrl.planners.compiled import CompiledPolicy, _dist32, _mlp, _norm32, split_queries
 from mammrl.problem.sampling import keyed_draw, row_key
 from mammrl.scene.compiled import kernel_workspace
 from mammrl.scene.spacetime import (
@@ -50,7 +48,6 @@ __all__ = ["HIT", "NOT_REACHED", "SOLVED", "plan_timed_compiled", "supports"]
 
 #: the status of a query in the kernel's output
 SOLVED, NOT_REACHED, HIT = 0, 1, 2
-_MIN_PER_THREAD = 4
 
 
 def supports(policy: CompiledPolicy | None) -> bool:
@@ -114,13 +111,7 @@ def plan_timed_compiled(
         np.ascontiguousarray(keys, dtype=np.uint64), net, mdp, motion.as_tuple(), tables,
         out, out_t, length, status,
     )  # fmt: skip
-    threads = max(1, min(torch.get_num_threads(), n // _MIN_PER_THREAD))
-    if threads == 1:
-        _plan_timed(0, n, *args)
-    else:
-        bounds = np.linspace(0, n, threads + 1).astype(int)
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(lambda k: _plan_timed(bounds[k], bounds[k + 1], *args), range(threads)))
+    split_queries(_plan_timed, n, args)
     paths: list[np.ndarray | None] = [None] * n
     times: list[np.ndarray | None] = [None] * n
     for i in range(n):

@@ -429,8 +429,9 @@ def train(
         if n:  # planning them is part of the run's wall time, so budgets compare fairly
             c.elapsed_s += time.perf_counter() - t0
             log.info(
-                "wrote %d PRM demonstrations into the replay (%d transitions) in %.0f s",
+                "wrote %d %s demonstrations into the replay (%d transitions) in %.0f s",
                 n,
+                "scripted timed-MDP" if scene.has_motion else "PRM",
                 len(replay),
                 c.elapsed_s,
             )

@@ -1,4 +1,5 @@
-"""PRM demonstrations become episodes that follow the MDP's own rules."""
+"""Demonstrations (PRM paths; among moving obstacles the timed MDP's own episodes) become
+episodes that follow the MDP's own rules."""
 
 import numpy as np
 import pytest
