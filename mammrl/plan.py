@@ -21,6 +21,14 @@ in the nominal layout. A layout outside the trained distribution is an error unl
 ``--allow-outside`` (then flagged as ``"outside": true``; on a scene without randomised
 obstacles the option is an error). Each query's JSON then has its ``obstacles``.
 
+Among moving obstacles (a run on ``dual_arm_moving``) the run plans with
+:class:`~mammrl.planners.moving.TimedPolicyPlanner` from t = 0: a query file's ``phase``
+array, or ``--phase`` (one number per layout row, rad) for ``--start``/``--goal`` (default:
+each range's low end), gives where the obstacles are on their paths; each query's JSON has
+the plan's ``times`` (s, one per waypoint) and ``phase``; there is no fallback (``--fallback``
+is refused unless ``none``), and ``--trajectory`` keeps each plan on its own clock
+(``mammrl.trajectory.timed_trajectory``).
+
 ``--trajectory T.json`` also times every path (``mammrl.trajectory.retime``, ``--dt``,
 ``--method``) and writes ROS 2 ``trajectory_msgs/JointTrajectory`` data: one for the
 virtual arm (joints ``<arm>_joint<k>``), or with ``--per-arm`` one per arm (joints
@@ -50,9 +58,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from mammrl.planners import PolicyPlanner
     from mammrl.problem import QuerySet
-    from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT, fallback_name
+    from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT
 
     p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
     p.add_argument("run", help="a training run directory or a checkpoint file")
@@ -69,6 +76,11 @@ def main(argv: list[str] | None = None) -> int:
         "--allow-outside",
         action="store_true",
         help="plan in a layout outside the trained distribution (flagged; scenes with randomised obstacles)",
+    )
+    p.add_argument(
+        "--phase",
+        type=vector,
+        help="the moving obstacles' phases for --start/--goal, one per layout row, rad (moving scenes)",
     )
     p.add_argument("--out", type=Path, help="write the JSON here instead of printing it")
     p.add_argument(
@@ -88,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--fallback",
-        default=DEFAULT_FALLBACK,
+        default=None,
         help="the OMPL planner for queries no learned rollout solves (rrt_connect, bit_star, "
         f"prm_star; none: off; default {DEFAULT_FALLBACK})",
     )
@@ -111,10 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     _check_paths(a)  # before the run is read: nothing is planned for an output that cannot be written
 
-    fallback = fallback_name(a.fallback)  # none, off: no fallback, as in a config
-    planner = PolicyPlanner.from_run(
-        a.run, device=a.device, fallback=fallback, fallback_time_limit=a.fallback_time_limit
-    )
+    planner = _planner(a)
+    timed = planner.scene.has_motion
     space = planner.scene.layouts
     if space is None and (a.obstacles is not None or a.allow_outside):
         option = "--obstacles" if a.obstacles is not None else "--allow-outside"
@@ -151,10 +161,14 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:  # the file's queries are checked in the --obstacles layout, as they are planned
             qs = QuerySet.load(a.queries, planner.scene.with_obstacles(layout.numpy()))
-        start, goal = qs.start, qs.goal
+        start, goal, phase = qs.start, qs.goal, qs.phase
+        if a.phase is not None:
+            raise ValueError(f"--phase: the query file {a.queries} gives each query's phases already")
     else:
         start, goal = a.start, a.goal  # (dof,): an error names the length the user typed
-    result = planner.plan(start, goal, obstacles=obstacles, allow_outside=a.allow_outside)
+        phase = None if a.phase is None else _phase(a.phase, planner.scene)
+    extra = {"phase": phase} if timed else {}
+    result = planner.plan(start, goal, obstacles=obstacles, allow_outside=a.allow_outside, **extra)
     starts, goals = (
         torch.as_tensor(x, dtype=torch.float64).reshape(len(result.success), -1).tolist()
         for x in (start, goal)
@@ -171,6 +185,13 @@ def main(argv: list[str] | None = None) -> int:
         }
         for i in range(len(result.success))
     ]
+    if timed:  # each plan's instants, and where the obstacles were on their paths
+        phases = space.phases(
+            None if phase is None else torch.as_tensor(phase).reshape(-1, space.shape[0]).numpy(), len(rows)
+        )
+        for i, row in enumerate(rows):
+            row["times"] = None if result.times[i] is None else result.times[i].tolist()
+            row["phase"] = phases[i].tolist()
     if result.outside is not None:  # each query's layout, as planned
         layouts, _ = space.check(space.nominal if obstacles is None else obstacles, allow_outside=True)
         for i, row in enumerate(rows):
@@ -178,21 +199,60 @@ def main(argv: list[str] | None = None) -> int:
             row["outside"] = bool(result.outside[i])
     text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
     scenes = [planner.scene] * len(rows)  # where each path is timed: its own layout's scene
-    if result.outside is not None:
+    if result.outside is not None and not timed:
         from mammrl.planners.layouts import LayoutScenes
 
         fixed = LayoutScenes(planner.scene)
         scenes = [fixed[row["obstacles"]] for row in rows]
-    timed = True
+    timed_ok = True
     writes = []  # every file is written once everything is computed, each atomically
     if a.trajectory or a.trajectory_csv:
-        timed, writes = _trajectories(planner.scene, result.paths, a, scenes)
+        timed_ok, writes = _trajectories(
+            planner.scene, result.paths, a, scenes, result.times if timed else None
+        )
     if a.out:
         writes.insert(0, (a.out, lambda tmp: tmp.write_text(text)))
     _write_all(writes)
     if not a.out:
         print(text)
-    return 0 if result.success.all() and timed else EXIT_FAILED
+    return 0 if result.success.all() and timed_ok else EXIT_FAILED
+
+
+def _planner(a: argparse.Namespace):
+    """The run's planner: the timed one among moving obstacles (which has no fallback), else
+    the learned planner with ``--fallback`` (none, off: no fallback, as in a config)."""
+    from mammrl.agents.checkpoint import restore_actor
+    from mammrl.planners import PolicyPlanner
+    from mammrl.planners.moving import TimedPolicyPlanner
+    from mammrl.problem.procedure import DEFAULT_FALLBACK, fallback_name
+
+    actor, scene, env_config, options = restore_actor(a.run, a.device)
+    if scene.has_motion:
+        if a.fallback is not None and fallback_name(a.fallback) is not None:
+            raise ValueError(
+                f"--fallback {a.fallback}: scene {scene.name!r} has moving obstacles, and a fallback "
+                "plans a fixed workcell; give --fallback none"
+            )
+        return TimedPolicyPlanner(actor, scene, env_config, **options)
+    if a.phase is not None:
+        raise ValueError(f"--phase: scene {scene.name!r} has no moving obstacle")
+    fallback = fallback_name(DEFAULT_FALLBACK if a.fallback is None else a.fallback)
+    return PolicyPlanner(
+        actor,
+        scene,
+        env_config,
+        **{**options, "fallback": fallback, "fallback_time_limit": a.fallback_time_limit},
+    )
+
+
+def _phase(values: list[float], scene) -> list[float]:
+    """--phase, one number per layout row."""
+    k = scene.layouts.shape[0]
+    if len(values) != k:
+        raise ValueError(
+            f"--phase must be {k} numbers (one per layout row {scene.layouts.names}, rad), got {len(values)}"
+        )
+    return values
 
 
 def _check_paths(a: argparse.Namespace) -> None:
@@ -252,17 +312,29 @@ def _write_all(writes: list) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def _trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> tuple[bool, list]:
+def _trajectories(scene, paths, a: argparse.Namespace, scenes: list, times: list | None) -> tuple[bool, list]:
     """Time every found path (mammrl.trajectory) in its own query's scene (``scenes``: its
-    layout's, on a scene with randomised obstacles); a path that cannot be timed gets ``null``
-    and its reason. (True when every path was timed, the (path, write) pairs of the files the
-    flags asked for.)"""
-    from mammrl.trajectory import TrajectoryError, retime, trajectory_file, write_trajectories_csv
+    layout's, on a scene with randomised obstacles), or keep it on its own clock where it has
+    ``times`` (among moving obstacles); a path that cannot be timed gets ``null`` and its
+    reason. (True when every path was timed, the (path, write) pairs of the files the flags
+    asked for.)"""
+    from mammrl.trajectory import (
+        TrajectoryError,
+        retime,
+        timed_trajectory,
+        trajectory_file,
+        write_trajectories_csv,
+    )
 
     trajs, reasons = [], []
-    for p, own in zip(paths, scenes, strict=True):
+    for p, own, when in zip(paths, scenes, times or [None] * len(paths), strict=True):
         try:
-            trajs.append(None if p is None else retime(own, p, dt=a.dt, method=a.method))
+            if p is None:
+                trajs.append(None)
+            elif when is not None:
+                trajs.append(timed_trajectory(own, p, when, dt=a.dt))
+            else:
+                trajs.append(retime(own, p, dt=a.dt, method=a.method))
             reasons.append("")  # trajectory_file says "no path" where there is none
         except TrajectoryError as e:
             trajs.append(None)
@@ -270,7 +342,8 @@ def _trajectories(scene, paths, a: argparse.Namespace, scenes: list) -> tuple[bo
             print(f"warning: a path could not be timed: {e}", file=sys.stderr)
     writes = []
     if a.trajectory:
-        data = trajectory_file(scene, trajs, a.per_arm, reasons=reasons, dt=a.dt, method=a.method)
+        method = a.method if times is None else "timed"  # on the plans' own clocks
+        data = trajectory_file(scene, trajs, a.per_arm, reasons=reasons, dt=a.dt, method=method)
         text = json.dumps(data, indent=1)
         writes.append((a.trajectory, lambda tmp: tmp.write_text(text)))
     if a.trajectory_csv:

@@ -207,3 +207,57 @@ def test_the_fallback_answers_what_the_policy_cannot_and_says_so(tmp_path, tiny_
     _refused(
         [*base, str(both), "--fallback-time-limit", "0"], capsys, "fallback_time_limit must be a positive"
     )
+
+
+@pytest.fixture(scope="module")
+def tiny_moving_run(tmp_path_factory):
+    """A (tiny) trained run on the moving bar's scene, for the plan command."""
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    run = tmp_path_factory.mktemp("moving") / "run"
+    train(
+        config(
+            "scene=dual_arm_moving",
+            "train.max_frames=128",
+            "eval.every_frames=1000000",
+            "eval.queries_per_layout=4",
+        ),
+        run,
+    )
+    return run
+
+
+def test_plan_command_plans_among_moving_obstacles(tmp_path, tiny_moving_run, capsys):
+    """A moving run plans timed: each query's times and phase in the JSON (a query file's
+    phases, or --phase), the trajectories on the plans' own clocks; --phase of the wrong length,
+    --phase with a query file and a fallback are refused, one error line each."""
+    from mammrl.plan import main
+
+    scene = load_scene("dual_arm_moving")
+    qs = make_query_set(scene, 3, seed=2, min_distance=EnvConfig.from_file().goal_tolerance)
+    qs.save(tmp_path / "q.npz")
+    out, traj, run = tmp_path / "p.json", tmp_path / "t.json", str(tiny_moving_run)
+    main([run, "--queries", str(tmp_path / "q.npz"), "--out", str(out), "--trajectory", str(traj)])
+    rows = json.loads(out.read_text())["queries"]
+    assert [r["phase"] for r in rows] == qs.phase.tolist()
+    timed = json.loads(traj.read_text())
+    assert timed["method"] == "timed"
+    for row, t in zip(rows, timed["trajectories"], strict=True):
+        assert (row["path"] is None) == (row["times"] is None) == (t["joint_trajectory"] is None)
+        if row["path"] is not None:
+            assert len(row["times"]) == len(row["path"]) and row["times"][0] == 0.0
+            assert t["method"] == "timed" and t["duration_s"] == pytest.approx(row["times"][-1])
+    start, goal = (" ".join(map(str, x[0].tolist())) for x in (qs.start, qs.goal))
+    capsys.readouterr()
+    main([run, "--start", start, "--goal", goal, "--phase", "1.5"])
+    (row,) = json.loads(capsys.readouterr().out)["queries"]
+    assert row["phase"] == [1.5]
+    one = [run, "--start", start, "--goal", goal]
+    _refused([*one, "--phase", "1 2"], capsys, "--phase must be 1 numbers (one per layout row ['bar']")
+    _refused(
+        [run, "--queries", str(tmp_path / "q.npz"), "--phase", "1"],
+        capsys,
+        "gives each query's phases already",
+    )
+    _refused([*one, "--fallback", "rrt_connect"], capsys, "has moving obstacles, and a fallback plans")
