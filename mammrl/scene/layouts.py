@@ -88,7 +88,9 @@ class LayoutSpace:
         self.shape = (k, 9)
         #: the moving rows' paths in closed form, about their file centres: (a, b, c) (M, 3) each,
         #: as :class:`~mammrl.scene.motion.EpisodeMotion`'s, angular rates (M,) and speed bounds (M,)
-        terms = [_terms(self.motions[r], torch.as_tensor(self.nominal[r, 0:3])) for r in self.moving]
+        terms = [
+            _terms(self.motions[r], torch.as_tensor(self.nominal[r, 0:3], device="cpu")) for r in self.moving
+        ]
         self.path_terms = tuple(np.array([t[j].numpy() for t in terms]).reshape(-1, 3) for j in range(3))
         self.path_rates = np.array([2 * math.pi / self.motions[r].period for r in self.moving])
         self.path_speeds = np.array(
