@@ -240,8 +240,11 @@ class Scene:
     def rest_valid(self, q: Any, obstacles: Any = None) -> torch.Tensor:
         """bool (B,): valid with every moving obstacle anywhere on its path (the other rows
         ``obstacles``'), so the arms can rest at ``q`` whenever they arrive: a start or a goal
-        of a query among moving obstacles. Certified as the motion check above: the instants
-        are at most ``2 * MOVING_MARGIN`` of travel apart, each box grown by ``MOVING_MARGIN``."""
+        of a query among moving obstacles. The instants are at most ``2 * MOVING_MARGIN`` of
+        travel apart, each box's half sizes grown by ``2 * MOVING_MARGIN``: wherever a timed
+        check (:mod:`mammrl.scene.spacetime`) puts a box, within ``MOVING_MARGIN`` of one of
+        these instants' positions, grown by up to ``MOVING_MARGIN``, it lies inside one of them,
+        so standing at a rest pose is never refused (never a hit in the timed MDP)."""
         if not self.has_motion:
             raise ValueError(
                 f"scene {self.name!r} has no moving obstacle: check its configurations with is_valid"
@@ -255,7 +258,7 @@ class Scene:
         ok = torch.ones(q.shape[0], dtype=torch.bool, device=q.device)
         for u in np.arange(n) * (2 * math.pi / n):  # at t = 0 a row's phase is its angle
             rows = space.at(0.0, np.full(space.shape[0], u), obstacles)
-            rows[:, space.moving, 3:6] += 2 * MOVING_MARGIN
+            rows[:, space.moving, 3:6] += 4 * MOVING_MARGIN  # full sizes: half sizes + 2 margins
             ok &= self.is_valid(q, rows.to(self.dtype).to(self.device).expand(q.shape[0], -1, -1))
         return ok if batched else ok[0]
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from mammrl.scene import Scene, load_scene
-from mammrl.scene.spacetime import moving_segments_valid, rest_to_rest, step_duration
+from mammrl.scene.spacetime import moving_segments_valid, rest_to_rest, scene_step_duration, step_duration
 from mammrl.scene.spec import load_scene_config, parse_scene_spec
 
 BAR = {"kind": "sine", "axis": [1, 0, 0], "amplitude": 0.1, "period": 3.0, "phase": [0.0, 2 * math.pi]}
@@ -104,3 +104,21 @@ def test_a_rest_pose_is_free_wherever_the_bar_is():
     assert (now & ~free).any(), "the bar must sweep through poses free at t = 0"
     with pytest.raises(ValueError, match="has no moving obstacle"):
         load_scene("dual_arm_layouts").rest_valid(q)
+
+
+@pytest.mark.parametrize("name", ["dual_arm_moving", "triple_arm_moving"])
+def test_an_arm_at_rest_on_a_rest_pose_is_never_hit(name):
+    """The MDP's hit rule (standing still over a step, checked as any timed move) never
+    refuses a rest pose, whatever the step's instant and the phases: a start or goal of a
+    query among moving obstacles is safe to wait at."""
+    scene = load_scene(name)
+    gen = torch.Generator().manual_seed(3)
+    q = scene.sample_uniform(3000, gen).double().numpy()
+    rest = q[scene.rest_valid(q).numpy()]
+    assert len(rest) > 100
+    rng = np.random.default_rng(0)
+    n = len(rest)
+    phase = rng.uniform(0, 2 * math.pi, (n, scene.layouts.shape[0]))
+    t0 = rng.uniform(0, 10, n)
+    duration = scene_step_duration(scene, 0.3813, 0.002)
+    assert moving_segments_valid(scene, rest, rest, t0, t0 + duration, phase).all()
