@@ -14,6 +14,7 @@ from mammrl.envs import EnvConfig, QuerySet, make_query_set
 from mammrl.scene import load_scene
 from mammrl.trajectory import load_trajectory, ros_joint_names
 from tests.planners.test_layouts import train_tiny_layout_run
+from tests.planners.test_moving import train_tiny_moving_run
 
 HOME = [0.0, -math.pi / 2, math.pi / 2]
 Q = " ".join(map(str, HOME + HOME))
@@ -212,20 +213,7 @@ def test_the_fallback_answers_what_the_policy_cannot_and_says_so(tmp_path, tiny_
 @pytest.fixture(scope="module")
 def tiny_moving_run(tmp_path_factory):
     """A (tiny) trained run on the moving bar's scene, for the plan command."""
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
-
-    run = tmp_path_factory.mktemp("moving") / "run"
-    train(
-        config(
-            "scene=dual_arm_moving",
-            "train.max_frames=128",
-            "eval.every_frames=1000000",
-            "eval.queries_per_layout=4",
-        ),
-        run,
-    )
-    return run
+    return train_tiny_moving_run(tmp_path_factory.mktemp("moving") / "run")
 
 
 def test_plan_command_plans_among_moving_obstacles(tmp_path, tiny_moving_run, capsys):

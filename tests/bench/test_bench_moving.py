@@ -6,24 +6,12 @@ import re
 import pytest
 
 from mammrl.bench import moving
+from tests.planners.test_moving import train_tiny_moving_run
 
 
 @pytest.fixture(scope="module")
 def moving_run(tmp_path_factory):
-    from mammrl.training.loop import train
-    from tests.training.test_train import config
-
-    run = tmp_path_factory.mktemp("moving") / "run"
-    train(
-        config(
-            "scene=dual_arm_moving",
-            "train.max_frames=128",
-            "eval.every_frames=1000000",
-            "eval.num_queries=20",
-        ),
-        run,
-    )
-    return run
+    return train_tiny_moving_run(tmp_path_factory.mktemp("moving") / "run")
 
 
 def test_the_moving_benchmark_prints_every_row_and_the_verdicts(moving_run, capsys):

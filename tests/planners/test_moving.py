@@ -23,6 +23,16 @@ def straight(td):
     return td
 
 
+def train_tiny_moving_run(run):
+    """Train a (tiny) run on the moving bar's scene into ``run``; returns ``run``."""
+    from mammrl.training.loop import train
+    from tests.training.test_train import config
+
+    overrides = ("scene=dual_arm_moving", "train.max_frames=128", "eval.every_frames=1000000")
+    train(config(*overrides, "eval.num_queries=20"), run)
+    return run
+
+
 @pytest.fixture(scope="module")
 def scene():
     return load_scene("dual_arm_moving")
