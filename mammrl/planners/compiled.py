@@ -42,7 +42,13 @@ import numpy as np
 import torch
 
 from mammrl.problem.sampling import keyed_draw, row_key
-from mammrl.scene.compiled import kernel_segment, kernel_valid, kernel_workspace, set_layout
+from mammrl.scene.compiled import (
+    kernel_own_geometry,
+    kernel_segment,
+    kernel_valid,
+    kernel_workspace,
+    set_layout,
+)
 
 __all__ = ["CompiledPolicy", "compile_policy", "plan_compiled"]
 
@@ -693,10 +699,7 @@ def _plan_queries(
     for i in range(lo, hi):
         geo, half = tables[0], tables[1]
         if boxes.shape[0]:
-            base = geo
-            geo = (base[0], base[1], base[2], base[3], base[4], base[5], base[6], base[7],
-                   base[8].copy(), base[9].copy())  # fmt: skip
-            half = half.copy()
+            geo, half = kernel_own_geometry(geo, half)
             set_layout(0, geo, half, (boxes, lay[i : i + 1]))
         work = kernel_workspace(geo, dof)
         scratch = (

@@ -36,7 +36,7 @@ import numpy as np
 
 from mammrl.planners.compiled import CompiledPolicy, _dist32, _mlp, _norm32, split_queries
 from mammrl.problem.sampling import keyed_draw, row_key
-from mammrl.scene.compiled import kernel_workspace
+from mammrl.scene.compiled import kernel_own_geometry, kernel_workspace
 from mammrl.scene.spacetime import (
     MotionTables,
     kernel_moving_segment,
@@ -263,10 +263,7 @@ def _plan_timed(
         width = max(width, weights[layer].shape[0])
     n_x, n_y = weights[0].shape[1], weights[len(weights) - 1].shape[0]
     k_rows = motion[1].shape[1]
-    base_geo = tables[0]
-    geo = (base_geo[0], base_geo[1], base_geo[2], base_geo[3], base_geo[4], base_geo[5], base_geo[6],
-           base_geo[7], base_geo[8].copy(), base_geo[9].copy())  # fmt: skip
-    half = tables[1].copy()
+    geo, half = kernel_own_geometry(tables[0], tables[1])
     work = kernel_workspace(geo, dof)
     ts = (np.empty((1, k_rows, 9)), np.empty(dof), np.empty(dof))
     sc = (

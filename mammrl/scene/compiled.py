@@ -314,6 +314,15 @@ def kernel_workspace(geo, dof):
 
 
 @numba.njit(cache=True)
+def kernel_own_geometry(geo, half):
+    """Copies of the parts of ``geo`` and ``half`` that :func:`set_layout` writes (the static
+    boxes' centres and rotations, the half sizes), the rest shared: a compiled caller's own
+    tables to set layouts into."""
+    own = (geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6], geo[7], geo[8].copy(), geo[9].copy())
+    return own, half.copy()
+
+
+@numba.njit(cache=True)
 def kernel_segment(a, b, max_step, certified, tables, geo, half, work):
     """One segment a -> b (float64) by the scene's rule (:meth:`CompiledChecker.segment_valid`),
     for compiled callers: ``tables`` from :meth:`CompiledChecker.kernel_tables`, ``geo`` and

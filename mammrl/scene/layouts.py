@@ -180,10 +180,9 @@ class LayoutSpace:
         r = np.asarray(rows, dtype=np.float64)
         v = np.asarray(velocities, dtype=np.float64)
         out = np.zeros(r.shape[:2])
-        for row in self.moving:
-            motion = self.motions[row]
-            a, b, c = (x.numpy() for x in _terms(motion, torch.as_tensor(self.nominal[row, 0:3])))
-            omega = 2 * math.pi / motion.period
+        for i, row in enumerate(self.moving):
+            a, b, c = (terms[i] for terms in self.path_terms)
+            omega = self.path_rates[i]
             m = np.concatenate([np.stack([a, b], 1), np.stack([b, -a], 1)])  # (6, 2)
             y = np.concatenate([r[:, row, 0:3] - self.nominal[row, 0:3] - c, v[:, row] / omega], 1)  # (B, 6)
             cs = np.linalg.lstsq(m, y.T, rcond=None)[0]  # (2, B)

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 import torch
 
-from mammrl.scene.compiled import kernel_segment, kernel_workspace, set_layout
+from mammrl.scene.compiled import kernel_own_geometry, kernel_segment, kernel_workspace, set_layout
 from mammrl.scene.layouts import MOVING_MARGIN
 from mammrl.scene.motion import EpisodeMotion
 from mammrl.scene.scene import Scene
@@ -296,10 +296,7 @@ def kernel_moving_segment(q0, q1, t0, t1, step, motion, i, tables, geo, half, wo
 @numba.njit(cache=True)
 def _moving_segments(q0, q1, t0, t1, which, step, motion, tables, out):
     """:func:`kernel_moving_segment` per segment s, in episode ``which[s]``."""
-    base_geo = tables[0]
-    geo = (base_geo[0], base_geo[1], base_geo[2], base_geo[3], base_geo[4], base_geo[5], base_geo[6],
-           base_geo[7], base_geo[8].copy(), base_geo[9].copy())  # fmt: skip
-    half = tables[1].copy()
+    geo, half = kernel_own_geometry(tables[0], tables[1])
     work = kernel_workspace(geo, q0.shape[1])
     scratch = (np.empty((1, motion[1].shape[1], 9)), np.empty(q0.shape[1]), np.empty(q0.shape[1]))
     for s in range(q0.shape[0]):
