@@ -502,6 +502,23 @@ def _dist64(a, b):
 
 
 @numba.njit(cache=True, fastmath=False)
+def goal_features(x, q, g, features, centre, radius, nalpha):
+    """The first ``len(features) * dof`` numbers of the network's input ``x`` for q and the goal
+    g (float32): per feature code (q 0, goal 1, delta 2) as :class:`~mammrl.agents.networks.GoalInput`
+    computes them."""
+    dof = q.shape[0]
+    for f in range(features.shape[0]):
+        code = features[f]
+        for j in range(dof):
+            if code == 0:
+                x[f * dof + j] = (q[j] - centre[j]) / radius[j]
+            elif code == 1:
+                x[f * dof + j] = (g[j] - centre[j]) / radius[j]
+            else:
+                x[f * dof + j] = (g[j] - q[j]) / nalpha
+
+
+@numba.njit(cache=True, fastmath=False)
 def _segment(a32, b32, step, certified, tables, geo, half, work, a64, b64):
     """The checker's segment rule on two float32 configurations (as float64)."""
     for j in range(a32.shape[0]):
@@ -537,15 +554,7 @@ def _rollout(
     snapped_out[0] = False
     for t in range(max_steps):
         # the network's input, then its output
-        for f in range(nf):
-            for j in range(dof):
-                code = features[f]
-                if code == 0:
-                    x[f * dof + j] = (q[j] - centre[j]) / radius[j]
-                elif code == 1:
-                    x[f * dof + j] = (g[j] - centre[j]) / radius[j]
-                else:
-                    x[f * dof + j] = (g[j] - q[j]) / nalpha
+        goal_features(x, q, g, features, centre, radius, nalpha)
         for e in range(x_extra.shape[0]):
             x[nf * dof + e] = x_extra[e]
         if arms[0] > 0:

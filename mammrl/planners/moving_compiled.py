@@ -34,7 +34,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from mammrl.planners.compiled import CompiledPolicy, _dist32, _mlp, _norm32, split_queries
+from mammrl.planners.compiled import CompiledPolicy, _dist32, _mlp, _norm32, goal_features, split_queries
 from mammrl.problem.sampling import keyed_draw, row_key
 from mammrl.scene.compiled import kernel_own_geometry, kernel_workspace
 from mammrl.scene.spacetime import (
@@ -162,15 +162,7 @@ def _rollout(
         t64 = np.float64(f32(t) * dt32)  # the environment's clock (float32 steps times float32 dt)
         kernel_rows_at(motion, i, t64, rows)
         kernel_velocities_at(motion, i, t64, vel)
-        for f in range(nf):
-            code = features[f]
-            for j in range(dof):
-                if code == 0:
-                    x[f * dof + j] = (q[j] - centre[j]) / radius[j]
-                elif code == 1:
-                    x[f * dof + j] = (g32[j] - centre[j]) / radius[j]
-                else:
-                    x[f * dof + j] = (g32[j] - q[j]) / nalpha
+        goal_features(x, q, g32, features, centre, radius, nalpha)
         m = nf * dof
         for e in range(li.shape[0]):
             x[m + e] = (f32(rows[li[e] // 9, li[e] % 9]) - lc[e]) / lr[e]
