@@ -147,9 +147,19 @@ def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
         ) from None
 
 
-#: Buffers the networks keep of their scene (base poses, joint-range centre and radius):
-#: rebuilt for the scene a network is used on, never carried over from another scene.
-SCENE_BUFFERS = ("base", "centre", "radius")
+#: Buffers the networks keep of their scene (base poses, joint-range centre and radius, the drawn
+#: layout's parameters and ranges, the moving obstacles' speed bounds): rebuilt for the scene a
+#: network is used on, never carried over from another scene.
+SCENE_BUFFERS = (
+    "base",
+    "centre",
+    "radius",
+    "layout_index",
+    "layout_centre",
+    "layout_radius",
+    "velocity_index",
+    "velocity_scale",
+)
 
 
 def transfer_weights(algo: Algorithm, state: dict, source: Path) -> int:

@@ -3,7 +3,9 @@
 ``curriculum: [{scene: triple_arm, max_wall_time_s: 1200, overrides: [demos.episodes=2000]}]``
 trains the run's learner on each stage's scene first, then on the run's own scene. A stage
 is a run of its own in ``<run>/curriculum/<i>-<scene>`` with the run's config, the stage's
-scene, its stopping limits instead of the run's and its ``overrides`` (a Hydra dotlist); the
+scene, its stopping limits instead of the run's and its ``overrides`` (``key=value`` strings on
+keys the stage's config has, list items by index: ``scene.obstacles.0.center=[0.001, 0, 0.5]``
+changes the stage's scene, as ``triple_arm_moving`` grows its post's orbit over stages); the
 first stage starts from ``init_from`` when the run gives one, each later stage and the run
 itself continue the previous stage's learner (:func:`~mammrl.agents.checkpoint.continue_learner`:
 weights, temperature, optimisers). Only ``network.arch=arms`` carries a learner to another
@@ -54,6 +56,18 @@ def _stage_entry(i: int, entry: Any) -> dict[str, Any]:
     return entry
 
 
+_ABSENT = object()
+
+
+def _override(config: DictConfig, override: str, where: str) -> None:
+    """Set one ``key=value`` of a stage's overrides (the value parsed as a dotlist's) on a key
+    its config has, list items by index; a :class:`ConfigError` naming a key it does not have."""
+    key, raw = override.split("=", 1)
+    if OmegaConf.select(config, key, default=_ABSENT) is _ABSENT:
+        raise ConfigError(f"{where}: {override!r} sets {key!r}, which the stage's config does not have")
+    OmegaConf.update(config, key, OmegaConf.from_dotlist([f"value={raw}"])["value"], merge=False)
+
+
 def stages(cfg: DictConfig, run_dir: Path) -> list[Stage]:
     """The checked stages of ``cfg.curriculum`` (resolved), in order, for a config that
     :func:`~mammrl.training.config.check_config` passed (a list); a :class:`ConfigError`
@@ -71,8 +85,8 @@ def stages(cfg: DictConfig, run_dir: Path) -> list[Stage]:
         stage["train"] = dict(data["train"], **{k: entry.get(k) for k in LIMITS})
         stage["eval"] = dict(data["eval"], query_file=None)  # the run's queries are of its own scene
         config = OmegaConf.create(stage)
-        if entry.get("overrides"):
-            config = OmegaConf.merge(config, OmegaConf.from_dotlist(entry["overrides"]))
+        for override in entry.get("overrides") or []:
+            _override(config, override, f"curriculum[{i}].overrides")
         try:
             check_config(config)
         except ConfigError as e:

@@ -11,7 +11,8 @@ from mammrl.training.loop import train
 from tests.training.test_train import config
 
 ARMS = ["network.arch=arms", "network.arm_embed=16", "network.attention_heads=2"]
-SCENE_BUFFERS = ("base", "centre", "radius")
+SCENE_BUFFERS = ("base", "centre", "radius", "layout_index", "layout_centre", "layout_radius")
+SCENE_BUFFERS += ("velocity_index", "velocity_scale")
 
 
 def _with_stages(*overrides, stages):
@@ -85,6 +86,31 @@ def test_a_finished_stage_is_kept_when_the_run_starts_again(staged_run, tmp_path
     assert stage_ckpt.read_bytes() == before and (run / "done.json").is_file()
 
 
+def test_a_stage_changes_its_scene_and_the_run_reads_the_world_as_its_own(tmp_path):
+    """A stage's overrides set items of its scene's lists (here the bar's amplitude, a tenth of
+    the run's): the stage trains on that scene, and the run's networks normalise the bar's
+    position and velocity by the run's own ranges and speed bound, not the stage's."""
+    run = tmp_path / "run"
+    own = ["scene=dual_arm_moving", "demos.episodes=0", "train.max_frames=64", "train.utd_ratio=0.001"]
+    smaller = "scene.obstacles.0.motion.amplitude=0.01"
+    stage = {"scene": "dual_arm_moving", "max_frames": 128, "overrides": [smaller]}
+    cfg = config(*own, "eval.num_queries=10", "eval.every_frames=1000000")
+    cfg.curriculum = [stage]
+    train(cfg, run)
+    stage_dir = run / "curriculum" / "0-dual_arm_moving"
+    stage, done = (load_checkpoint(d / "checkpoints" / "last.pt") for d in (stage_dir, run))
+    assert stage["config"]["scene"]["obstacles"][0]["motion"]["amplitude"] == 0.01
+    assert done["config"]["scene"]["obstacles"][0]["motion"]["amplitude"] == 0.10
+    theirs, ours = (s["algorithm"]["loss_module"] for s in (stage, done))
+    prefix = "actor_network_params.module.0.module."
+    speed, radius = prefix + "velocity_scale", prefix + "layout_radius"
+    assert torch.allclose(ours[speed], 10 * theirs[speed])
+    assert torch.allclose(ours[radius], 10 * theirs[radius])
+    learned = [k for k in ours if k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
+    assert any(k.endswith(".weight") for k in learned)
+    assert all(torch.equal(ours[k], theirs[k]) for k in learned)  # the learner itself is the stage's
+
+
 @pytest.mark.parametrize(
     ("stages", "overrides", "message"),
     [
@@ -111,6 +137,12 @@ def test_a_finished_stage_is_kept_when_the_run_starts_again(staged_run, tmp_path
             r"scenes have \[2, 3\] arms: only network\.arch=arms carries .*network\.arch='mlp'",
         ),
         ("triple_arm", [], r"curriculum='triple_arm' is invalid; expected a list of stages"),
+        (
+            [{"scene": "triple_arm", "max_frames": 64, "overrides": ["scene.obstacles.7.center=[0, 0, 0]"]}],
+            [],
+            r"curriculum\[0\]\.overrides: 'scene\.obstacles\.7\.center=\[0, 0, 0\]' sets "
+            r"'scene\.obstacles\.7\.center', which the stage's config does not have",
+        ),
     ],
 )
 def test_a_bad_curriculum_fails_before_anything_is_created(tmp_path, stages, overrides, message):
@@ -129,3 +161,20 @@ def test_hex_arm_trains_three_arms_first(tmp_path):
     assert stage.config.scene.name == "triple_arm" and stage.config.demos.episodes == 2000
     assert stage.config.train.max_wall_time_s < cfg.train.max_wall_time_s == 3600
     assert cfg.network.arch == "arms" and not tmp_path.joinpath("curriculum").exists()
+
+
+def test_triple_arm_moving_grows_the_post_orbit(tmp_path):
+    """The shipped curriculum of triple_arm_moving checks: the post's orbit grows stage by stage
+    to the scene's own, within the run's 60 minutes."""
+    import numpy as np
+
+    from mammrl.scene.spec import parse_scene_spec
+    from mammrl.training.curriculum import stages
+
+    cfg = config("scene=triple_arm_moving", tiny=False)
+    radii = []
+    for stage in stages(cfg, tmp_path):
+        (post,) = [o for o in parse_scene_spec(stage.config.scene).obstacles if o.motion is not None]
+        radii.append(post.motion.radius(tuple(post.center)))
+    assert np.allclose(radii, [0.001, 0.02, 0.04]) and cfg.scene.obstacles[0].center[0] == 0.06
+    assert sum(s.config.train.max_wall_time_s for s in stages(cfg, tmp_path)) < cfg.train.max_wall_time_s
