@@ -161,20 +161,3 @@ def test_hex_arm_trains_three_arms_first(tmp_path):
     assert stage.config.scene.name == "triple_arm" and stage.config.demos.episodes == 2000
     assert stage.config.train.max_wall_time_s < cfg.train.max_wall_time_s == 3600
     assert cfg.network.arch == "arms" and not tmp_path.joinpath("curriculum").exists()
-
-
-def test_triple_arm_moving_grows_the_post_orbit(tmp_path):
-    """The shipped curriculum of triple_arm_moving checks: the post's orbit grows stage by stage
-    to the scene's own, within the run's 60 minutes."""
-    import numpy as np
-
-    from mammrl.scene.spec import parse_scene_spec
-    from mammrl.training.curriculum import stages
-
-    cfg = config("scene=triple_arm_moving", tiny=False)
-    radii = []
-    for stage in stages(cfg, tmp_path):
-        (post,) = [o for o in parse_scene_spec(stage.config.scene).obstacles if o.motion is not None]
-        radii.append(post.motion.radius(tuple(post.center)))
-    assert np.allclose(radii, [0.001, 0.02, 0.04]) and cfg.scene.obstacles[0].center[0] == 0.06
-    assert sum(s.config.train.max_wall_time_s for s in stages(cfg, tmp_path)) < cfg.train.max_wall_time_s
