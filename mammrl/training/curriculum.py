@@ -4,8 +4,8 @@
 trains the run's learner on each stage's scene first, then on the run's own scene. A stage
 is a run of its own in ``<run>/curriculum/<i>-<scene>`` with the run's config, the stage's
 scene, its stopping limits instead of the run's and its ``overrides`` (``key=value`` strings on
-keys the stage's config has, list items by index: ``scene.obstacles.0.center=[0.001, 0, 0.5]``
-changes the stage's scene, as ``triple_arm_moving`` grows its post's orbit over stages); the
+keys the stage's config has, list items by index: ``scene.obstacles.0.center=[0.02, 0, 0.5]``
+moves the stage scene's first obstacle; a mapping merges into the key's); the
 first stage starts from ``init_from`` when the run gives one, each later stage and the run
 itself continue the previous stage's learner (:func:`~mammrl.agents.checkpoint.continue_learner`:
 weights, temperature, optimisers). Only ``network.arch=arms`` carries a learner to another
@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from mammrl.scene import SceneError, load_scene_config
 from mammrl.training.config import LIMITS, ConfigError, check_config
@@ -63,9 +64,13 @@ def _override(config: DictConfig, override: str, where: str) -> None:
     """Set one ``key=value`` of a stage's overrides (the value parsed as a dotlist's) on a key
     its config has, list items by index; a :class:`ConfigError` naming a key it does not have."""
     key, raw = override.split("=", 1)
-    if OmegaConf.select(config, key, default=_ABSENT) is _ABSENT:
+    try:
+        found = OmegaConf.select(config, key, default=_ABSENT, throw_on_missing=False) is not _ABSENT
+    except OmegaConfBaseException:  # e.g. a list indexed by a name
+        found = False
+    if not found:
         raise ConfigError(f"{where}: {override!r} sets {key!r}, which the stage's config does not have")
-    OmegaConf.update(config, key, OmegaConf.from_dotlist([f"value={raw}"])["value"], merge=False)
+    OmegaConf.update(config, key, OmegaConf.from_dotlist([f"value={raw}"])["value"], merge=True)
 
 
 def stages(cfg: DictConfig, run_dir: Path) -> list[Stage]:

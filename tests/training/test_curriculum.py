@@ -93,7 +93,7 @@ def test_a_stage_changes_its_scene_and_the_run_reads_the_world_as_its_own(tmp_pa
     run = tmp_path / "run"
     own = ["scene=dual_arm_moving", "demos.episodes=0", "train.max_frames=64", "train.utd_ratio=0.001"]
     smaller = "scene.obstacles.0.motion.amplitude=0.01"
-    stage = {"scene": "dual_arm_moving", "max_frames": 128, "overrides": [smaller]}
+    stage = {"scene": "dual_arm_moving", "max_frames": 256, "overrides": [smaller, "train.utd_ratio=0.25"]}
     cfg = config(*own, "eval.num_queries=10", "eval.every_frames=1000000")
     cfg.curriculum = [stage]
     train(cfg, run)
@@ -109,6 +109,9 @@ def test_a_stage_changes_its_scene_and_the_run_reads_the_world_as_its_own(tmp_pa
     learned = [k for k in ours if k.rsplit(".", 1)[-1] not in SCENE_BUFFERS]
     assert any(k.endswith(".weight") for k in learned)
     assert all(torch.equal(ours[k], theirs[k]) for k in learned)  # the learner itself is the stage's
+    assert stage["algorithm"]["num_updates"] > 0 and float(theirs["log_alpha"]) != pytest.approx(
+        float(torch.tensor(0.2).log())
+    )  # ... and it learned there
 
 
 @pytest.mark.parametrize(
@@ -142,6 +145,11 @@ def test_a_stage_changes_its_scene_and_the_run_reads_the_world_as_its_own(tmp_pa
             [],
             r"curriculum\[0\]\.overrides: 'scene\.obstacles\.7\.center=\[0, 0, 0\]' sets "
             r"'scene\.obstacles\.7\.center', which the stage's config does not have",
+        ),
+        (
+            [{"scene": "triple_arm", "max_frames": 64, "overrides": ["scene.obstacles.post.size=[1, 1, 1]"]}],
+            [],
+            r"sets 'scene\.obstacles\.post\.size', which the stage's config does not have",
         ),
     ],
 )
