@@ -22,7 +22,7 @@ from torchrl.data import Bounded
 
 from mammrl.agents import ALGORITHMS, SAC, TD3, Algorithm, NetworkConfig, make_algorithm
 from mammrl.agents.migration import VERSION, migrate
-from mammrl.agents.networks import make_deterministic_actor, make_stochastic_actor
+from mammrl.agents.networks import SCENE_BUFFERS, make_deterministic_actor, make_stochastic_actor
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.problem.procedure import CONFIG_KEYS, PAPER
@@ -145,21 +145,6 @@ def load_algorithm_state(algo: Algorithm, state: dict, source: Path) -> None:
             f"checkpoint {source} does not match the {algo.name} networks it is loaded into "
             f"(different algorithm, network sizes or scene?): {str(e).splitlines()[0]}"
         ) from None
-
-
-#: Buffers the networks keep of their scene (base poses, joint-range centre and radius, the drawn
-#: layout's parameters and ranges, the moving obstacles' speed bounds): rebuilt for the scene a
-#: network is used on, never carried over from another scene.
-SCENE_BUFFERS = (
-    "base",
-    "centre",
-    "radius",
-    "layout_index",
-    "layout_centre",
-    "layout_radius",
-    "velocity_index",
-    "velocity_scale",
-)
 
 
 def transfer_weights(algo: Algorithm, state: dict, source: Path) -> int:

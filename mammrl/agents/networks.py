@@ -31,6 +31,7 @@ from torchrl.modules import MLP, ProbabilisticActor, TanhModule, TanhNormal, Val
 from mammrl.scene.layouts import LayoutSpace
 
 __all__ = [
+    "SCENE_BUFFERS",
     "GoalInput",
     "NetworkConfig",
     "input_keys",
@@ -80,6 +81,22 @@ class NetworkConfig:
                 raise ValueError(
                     f"network.{name} {sizes} is invalid; expected a non-empty list of positive integers"
                 )
+
+
+#: Buffers the networks keep of their scene (:class:`GoalInput`'s and
+#: :class:`~mammrl.agents.arm_attention.ArmAttentionNet`'s: base poses, joint-range centre and
+#: radius, the drawn layout's parameters and ranges, the moving obstacles' speed bounds): rebuilt
+#: for the scene a network is used on, never carried over from another scene.
+SCENE_BUFFERS = (
+    "base",
+    "centre",
+    "radius",
+    "layout_index",
+    "layout_centre",
+    "layout_radius",
+    "velocity_index",
+    "velocity_scale",
+)
 
 
 class GoalInput(nn.Module):

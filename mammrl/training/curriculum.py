@@ -65,7 +65,7 @@ def _override(config: DictConfig, override: str, where: str) -> None:
     its config has, list items by index; a :class:`ConfigError` naming a key it does not have."""
     key, raw = override.split("=", 1)
     try:
-        found = OmegaConf.select(config, key, default=_ABSENT, throw_on_missing=False) is not _ABSENT
+        found = OmegaConf.select(config, key, default=_ABSENT) is not _ABSENT
     except OmegaConfBaseException:  # e.g. a list indexed by a name
         found = False
     if not found:

@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from mammrl.agents import NetworkConfig, make_algorithm
-from mammrl.agents.networks import GoalInput
+from mammrl.agents.networks import SCENE_BUFFERS, GoalInput
 from mammrl.envs import make_env
 from mammrl.scene import load_scene
 
@@ -47,3 +47,20 @@ def test_the_actor_sees_the_configured_features():
     radius = (env.scene.joint_high - env.scene.joint_low) / 2
     centre = (env.scene.joint_high + env.scene.joint_low) / 2
     torch.testing.assert_close(seen[0], torch.cat([(q - centre) / radius, (goal - q) / env.config.alpha], -1))
+
+
+def test_every_buffer_of_the_networks_is_a_scene_buffer():
+    """A carried learner keeps the new scene's buffers by these names (checkpoint's
+    transfer_weights, continue_learner): a buffer a network registers under another name would
+    be loaded from the old scene. The MLP on a moving scene and the arm network on three arms."""
+    layout = {"layout_index", "layout_centre", "layout_radius", "velocity_index", "velocity_scale"}
+    cases = {
+        ("dual_arm_moving", "mlp"): {"centre", "radius", *layout},
+        ("triple_arm", "arms"): {"base", "centre", "radius"},
+    }
+    for (scene, arch), expected in cases.items():
+        env = make_env(scene, num_envs=1)
+        cfg = NetworkConfig(actor=[8], critic=[8], arch=arch, arm_embed=16, attention_heads=2)
+        algo = make_algorithm("sac", env.scene, env.config.alpha, env.action_spec_unbatched, cfg)
+        names = {n.rsplit(".", 1)[-1] for n, _ in algo.actor.named_buffers()}
+        assert names == expected and names <= set(SCENE_BUFFERS), (scene, sorted(names))

@@ -11,8 +11,11 @@ from mammrl.training.loop import train
 from tests.training.test_train import config
 
 ARMS = ["network.arch=arms", "network.arm_embed=16", "network.attention_heads=2"]
-SCENE_BUFFERS = ("base", "centre", "radius", "layout_index", "layout_centre", "layout_radius")
-SCENE_BUFFERS += ("velocity_index", "velocity_scale")
+#: written out here, not imported: what the networks' own scene buffers must be
+SCENE_BUFFERS = (
+    *("base", "centre", "radius"),
+    *("layout_index", "layout_centre", "layout_radius", "velocity_index", "velocity_scale"),
+)
 
 
 def _with_stages(*overrides, stages):
