@@ -18,6 +18,7 @@ nav:
   - Timed trajectories for robots: trajectories.md
   - The paper's claims over seeds: results.md
   - Changing workcells (layouts): layouts.md
+  - A family of workcells: workcells.md
   - Moving obstacles: moving.md
   - Sweeps on Slurm and Ray: sweeps.md
   - Tutorials:

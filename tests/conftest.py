@@ -27,6 +27,7 @@ SCENES = [
     "dual_panda",
     "dual_arm_moving",
     "triple_arm_moving",
+    "workcells",
 ]
 
 # Lines that tests want in the run's summary (for example, checker agreement rates). Each

@@ -11,16 +11,21 @@ from mammrl.scene.spec import (
     parse_scene_spec,
     scene_differences,
 )
+from mammrl.scene.workcells import WorkcellError, WorkcellFamily, load_family, sample_workcells
 
 __all__ = [
     "Scene",
     "SceneError",
+    "WorkcellError",
+    "WorkcellFamily",
     "SceneSpec",
     "available_arm_types",
     "available_scenes",
+    "load_family",
     "load_scene",
     "load_scene_config",
     "load_scene_spec",
     "parse_scene_spec",
+    "sample_workcells",
     "scene_differences",
 ]

@@ -232,7 +232,7 @@ class SceneSpec:
 # The keys each level of a scene file may have; anything else is an error (a typo would
 # otherwise drop an obstacle, a rotation or a limit without a word).
 _KEYS = {
-    "scene": ("name", "arm_types", "arms", "obstacles", "sat_eps"),
+    "scene": ("name", "arm_types", "arms", "obstacles", "sat_eps", "cell"),
     "arm type": ("frames", "boxes", "self_collision_pairs", "ranges"),
     "frame": ("name", "pos", "rot", "rpy", "joint"),
     "joint": ("name", "axis", "range", "velocity", "acceleration"),
@@ -735,6 +735,13 @@ def parse_scene_spec(data: Any, source: str = "<dict>") -> SceneSpec:
             obstacle = _parse_motion(ctx, o, obstacle, ow)
         obstacles.append(obstacle)
     eps = ctx.number(ctx.get(data, "sat_eps", "top level", 1e-6), "sat_eps", positive=True)
+    if "cell" in data:  # a family of cells (mammrl.scene.workcells); this file's cell is one of them
+        from mammrl.scene.workcells import WorkcellFamily
+
+        try:
+            WorkcellFamily.parse(data["cell"], arm_types, str(name))
+        except ValueError as e:
+            raise ctx.fail("cell", str(e).removeprefix("cell: ").removeprefix("cell.")) from None
     return SceneSpec(str(name), arm_types, tuple(arms), tuple(obstacles), eps, source)
 
 

@@ -525,6 +525,7 @@ def test_failed_resume_from_the_command_line_is_one_line_and_leaves_nothing(tmp_
         ("collector.frames_per_batch=60", r"frames_per_batch=60 must be a multiple of collector.num_envs=8"),
         ("train.max_frames=null", r"set at least one of train.max_frames"),
         ("device=tpu", r"device='tpu' is not"),
+        ("scene=workcells", r"scene 'workcells' declares a family of cells .* not built yet"),
     ],
 )
 def test_bad_config_values_fail_before_anything_is_created(tmp_path, override, message):
