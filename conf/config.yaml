@@ -29,6 +29,7 @@ network:                  # mammrl.agents.networks.NetworkConfig
   arm_embed: 128          # arms: token width
   attention_layers: 2     # arms: attention blocks across the arms
   attention_heads: 4
+  obstacle_tokens: false  # arms: the cell's boxes (fixed and drawn) as tokens too
 
 collector:
   num_envs: 64            # parallel episodes in the batched env

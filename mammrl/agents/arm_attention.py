@@ -10,6 +10,14 @@ network built for m arms loads the weights (``state_dict``) of one built for ano
 et al. 2020 and the graph-network planners use the same idea); every arm needs the same
 number of joints. A loss module stores the scene's buffers with the weights, so moving a
 trained algorithm to another arm count means loading its networks' weights into a new one.
+
+With ``obstacles`` the network also reads the cell's boxes, each a token of its own (centre
+and half size in metres, the first two columns of its rotation), its encoder another MLP,
+and attention runs over the arm and box tokens together; the heads read the arm tokens.
+Positions are then taken from the cell's centre (the mean of its bases), so that a cell
+reads the same wherever it stands. The fixed boxes come from the scene, a layout's from the
+``obstacles`` input; the floor is left out (every cell has one). No weight depends on the
+number of boxes either.
 """
 
 from __future__ import annotations
@@ -20,9 +28,11 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["ArmAttentionNet", "arm_layout"]
+__all__ = ["ArmAttentionNet", "arm_layout", "box_tokens"]
 
 BASE_FEATURES = 9  # base position (3) and the first two columns of its rotation (6)
+BOX_FEATURES = 12  # box centre (3), half size (3), the first two columns of its rotation (6)
+_METRES = 0.5  # positions and sizes over this: about [-1, 1] in a cell
 
 
 def arm_layout(scene) -> tuple[int, int, torch.Tensor]:
@@ -37,6 +47,36 @@ def arm_layout(scene) -> tuple[int, int, torch.Tensor]:
     base = [np.concatenate([a.pos, np.asarray(a.rot)[:, 0], np.asarray(a.rot)[:, 1]]) for a in spec.arms]
     base_t = torch.tensor(np.array(base), dtype=scene.dtype, device=scene.device)
     return len(spec.arms), next(iter(dofs.values())), base_t
+
+
+def box_tokens(scene) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """What a network reading obstacles takes of its scene: the cell's centre (3,) (the mean
+    of its bases, on the floor), the fixed boxes' tokens (F, 12) and the indices of the
+    layout's rows that are boxes; the floor is left out."""
+    from mammrl.scene.workcells import is_floor
+
+    spec, centre = scene.spec, np.zeros(3)
+    centre[:2] = np.mean([a.pos[:2] for a in spec.arms], axis=0)
+    drawn = set(spec.randomised)
+    fixed = np.array(
+        [
+            [
+                *(np.asarray(o.center) - centre),
+                *(np.asarray(o.size) / 2),
+                *np.asarray(o.rot)[:, 0],
+                *np.asarray(o.rot)[:, 1],
+            ]
+            for i, o in enumerate(spec.obstacles)
+            if i not in drawn and not is_floor(o)
+        ]
+    ).reshape(-1, BOX_FEATURES)
+    fixed[:, :6] /= _METRES
+    rows = [k for k, i in enumerate(spec.randomised) if not is_floor(spec.obstacles[i])]
+    return (
+        torch.tensor(centre, dtype=scene.dtype, device=scene.device),
+        torch.tensor(fixed, dtype=scene.dtype, device=scene.device),
+        torch.tensor(rows, dtype=torch.long, device=scene.device),
+    )
 
 
 class _Attention(nn.Module):
@@ -61,8 +101,8 @@ class _Attention(nn.Module):
 
 
 class ArmAttentionNet(nn.Module):
-    """``forward(q, goal[, action]) -> (..., out)``; ``per_arm`` outputs are laid out as
-    ``per_arm`` blocks of dof numbers in joint order (e.g. [loc, scale] of the actor)."""
+    """``forward(q, goal[, layout][, action]) -> (..., out)``; ``per_arm`` outputs are laid out
+    as ``per_arm`` blocks of dof numbers in joint order (e.g. [loc, scale] of the actor)."""
 
     def __init__(
         self,
@@ -77,21 +117,33 @@ class ArmAttentionNet(nn.Module):
         action_in: bool = False,
         per_arm: int = 0,
         pooled_out: int = 0,
+        obstacles: bool = False,
     ):
         super().__init__()
         from torchrl.modules import MLP
 
-        self.arms, self.joints, base = arm_layout(scene)
-        # the scene's own numbers, not weights: kept out of the state dict, so that the
-        # weights of one arm count load into a network for another
-        self.register_buffer("base", base, persistent=False)
-        self.register_buffer("centre", (scene.joint_low + scene.joint_high) / 2, persistent=False)
-        self.register_buffer("radius", (scene.joint_high - scene.joint_low) / 2, persistent=False)
+        self.obstacles = bool(obstacles)
+        if scene.layouts is not None and (not self.obstacles or scene.layouts.moving):
+            what = (
+                "moving obstacles"
+                if scene.layouts.moving
+                else "a layout without network.obstacle_tokens=true"
+            )
+            raise ValueError(f"network.arch=arms does not read {what}; scene {scene.name!r} has them")
+        self.takes_layout = scene.layouts is not None
+        self._bind(scene)
         self.alpha, self.features, self.per_arm = float(alpha), list(features), per_arm
         n_in = self.joints * (len(features) + int(action_in)) + BASE_FEATURES
         self.encoder = MLP(
             in_features=n_in, out_features=embed, num_cells=list(encoder_cells), activation_class=activation
         )
+        if self.obstacles:
+            self.box_encoder = MLP(
+                in_features=BOX_FEATURES,
+                out_features=embed,
+                num_cells=list(encoder_cells),
+                activation_class=activation,
+            )
         self.blocks = nn.ModuleList(_Attention(embed, heads, activation) for _ in range(layers))
         if per_arm:
             self.head = nn.Linear(embed, per_arm * self.joints)
@@ -100,18 +152,55 @@ class ArmAttentionNet(nn.Module):
                 in_features=embed, out_features=pooled_out, num_cells=[embed], activation_class=activation
             )
 
+    def _bind(self, scene) -> None:
+        """The scene's own numbers, not weights: buffers kept out of the state dict, so that
+        the weights of one cell load into a network for another."""
+        self.arms, self.joints, base = arm_layout(scene)
+        buffers = {
+            "base": base,
+            "centre": (scene.joint_low + scene.joint_high) / 2,
+            "radius": (scene.joint_high - scene.joint_low) / 2,
+        }
+        if self.obstacles:
+            cell, fixed, rows = box_tokens(scene)
+            base = base.clone()
+            base[:, :3] = (base[:, :3] - cell) / _METRES
+            buffers.update(base=base, cell_centre=cell, fixed_boxes=fixed, box_rows=rows)
+        for name, value in buffers.items():
+            if name in self._buffers:
+                setattr(self, name, value.to(self._buffers[name].device))
+            else:
+                self.register_buffer(name, value, persistent=False)
+
     def rebind(self, scene) -> ArmAttentionNet:
-        """The same weights for another scene's arms (any number, same joints per arm); for a
-        bare network, not one a loss module has taken its parameters from."""
-        arms, joints, base = arm_layout(scene)
+        """The same weights for another scene's arms (any number, same joints per arm) and
+        boxes; for a bare network, not one a loss module has taken its parameters from."""
+        joints = arm_layout(scene)[1]
         if joints != self.joints:
             raise ValueError(
                 f"these weights are for arms of {self.joints} joints, scene {scene.name!r} has {joints}"
             )
-        self.arms, self.base = arms, base.to(self.base)
-        self.centre = ((scene.joint_low + scene.joint_high) / 2).to(self.centre)
-        self.radius = ((scene.joint_high - scene.joint_low) / 2).to(self.radius)
+        if (scene.layouts is not None) != self.takes_layout:
+            raise ValueError(
+                f"these weights read {'a' if self.takes_layout else 'no'} layout; scene {scene.name!r} "
+                f"draws {'one' if scene.layouts is not None else 'none'}"
+            )
+        self._bind(scene)
         return self
+
+    def _boxes(self, batch: tuple[int, ...], layout: torch.Tensor | None) -> torch.Tensor:
+        """(..., k, 12) box tokens: the fixed boxes, then the layout's rows that are boxes."""
+        from mammrl.scene.layouts import rpy_matrices
+
+        parts = [self.fixed_boxes.expand(*batch, *self.fixed_boxes.shape)]
+        if layout is not None:
+            rows = layout.to(self.fixed_boxes.dtype)[..., self.box_rows, :]
+            rot = rpy_matrices(rows[..., 6:9])
+            centre = (rows[..., 0:3] - self.cell_centre) / _METRES
+            parts.append(
+                torch.cat([centre, rows[..., 3:6] / (2 * _METRES), rot[..., :, 0], rot[..., :, 1]], -1)
+            )
+        return torch.cat(parts, dim=-2)
 
     def forward(self, q: torch.Tensor, goal: torch.Tensor, *rest: torch.Tensor) -> torch.Tensor:
         parts = {
@@ -119,13 +208,18 @@ class ArmAttentionNet(nn.Module):
             "goal": lambda: (goal - self.centre) / self.radius,
             "delta": lambda: (goal - q) / self.alpha,
         }
+        rest = list(rest)
+        layout = rest.pop(0) if self.takes_layout else None
         batch, m, n = q.shape[:-1], self.arms, self.joints
         tokens = [parts[f]().reshape(*batch, m, n) for f in self.features]
         tokens += [r.reshape(*batch, m, n) for r in rest]
         tokens.append(self.base.expand(*batch, m, BASE_FEATURES))
         x = self.encoder(torch.cat(tokens, dim=-1))
+        if self.obstacles:  # the boxes join the arms in every attention block
+            x = torch.cat([x, self.box_encoder(self._boxes(tuple(batch), layout))], dim=-2)
         for block in self.blocks:
             x = block(x)
+        x = x[..., :m, :]  # the heads read the arm tokens
         if self.per_arm:  # (..., m, k n) -> (..., k, m n): k blocks over all the joints
             y = self.head(x).reshape(*batch, m, self.per_arm, n).transpose(-3, -2)
             return y.reshape(*batch, self.per_arm * m * n)

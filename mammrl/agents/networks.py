@@ -15,7 +15,8 @@ give where a periodic obstacle goes next.
 
 ``arch`` chooses the body: ``mlp`` (the paper's, on the concatenated m·n joints) or ``arms``
 (:mod:`mammrl.agents.arm_attention`: one encoder shared by the arms, attention across them;
-``actor``/``critic`` are then the encoder's hidden sizes).
+``actor``/``critic`` are then the encoder's hidden sizes; ``obstacle_tokens`` adds the cell's
+boxes as tokens, fixed ones and a layout's alike).
 """
 
 from __future__ import annotations
@@ -57,10 +58,19 @@ class NetworkConfig:
     arm_embed: int = 128  # arms: token width
     attention_layers: int = 2  # arms: self-attention blocks across the arms
     attention_heads: int = 4
+    obstacle_tokens: bool = False  # arms: the cell's boxes as tokens too (mammrl.agents.arm_attention)
 
     def __post_init__(self):
         if self.arch not in ARCHS:
             raise ValueError(f"network.arch {self.arch!r} is unknown; expected one of {list(ARCHS)}")
+        if not isinstance(self.obstacle_tokens, bool):
+            raise ValueError(
+                f"network.obstacle_tokens={self.obstacle_tokens!r} is invalid; expected true or false"
+            )
+        if self.obstacle_tokens and self.arch != "arms":
+            raise ValueError(
+                "network.obstacle_tokens=true needs network.arch=arms (the MLP reads a layout as numbers)"
+            )
         for name in ("arm_embed", "attention_layers", "attention_heads"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= (0 if name == "attention_layers" else 1)):
@@ -85,7 +95,8 @@ class NetworkConfig:
 
 #: Buffers the networks keep of their scene (:class:`GoalInput`'s and
 #: :class:`~mammrl.agents.arm_attention.ArmAttentionNet`'s: base poses, joint-range centre and
-#: radius, the drawn layout's parameters and ranges, the moving obstacles' speed bounds): rebuilt
+#: radius, the drawn layout's parameters and ranges, the moving obstacles' speed bounds, the
+#: cell's centre, its fixed boxes and which layout rows are boxes): rebuilt
 #: for the scene a network is used on, never carried over from another scene.
 SCENE_BUFFERS = (
     "base",
@@ -96,6 +107,9 @@ SCENE_BUFFERS = (
     "layout_radius",
     "velocity_index",
     "velocity_scale",
+    "cell_centre",
+    "fixed_boxes",
+    "box_rows",
 )
 
 
@@ -194,12 +208,6 @@ def _goal_net(
     if cfg.arch == "arms":
         from mammrl.agents.arm_attention import ArmAttentionNet
 
-        if scene.layouts is not None:
-            raise ValueError(
-                f"network.arch=arms does not read layouts yet; scene {scene.name!r} draws them: "
-                "use network.arch=mlp"
-            )
-
         per_arm = out // scene.dof if out % scene.dof == 0 and out >= scene.dof else 0
         body = ArmAttentionNet(
             scene,
@@ -213,6 +221,7 @@ def _goal_net(
             action_in=extra_in > 0,
             per_arm=per_arm,
             pooled_out=0 if per_arm else out,
+            obstacles=cfg.obstacle_tokens,
         )
         return body if head is None else _Then(body, head)
     n_in = GoalInput.in_features(scene.dof, cfg.features, scene.layouts) + extra_in

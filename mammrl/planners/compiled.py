@@ -102,6 +102,8 @@ def _arms_arrays(body: Any) -> tuple | None:
 
     if not (isinstance(body, ArmAttentionNet) and body.per_arm and isinstance(body.head, torch.nn.Linear)):
         return None
+    if body.obstacles:  # the kernel computes arm tokens only
+        return None
     linear, blocks = linear_relu_layers(body.encoder), list(body.blocks)
     if linear is None or not blocks:
         return None

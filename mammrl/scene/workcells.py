@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from mammrl.errors import UserError
-from mammrl.scene.spec import ArmTypeSpec, SceneSpec, load_scene_config, parse_scene_spec
+from mammrl.scene.spec import ArmTypeSpec, ObstacleSpec, SceneSpec, load_scene_config, parse_scene_spec
 
 __all__ = [
     "ARRANGEMENTS",
@@ -43,6 +43,7 @@ __all__ = [
     "PostKind",
     "WorkcellError",
     "WorkcellFamily",
+    "is_floor",
     "load_family",
     "sample_workcells",
 ]
@@ -119,6 +120,13 @@ def _keys(d: Any, where: str, known: tuple[str, ...]) -> dict:
         if keys:
             raise ValueError(f"{where}: {bad} key(s) {keys} (expected {list(known)})")
     return d
+
+
+def is_floor(o: ObstacleSpec) -> bool:
+    """A slab at most 1 cm thick, level, its top within 1 cm below z = 0: the floor every cell
+    stands on (a cell's must also reach ``FLOOR_MARGIN`` beyond every base)."""
+    top = o.center[2] + o.size[2] / 2
+    return -_FLOOR_THICKNESS <= top <= _TOL and o.size[2] <= _FLOOR_THICKNESS and _yaw_only(o.rot) == 0.0
 
 
 def _wrap(a: np.ndarray | float) -> np.ndarray | float:
@@ -331,18 +339,10 @@ class WorkcellFamily:
             if o.random or o.motion is not None:
                 out.append(f"obstacles[{i}] {o.name!r}: drawn or moving; a cell's obstacles are fixed")
                 continue
-            top = o.center[2] + o.size[2] / 2
-            lo, hi = (
-                np.asarray(o.center[:2]) - np.asarray(o.size[:2]) / 2,
-                np.asarray(o.center[:2]) + np.asarray(o.size[:2]) / 2,
-            )
+            lo = np.asarray(o.center[:2]) - np.asarray(o.size[:2]) / 2
+            hi = np.asarray(o.center[:2]) + np.asarray(o.size[:2]) / 2
             under = np.all((xy - FLOOR_MARGIN >= lo - _TOL) & (xy + FLOOR_MARGIN <= hi + _TOL))
-            if (
-                -_FLOOR_THICKNESS <= top <= _TOL
-                and o.size[2] <= _FLOOR_THICKNESS
-                and _yaw_only(o.rot) == 0.0
-                and under
-            ):
+            if is_floor(o) and under:
                 floors.append(i)
                 continue
             post, beam = self._box_problems(o, centre)

@@ -16,7 +16,7 @@ ARMS = NetworkConfig(
 )
 
 
-def _net(scene, **kw):
+def _net(scene, **kw) -> ArmAttentionNet:
     torch.manual_seed(0)
     return ArmAttentionNet(scene, 0.3813, ["q", "goal", "delta"], [32], 16, 2, 2, torch.nn.ReLU, **kw)
 
@@ -137,3 +137,99 @@ def test_the_output_depends_on_each_arms_base_pose():
         value = critic(q, g, a)
         critic.base = critic.base + torch.tensor([0.0, 0.0, 0.2, 0, 0, 0, 0, 0, 0])  # both arms raised
         assert (critic(q, g, a) - value).abs().max() > 1e-4
+
+
+# --------------------------------------------------------------------------- boxes as tokens
+
+
+def _shifted(name: str, by: tuple[float, float]):
+    """The scene with every base and box moved by ``by`` (x, y)."""
+    from dataclasses import replace
+
+    from mammrl.scene import Scene
+
+    spec = load_scene(name).spec
+    dx = torch.tensor([*by, 0.0]).numpy()
+    arms = tuple(replace(a, pos=tuple(float(x) for x in a.pos + dx)) for a in spec.arms)
+    obstacles = tuple(replace(o, center=tuple(float(x) for x in o.center + dx)) for o in spec.obstacles)
+    return Scene(replace(spec, arms=arms, obstacles=obstacles))
+
+
+def test_box_tokens_are_the_cells_boxes_from_its_centre():
+    from mammrl.agents.arm_attention import box_tokens
+
+    centre, fixed, rows = box_tokens(load_scene("triple_arm"))  # three bases around the post
+    torch.testing.assert_close(centre, torch.zeros(3), atol=1e-7, rtol=0)
+    post = [0.0, 0.0, 1.0, 0.05, 0.05, 1.0, 1, 0, 0, 0, 1, 0]  # centre, half size (over 0.5 m), rot
+    torch.testing.assert_close(fixed, torch.tensor([post]), atol=1e-6, rtol=0)  # the floor left out
+    assert rows.tolist() == []
+    centre, fixed, rows = box_tokens(load_scene("dual_arm_layouts"))
+    torch.testing.assert_close(centre, torch.tensor([0.0, 0.175, 0.0]))
+    assert fixed.shape == (0, 12) and rows.tolist() == [0, 1]  # the post and the beam are drawn
+
+
+def test_boxes_change_the_output_their_order_and_the_cells_place_do_not():
+    scene = load_scene("dual_arm_layouts")
+    actor = _net(scene, per_arm=2, obstacles=True)
+    q, g = scene.sample_uniform(4), scene.sample_uniform(4)
+    layout = torch.from_numpy(scene.sample_layouts(4, seed=0)).float()
+    with torch.no_grad():
+        out = actor(q, g, layout)
+        moved = layout.clone()
+        moved[:, 0, 0] += 0.05  # the post 5 cm further out
+        assert (actor(q, g, moved) - out).abs().max() > 1e-4
+        torch.testing.assert_close(actor(q, g, layout.flip(1)), out, atol=1e-5, rtol=1e-5)
+    triple, far = load_scene("triple_arm"), _shifted("triple_arm", (0.4, -0.3))
+    net = _net(triple, per_arm=2, obstacles=True)
+    there = _net(far, per_arm=2, obstacles=True)
+    there.load_state_dict(net.state_dict())
+    q, g = triple.sample_uniform(5), triple.sample_uniform(5)
+    with torch.no_grad():
+        torch.testing.assert_close(there(q, g), net(q, g), atol=1e-5, rtol=1e-5)
+        plain = _net(triple, per_arm=2)  # without box tokens the bases are read where they stand
+        plain_far = _net(far, per_arm=2)
+        plain_far.load_state_dict(plain.state_dict())
+        assert (plain_far(q, g) - plain(q, g)).abs().max() > 1e-4
+
+
+def test_weights_reading_one_box_plan_a_cell_of_five_arms_and_two_boxes():
+    three = _net(load_scene("triple_arm"), per_arm=1, obstacles=True)
+    cell = load_scene("workcells")
+    five = _net(cell, per_arm=1, obstacles=True)
+    five.load_state_dict(three.state_dict())
+    assert five.fixed_boxes.shape == (2, 12)  # the post and the beam
+    q, g = cell.sample_uniform(3), cell.sample_uniform(3)
+    assert five(q, g).shape == (3, 15) and torch.isfinite(five(q, g)).all()
+    three.rebind(cell)
+    with torch.no_grad():
+        torch.testing.assert_close(three(q, g), five(q, g))
+    with pytest.raises(ValueError, match="these weights read no layout; scene 'dual_arm_layouts' draws one"):
+        three.rebind(load_scene("dual_arm_layouts"))
+
+
+def test_a_network_that_cannot_read_the_scenes_obstacles_is_refused():
+    with pytest.raises(ValueError, match="does not read a layout without network.obstacle_tokens=true"):
+        _net(load_scene("dual_arm_layouts"), per_arm=1)
+    with pytest.raises(ValueError, match="does not read moving obstacles; scene 'dual_arm_moving'"):
+        _net(load_scene("dual_arm_moving"), per_arm=1, obstacles=True)
+    with pytest.raises(ValueError, match="network.obstacle_tokens=true needs network.arch=arms"):
+        NetworkConfig(obstacle_tokens=True)
+
+
+def test_sac_trains_the_box_encoder_on_a_layout_scene():
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    env = make_env("dual_arm_layouts", num_envs=8, seed=0, max_steps=10)
+    algo = make_algorithm(
+        "sac", env.scene, env.config.alpha, env.action_spec_unbatched, replace(ARMS, obstacle_tokens=True)
+    )
+    batch = env.rollout(4).reshape(-1)
+    before = {k: v.clone() for k, v in algo.loss_module.state_dict().items() if "box_encoder" in k}
+    assert before and any("actor" in k for k in before) and any("qvalue" in k for k in before)
+    metrics = [algo.update(batch.clone()) for _ in range(3)]
+    assert all(math.isfinite(v) for m in metrics for v in m.values())
+    after = algo.loss_module.state_dict()
+    assert all(not torch.equal(before[k], after[k]) for k in before if "target" not in k)
+    td = algo.actor(env.reset())
+    assert td["action"].shape == (8, 6) and td["action"].abs().max() <= 1

@@ -52,15 +52,20 @@ def test_the_actor_sees_the_configured_features():
 def test_every_buffer_of_the_networks_is_a_scene_buffer():
     """A carried learner keeps the new scene's buffers by these names (checkpoint's
     transfer_weights, continue_learner): a buffer a network registers under another name would
-    be loaded from the old scene. The MLP on a moving scene and the arm network on three arms."""
+    be loaded from the old scene. The MLP on a moving scene, the arm network on three arms and,
+    reading boxes, on a layout scene."""
     layout = {"layout_index", "layout_centre", "layout_radius", "velocity_index", "velocity_scale"}
     cases = {
         ("dual_arm_moving", "mlp"): {"centre", "radius", *layout},
         ("triple_arm", "arms"): {"base", "centre", "radius"},
+        ("dual_arm_layouts", "arms"): {"base", "centre", "radius", "cell_centre", "fixed_boxes", "box_rows"},
     }
     for (scene, arch), expected in cases.items():
         env = make_env(scene, num_envs=1)
-        cfg = NetworkConfig(actor=[8], critic=[8], arch=arch, arm_embed=16, attention_heads=2)
+        boxes = scene == "dual_arm_layouts"
+        cfg = NetworkConfig(
+            actor=[8], critic=[8], arch=arch, arm_embed=16, attention_heads=2, obstacle_tokens=boxes
+        )
         algo = make_algorithm("sac", env.scene, env.config.alpha, env.action_spec_unbatched, cfg)
         names = {n.rsplit(".", 1)[-1] for n, _ in algo.actor.named_buffers()}
         assert names == expected and names <= set(SCENE_BUFFERS), (scene, sorted(names))
