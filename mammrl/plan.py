@@ -21,6 +21,11 @@ in the nominal layout. A layout outside the trained distribution is an error unl
 ``--allow-outside`` (then flagged as ``"outside": true``; on a scene without randomised
 obstacles the option is an error). Each query's JSON then has its ``obstacles``.
 
+``--scene`` plans another scene (a name or a scene file) with the run's weights: a run of
+``network.arch=arms`` plans any number of arms of its arm type (with
+``network.obstacle_tokens``, reading the scene's boxes too); weights that do not fit the
+scene are an error naming what does not fit.
+
 Among moving obstacles (a run on ``dual_arm_moving``) the run plans with
 :class:`~mammrl.planners.moving.TimedPolicyPlanner` from t = 0: a query file's ``phase``
 array, or ``--phase`` (one number per layout row, rad) for ``--start``/``--goal`` (default:
@@ -66,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--start", type=vector, help="start configuration, dof numbers")
     p.add_argument("--goal", type=vector, help="goal configuration, dof numbers")
     p.add_argument("--queries", type=Path, help="an .npz with arrays start and goal, (B, dof)")
+    p.add_argument(
+        "--scene",
+        help="plan this scene (a name under conf/scene or a .yaml path) with the run's weights "
+        "instead of the run's own scene (network.arch=arms: any number of arms and boxes)",
+    )
     p.add_argument(
         "--obstacles",
         type=vector,
@@ -197,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
         for i, row in enumerate(rows):
             row["obstacles"] = layouts[i if len(layouts) > 1 else 0].tolist()
             row["outside"] = bool(result.outside[i])
-    text = json.dumps({"run": str(a.run), "time_s": result.time_s, "queries": rows}, indent=1)
+    head = {"run": str(a.run)} | ({"scene": planner.scene.name} if a.scene else {})
+    text = json.dumps({**head, "time_s": result.time_s, "queries": rows}, indent=1)
     scenes = [planner.scene] * len(rows)  # where each path is timed: its own layout's scene
     if result.outside is not None and not timed:
         from mammrl.planners.layouts import LayoutScenes
@@ -225,8 +236,10 @@ def _planner(a: argparse.Namespace):
     from mammrl.planners import PolicyPlanner
     from mammrl.planners.moving import TimedPolicyPlanner
     from mammrl.problem.procedure import DEFAULT_FALLBACK, fallback_name
+    from mammrl.scene import load_scene_config
 
-    actor, scene, env_config, options = restore_actor(a.run, a.device)
+    other = None if a.scene is None else load_scene_config(a.scene)
+    actor, scene, env_config, options = restore_actor(a.run, a.device, other)
     if scene.has_motion:
         if a.fallback is not None and fallback_name(a.fallback) is not None:
             raise ValueError(

@@ -249,3 +249,47 @@ def test_plan_command_plans_among_moving_obstacles(tmp_path, tiny_moving_run, ca
         "gives each query's phases already",
     )
     _refused([*one, "--fallback", "rrt_connect"], capsys, "has moving obstacles, and a fallback plans")
+
+
+def test_a_run_of_the_arm_network_plans_a_scene_file_it_never_saw(tmp_path, tiny_run, capsys):
+    """Issue 26: ``--scene`` plans another cell with the run's weights (the arm network with box
+    tokens: any number of arms and boxes); every answer is a valid path of that cell, and
+    weights that do not fit a scene are one error line."""
+    import yaml
+
+    from mammrl.agents.checkpoint import build_algorithm, checkpoint_path, load_checkpoint, save_checkpoint
+    from mammrl.plan import main
+    from mammrl.scene import parse_scene_spec, sample_workcells
+
+    pytest.importorskip("ompl")
+    cfg = load_checkpoint(checkpoint_path(tiny_run))["config"]
+    net = {"arch": "arms", "arm_embed": 16, "attention_heads": 2, "obstacle_tokens": True}
+    arms_cfg = {**cfg, "network": {**cfg["network"], **net}}
+    torch.manual_seed(0)
+    save_checkpoint(tmp_path / "arms.pt", arms_cfg, build_algorithm(arms_cfg, "cpu")[0].state_dict(), {}, {})
+    cell = next(c for c in sample_workcells(20, seed=2) if len(c["arms"]) == 3 and len(c["obstacles"]) > 2)
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(cell))
+    scene = load_scene(parse_scene_spec(cell), dtype=torch.float64)
+    tol = EnvConfig.from_file().goal_tolerance
+    make_query_set(scene, 3, seed=1, min_distance=tol).save(tmp_path / "q.npz")
+    argv = [
+        str(tmp_path / "arms.pt"),
+        "--scene",
+        str(tmp_path / "cell.yaml"),
+        "--queries",
+        str(tmp_path / "q.npz"),
+    ]
+    assert main([*argv, "--out", str(tmp_path / "out.json")]) == 0  # the fallback answers the rest
+    out = json.loads((tmp_path / "out.json").read_text())
+    assert out["scene"] == cell["name"] and len(out["queries"]) == 3
+    for row in out["queries"]:
+        path = torch.tensor(row["path"], dtype=torch.float64)
+        assert path.shape[1] == 9 and torch.equal(path[0], torch.tensor(row["start"], dtype=torch.float64))
+        assert float((path[-1] - torch.tensor(row["goal"], dtype=torch.float64)).norm()) <= tol + 1e-6
+        assert scene.is_valid(path).all()
+    _refused(
+        [*argv, "--scene", "dual_ur5e"],
+        capsys,
+        "are for arms of 3 joints (omx3); scene 'dual_ur5e' has arms of other joint counts: "
+        "left (ur5e, 6), right (ur5e, 6)",
+    )

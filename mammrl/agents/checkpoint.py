@@ -260,6 +260,22 @@ def load_actor_state(
     return len(keys)
 
 
+def _check_joints(trained, other, ckpt: Path) -> None:
+    """An arm network's weights fit arms of the joint count they were trained on: a
+    :class:`CheckpointError` names the other scene's arms that have another count."""
+    n = {trained.arm_types[a.type].dof for a in trained.arms}.pop()
+    bad = [
+        f"{a.name} ({a.type}, {other.arm_types[a.type].dof})"
+        for a in other.arms
+        if other.arm_types[a.type].dof != n
+    ]
+    if bad:
+        raise CheckpointError(
+            f"the weights of {ckpt} are for arms of {n} joints ({trained.arms[0].type}); scene "
+            f"{other.name!r} has arms of other joint counts: {', '.join(bad)}"
+        )
+
+
 def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: dict | None = None):
     """(actor, scene, env config, planner options from the run's ``eval`` config): the actor
     network alone (:func:`build_actor`, :func:`load_actor_state`), in eval mode.
@@ -271,6 +287,8 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
     state = load_checkpoint(ckpt, map_location=device)
     cfg = state["config"]  # a dict (load_checkpoint's migration makes it one)
     other = scene is not None and parse_scene_spec(scene) != parse_scene_spec(cfg["scene"])
+    if other and cfg["network"].get("arch") == "arms":
+        _check_joints(parse_scene_spec(cfg["scene"]), parse_scene_spec(scene), ckpt)
     scene_cfg = scene if other else cfg["scene"]
     actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)
