@@ -406,7 +406,8 @@ class WorkcellFamily:
             raise WorkcellError(
                 f"scene {spec.name!r} is not a cell of the family {self.name!r}:\n  "
                 + "\n  ".join(found)
-                + "\n(plan it anyway with allow_outside / --allow-outside; its plans are then flagged)"
+                + "\n(check(spec, allow_outside=True) returns these lines instead, "
+                "for a caller that flags them)"
             )
         return found
 
