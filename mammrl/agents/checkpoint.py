@@ -286,9 +286,11 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
     cfg = state["config"]  # a dict (load_checkpoint's migration makes it one)
-    other = scene is not None and parse_scene_spec(scene) != parse_scene_spec(cfg["scene"])
+    trained = parse_scene_spec(cfg["scene"])
+    wanted = None if scene is None else parse_scene_spec(scene)
+    other = wanted is not None and wanted != trained
     if other and cfg["network"].get("arch") == "arms":
-        _check_joints(parse_scene_spec(cfg["scene"]), parse_scene_spec(scene), ckpt)
+        _check_joints(trained, wanted, ckpt)
     scene_cfg = scene if other else cfg["scene"]
     actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)

@@ -22,7 +22,7 @@ from matplotlib.patches import Polygon  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from mammrl.scene import load_scene, parse_scene_spec  # noqa: E402
-from mammrl.scene.workcells import WorkcellFamily, load_family, sample_workcells  # noqa: E402
+from mammrl.scene.workcells import WorkcellFamily, is_floor, load_family, sample_workcells  # noqa: E402
 
 __all__ = ["cell_figure"]
 
@@ -59,14 +59,13 @@ def cell_figure(cells: list[dict], out: Path, family: WorkcellFamily | None = No
                 arrowprops={"arrowstyle": "->", "color": "#b22", "lw": 1},
             )
         for o in spec.obstacles:
-            if o.name == "floor":
+            if is_floor(o):
                 continue
             top = o.center[2] + o.size[2] / 2
             colour = cmap(min(top / 1.0, 1.0))
             outline = _footprint(np.asarray(o.center), np.asarray(o.rot), np.asarray(o.size) / 2)
             ax.add_patch(Polygon(outline, fc=colour, ec="k", lw=0.6, alpha=0.85))
-        fits = family.fits(spec)
-        fit = min(fits, key=lambda f: len(family._arrangement_problems(f)))
+        fit = family.best_fit(spec)[0]
         what = "r" if fit.arrangement == "ring" else "s"
         ax.set_title(
             f"{len(spec.arms)} arms, {fit.arrangement} ({what} = {fit.size:.2f} m), "

@@ -174,11 +174,11 @@ class WorkcellFamily:
             raise ValueError(
                 f"cell.arm_type: unknown arm type {c['arm_type']!r}; expected one of {list(arm_types)}"
             )
-        arms = tuple(int(x) for x in _range(c["arms"], "cell.arms"))
-        boxes = tuple(int(x) for x in _range(c["boxes"], "cell.boxes", positive=False))
-        if arms[0] < 2 or arms != tuple(_range(c["arms"], "cell.arms")):
+        arms = _range(c["arms"], "cell.arms")
+        boxes = _range(c["boxes"], "cell.boxes", positive=False)
+        if arms[0] < 2 or not all(x.is_integer() for x in arms):
             raise ValueError(f"cell.arms: expected whole numbers 2 <= low <= high, got {c['arms']!r}")
-        if boxes != tuple(_range(c["boxes"], "cell.boxes", positive=False)) or boxes[0] < 0:
+        if boxes[0] < 0 or not all(x.is_integer() for x in boxes):
             raise ValueError(f"cell.boxes: expected whole numbers 0 <= low <= high, got {c['boxes']!r}")
         row = _keys(c["row"], "cell.row", ("spacing", "reach"))
         ring = _keys(c["ring"], "cell.ring", ("radius",))
@@ -189,13 +189,13 @@ class WorkcellFamily:
             name=name,
             arm_type=c["arm_type"],
             arm_spec=arm_types[c["arm_type"]],
-            arms=arms,
+            arms=(int(arms[0]), int(arms[1])),
             spacing=_range(row["spacing"], "cell.row.spacing"),
             reach=_number(row["reach"], "cell.row.reach"),
             radius=_range(ring["radius"], "cell.ring.radius"),
             jitter_xy=_number(jitter["xy"], "cell.jitter.xy"),
             jitter_yaw=_number(jitter["yaw"], "cell.jitter.yaw"),
-            boxes=boxes,
+            boxes=(int(boxes[0]), int(boxes[1])),
             post=PostKind(
                 _number(post["offset"], "cell.post.offset"),
                 _range(post["section"], "cell.post.section"),
@@ -259,6 +259,15 @@ class WorkcellFamily:
             )
         )
         return out
+
+    def best_fit(self, spec: SceneSpec) -> tuple[Fit, list[list[str]]] | None:
+        """The arrangement that fits ``spec``'s bases with the fewest problems, and each
+        arrangement's problems (:meth:`fits`' order); None for fewer than 2 arms."""
+        if len(spec.arms) < 2:
+            return None
+        fits = self.fits(spec)
+        found = [self._arrangement_problems(f) for f in fits]
+        return fits[int(np.argmin([len(p) for p in found]))], found
 
     def _arrangement_problems(self, fit: Fit) -> list[str]:
         low, high = self.radius if fit.arrangement == "ring" else self.spacing
@@ -327,12 +336,10 @@ class WorkcellFamily:
         m = len(spec.arms)
         if not self.arms[0] <= m <= self.arms[1]:
             out.append(f"{m} arms, the family has {self.arms[0]} to {self.arms[1]}")
-        fits = self.fits(spec) if m >= 2 else []
-        arrangement = [self._arrangement_problems(f) for f in fits]
-        best = int(np.argmin([len(p) for p in arrangement])) if fits else None
-        if best is not None and arrangement[best]:
-            out.append("bases neither a ring nor a row: " + "; ".join(p for ps in arrangement for p in ps))
-        centre = np.asarray(fits[best].centre) if best is not None else np.zeros(2)
+        best = self.best_fit(spec)
+        centre = np.zeros(2) if best is None else np.asarray(best[0].centre)
+        if best is not None and all(best[1]):
+            out.append("bases neither a ring nor a row: " + "; ".join(p for ps in best[1] for p in ps))
         floors, boxes = [], []
         xy = np.array([a.pos[:2] for a in spec.arms])
         for i, o in enumerate(spec.obstacles):
@@ -414,18 +421,19 @@ class WorkcellFamily:
     # ------------------------------------------------------------------ sampling
 
     def _draw(self, rng: np.random.Generator, name: str) -> dict:
+        """One cell drawn uniformly from the ranges, its workspace centred on the origin."""
         m = int(rng.integers(self.arms[0], self.arms[1] + 1))
         arrangement = ARRANGEMENTS[int(rng.integers(2))]
         turn = rng.uniform(-np.pi, np.pi)  # the whole cell's heading
         if arrangement == "ring":
             r = rng.uniform(*self.radius)
             ang = turn + 2 * np.pi * np.arange(m) / m
-            places, facing, centre = r * _unit(ang), ang + np.pi, np.zeros(2)
-        else:
+            places, facing = r * _unit(ang), ang + np.pi
+        else:  # the row stands reach behind the origin, facing it
             s = rng.uniform(*self.spacing)
             along, n = _unit(np.array(turn + np.pi / 2)), _unit(np.array(turn))
             places = (np.arange(m) - (m - 1) / 2)[:, None] * s * along - self.reach * n
-            facing, centre = np.full(m, turn), np.zeros(2)
+            facing = np.full(m, turn)
         radius = self.jitter_xy * np.sqrt(rng.uniform(size=m))
         places = places + radius[:, None] * _unit(rng.uniform(-np.pi, np.pi, size=m))
         yaws = _wrap(facing + rng.uniform(-self.jitter_yaw, self.jitter_yaw, size=m))
@@ -441,8 +449,8 @@ class WorkcellFamily:
         obstacles = []
         for j in range(int(rng.integers(self.boxes[0], self.boxes[1] + 1))):
             kind = ("post", "beam")[int(rng.integers(2))]
-            spec = self.post if kind == "post" else self.beam
-            at = centre + spec.offset * np.sqrt(rng.uniform()) * _unit(np.array(rng.uniform(-np.pi, np.pi)))
+            offset = self.post.offset if kind == "post" else self.beam.offset
+            at = offset * np.sqrt(rng.uniform()) * _unit(np.array(rng.uniform(-np.pi, np.pi)))
             yaw = float(rng.uniform(-np.pi, np.pi))
             if kind == "post":
                 side, height = rng.uniform(*self.post.section), rng.uniform(*self.post.height)
