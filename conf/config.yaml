@@ -60,7 +60,7 @@ train:                    # the run stops at the first limit it reaches (null: n
   compile: true           # torch.compile the loss and its gradient (docs/tuning.md)
 
 eval:
-  num_queries: 1000       # the held-out query set (an evaluation stream of the seed)
+  num_queries: 1000       # the held-out set (the validation stream of the seed): picks checkpoints/best.pt
   queries_per_layout: 10  # scenes with randomised obstacles: held-out layouts of this many queries each
   query_file: null        # or an .npz with start/goal arrays (B, dof)
   every_frames: 100000

@@ -107,10 +107,17 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
 
 
 def checkpoint_path(path: str | Path) -> Path:
-    """A run directory's last checkpoint, or the file itself."""
+    """The checkpoint that a run directory's planners use, or the file itself.
+
+    That is the run's best (``checkpoints/best.pt``: the highest success on training's
+    held-out validation queries, which are not the evaluation's), else its last
+    (``checkpoints/last.pt``, which ``resume`` continues). Give ``RUN/checkpoints/last.pt``
+    to plan with the last one."""
     path = Path(path)
     if path.is_dir():
-        ckpt = path / "checkpoints" / "last.pt"
+        best, ckpt = path / "checkpoints" / "best.pt", path / "checkpoints" / "last.pt"
+        if best.is_file():
+            return best
         if not ckpt.is_file():
             raise CheckpointError(f"run directory {str(path)!r} has no checkpoint (expected {ckpt})")
         return ckpt

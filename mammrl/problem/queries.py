@@ -246,13 +246,25 @@ class QuerySet:
 
 
 def make_query_set(
-    scene: Scene, n: int, seed: int, min_distance: float, per_layout: int | None = None
+    scene: Scene,
+    n: int,
+    seed: int,
+    min_distance: float,
+    per_layout: int | None = None,
+    validation: bool = False,
 ) -> QuerySet:
     """A seeded evaluation set, drawn like the environment's resets but from the evaluation
     stream of ``seed``, so it is disjoint from anything training draws. On a scene with
     randomised obstacles the set also draws layouts: ``n / per_layout`` of them (``per_layout``
-    queries each; None: one per query), so its layouts are never those of training."""
-    generator = stream_generator(seed, Stream.EVAL, scene.device)
+    queries each; None: one per query), so its layouts are never those of training.
+
+    ``validation=True`` draws from the validation streams instead: the held-out set that
+    training evaluates on and picks its best checkpoint by, kept apart from the evaluation's
+    so that the checkpoint an evaluation plans with was never chosen on its queries."""
+    query_stream, layout_stream = (
+        (Stream.VALID, Stream.VALID_LAYOUT) if validation else (Stream.EVAL, Stream.LAYOUT)
+    )
+    generator = stream_generator(seed, query_stream, scene.device)
     obstacles = None
     if scene.layouts is not None:
         per = per_layout or 1
@@ -261,7 +273,7 @@ def make_query_set(
                 f"a layout query set of {n} queries cannot have {per} queries per layout "
                 "(eval.num_queries / eval.queries_per_layout, or queries.num / queries.per_layout)"
             )
-        layout_gen = stream_generator(seed, Stream.LAYOUT)
+        layout_gen = stream_generator(seed, layout_stream)
         layouts = scene.sample_layouts(n // per, generator=layout_gen)
         obstacles = torch.from_numpy(np.repeat(layouts, per, axis=0)).to(scene.device)
     phase = None

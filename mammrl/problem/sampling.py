@@ -53,6 +53,8 @@ class Stream(IntEnum):
     LAYOUT = 5  #: the layouts of held-out query sets (``make_query_set``; training's come from TRAIN)
     PLAN = 6  #: each planned query's own stream (:func:`query_keys`; ``PolicyPlanner``)
     SHIFT = 7  #: the phase shifts the plans do not know of (``python -m mammrl.bench moving``)
+    VALID = 8  #: training's held-out queries, which pick its best checkpoint (``make_query_set``)
+    VALID_LAYOUT = 9  #: the layouts (and phases) of those validation queries
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:

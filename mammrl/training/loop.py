@@ -67,6 +67,9 @@ class Counters:
     next_log: int = 0
     next_eval: int = 0
     next_checkpoint: int = 0
+    best_frames: int = -1  # the held-out evaluation that checkpoints/best.pt holds (-1: none yet)
+    best_success: float = -1.0
+    best_cost: float = math.inf
 
 
 # --------------------------------------------------------------------------- the config
@@ -185,7 +188,8 @@ def load_replay(replay: HindsightReplay, path: Path, device: torch.device | str 
 
 
 def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> QuerySet:
-    """The held-out queries: ``eval.query_file``, or the evaluation stream of the seed."""
+    """The held-out queries: ``eval.query_file``, or the validation stream of the seed (apart
+    from the evaluation's, since these pick the run's best checkpoint)."""
     if cfg.eval.query_file:
         return QuerySet.load(cfg.eval.query_file, scene, env_cfg.goal_tolerance)
     return make_query_set(
@@ -194,6 +198,7 @@ def make_eval_queries(cfg: DictConfig, scene: Scene, env_cfg: EnvConfig) -> Quer
         int(cfg.seed),
         env_cfg.goal_tolerance,
         per_layout=int(cfg.eval.queries_per_layout),
+        validation=True,
     )
 
 
@@ -282,6 +287,17 @@ def _evaluate_timed(planner: TimedPolicyPlanner, queries: QuerySet) -> dict[str,
         "eval/collided": float(np.mean(result.collided)),
         "eval/time_s": result.time_s,
     }
+
+
+def _is_best(metrics: dict[str, float], c: Counters) -> bool:
+    """Whether a held-out evaluation beats the run's best so far: a higher success rate, or
+    the same with a lower mean path cost. The counters then hold it."""
+    success, cost = metrics["eval/success_rate"], metrics["eval/path_cost"]
+    cost = math.inf if math.isnan(cost) else cost
+    if success > c.best_success or (success == c.best_success and cost < c.best_cost):
+        c.best_frames, c.best_success, c.best_cost = c.frames, success, cost
+        return True
+    return False
 
 
 def _update(algo: Algorithm, replay: HindsightReplay, c: Counters, cfg: DictConfig, losses: dict) -> None:
@@ -422,7 +438,7 @@ def train(
     else:
         c.elapsed_s = staged_s  # the curriculum's stages count in the run's wall time
         if learner_from is not None:  # a curriculum's next stage: the learner goes on
-            source = checkpoint_path(learner_from)
+            source = Path(learner_from) / "checkpoints" / "last.pt"  # the learner as the stage left it
             n = continue_learner(algo, load_checkpoint(source, map_location=device), source)
             log.info("continued the learner of %s (%d tensors)", source, n)
         elif cfg.get("init_from"):  # weights only: fresh optimisers, temperature, counters, replay
@@ -472,6 +488,10 @@ def train(
                 logger.log(eval_metrics, c.frames, c.episodes, c.updates, c.elapsed_s)
                 log.info("frames %d: eval %s", c.frames, eval_metrics)
                 c.next_eval = c.frames + int(cfg.eval.every_frames)
+                if _is_best(eval_metrics, c):  # what the run's planners use (checkpoint_path)
+                    save_checkpoint(
+                        ckpt_dir / "best.pt", config, algo.state_dict(), asdict(c), _rng_state(env, replay)
+                    )
             if c.frames >= c.next_checkpoint or stop:
                 c.next_checkpoint = c.frames + int(cfg.checkpoint.every_frames)
                 if cfg.checkpoint.save_replay:
@@ -483,6 +503,11 @@ def train(
             if stop:
                 log.info("stopping: %s", _named(cfg.train, stop))
                 done = {"reason": _named(cfg.train, stop), "counters": asdict(c), "eval": eval_metrics}
+                done["best"] = {
+                    "frames": c.best_frames,
+                    "success_rate": c.best_success,
+                    "path_cost": c.best_cost,
+                }
                 (run_dir / "done.json").write_text(json.dumps(_json_safe(done), indent=1, allow_nan=False))
                 (run_dir / "failed.json").unlink(missing_ok=True)  # an earlier attempt's
                 break

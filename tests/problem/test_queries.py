@@ -38,6 +38,22 @@ def test_evaluation_set_is_disjoint_from_training_draws(scene):
     assert nearest.min() > 1e-3
 
 
+def test_validation_set_is_its_own_stream_and_layouts(scene):
+    """Training's held-out set (validation=True) is seeded, valid, and shares no query or
+    layout with the evaluation's set of the same seed, which its best checkpoint never saw."""
+    val = make_query_set(scene, 300, seed=0, min_distance=TOL, validation=True)
+    again = make_query_set(scene, 300, seed=0, min_distance=TOL, validation=True)
+    test = make_query_set(scene, 300, seed=0, min_distance=TOL)
+    assert torch.equal(val.start, again.start) and torch.equal(val.goal, again.goal)
+    assert scene.is_valid(val.start).all() and scene.is_valid(val.goal).all()
+    nearest = torch.cdist(torch.cat([val.start, val.goal]), torch.cat([test.start, test.goal])).min(dim=1)
+    assert nearest.values.min() > 1e-3
+    layouts = load_scene("dual_arm_layouts")
+    a, b = (make_query_set(layouts, 40, 0, TOL, per_layout=10, validation=v) for v in (True, False))
+    rows = a.obstacles[::10].flatten(1)
+    assert torch.cdist(rows, b.obstacles[::10].flatten(1)).min() > 1e-3
+
+
 def test_save_load_round_trip(tmp_path, scene):
     qs = make_query_set(scene, 50, seed=1, min_distance=TOL)
     path = qs.save(tmp_path / "sub" / "queries.npz")

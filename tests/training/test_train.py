@@ -111,7 +111,8 @@ def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
     from mammrl.envs import QuerySet
     from mammrl.training.loop import evaluate
 
-    planner = PolicyPlanner.from_run(run_dir, fallback=None)  # training's metric: the policy alone
+    last_pt = run_dir / "checkpoints" / "last.pt"
+    planner = PolicyPlanner.from_run(last_pt, fallback=None)  # training's metric: the policy alone
     again = evaluate(planner, QuerySet.load(queries, planner.scene))
     assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
     for key in ("eval/success_rate", "eval/path_cost", "eval/success_rate_deterministic"):
@@ -125,6 +126,41 @@ def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
     assert (run_dir / "checkpoints" / "replay.pt").is_file()
 
 
+def test_best_checkpoint_holds_the_best_held_out_evaluation(sac_run):
+    """checkpoints/best.pt is the run at its evaluation of the highest held-out success (the
+    lowest cost among equals, the first among those), as metrics.csv lists them; a run
+    directory plans with it, and planning the queries again gives that evaluation's figures."""
+    from mammrl.agents.checkpoint import checkpoint_path
+    from mammrl.envs import QuerySet
+    from mammrl.training.loop import evaluate
+
+    run_dir, _, queries, _ = sac_run
+    rows = read_metrics(run_dir)
+    evals = {}
+    for r in rows:
+        if r["metric"] in ("eval/success_rate", "eval/path_cost"):
+            evals.setdefault(int(r["frames"]), {})[r["metric"]] = float(r["value"])
+    assert len(evals) >= 3
+    best = min(evals, key=lambda f: (-evals[f]["eval/success_rate"], evals[f]["eval/path_cost"], f))
+    state = load_checkpoint(run_dir / "checkpoints" / "best.pt")
+    assert state["counters"]["frames"] == state["counters"]["best_frames"] == best
+    assert state["counters"]["best_success"] == evals[best]["eval/success_rate"]
+    assert checkpoint_path(run_dir) == run_dir / "checkpoints" / "best.pt"
+    done = json.loads((run_dir / "done.json").read_text())
+    assert done["best"]["frames"] == best and done["best"]["success_rate"] == evals[best]["eval/success_rate"]
+    planner = PolicyPlanner.from_run(run_dir, fallback=None)
+    again = evaluate(planner, QuerySet.load(queries, planner.scene))
+    assert again["eval/success_rate"] == evals[best]["eval/success_rate"]
+    np.testing.assert_allclose(again["eval/path_cost"], evals[best]["eval/path_cost"], rtol=1e-6)
+
+
+def test_a_run_without_a_best_checkpoint_plans_with_its_last(run_copy):
+    from mammrl.agents.checkpoint import checkpoint_path
+
+    (run_copy / "checkpoints" / "best.pt").unlink()
+    assert checkpoint_path(run_copy) == run_copy / "checkpoints" / "last.pt"
+
+
 @pytest.mark.parametrize("algo", ["sac_no_entropy", "td3"])
 def test_other_algorithms_share_the_loop(tmp_path, algo):
     from mammrl.envs import QuerySet
@@ -132,7 +168,9 @@ def test_other_algorithms_share_the_loop(tmp_path, algo):
 
     queries = _mixed_queries(tmp_path / "mixed.npz")
     metrics = train(config(f"algo={algo}", "train.max_frames=256", f"eval.query_file={queries}"), tmp_path)
-    planner = PolicyPlanner.from_run(tmp_path, fallback=None)  # training's metric: the policy alone
+    planner = PolicyPlanner.from_run(
+        tmp_path / "checkpoints" / "last.pt", fallback=None
+    )  # training's metric: the policy alone
     assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
     assert (
         evaluate(planner, QuerySet.load(queries, planner.scene))["eval/success_rate"]
@@ -308,7 +346,7 @@ def test_planner_from_run_plans(sac_run):
     from mammrl.envs import make_query_set
 
     run_dir, _, _, trained = sac_run
-    planner = PolicyPlanner.from_run(run_dir)
+    planner = PolicyPlanner.from_run(run_dir / "checkpoints" / "last.pt")
     qs = make_query_set(planner.scene, 8, seed=9, min_distance=planner.env_config.goal_tolerance)
     td = TensorDict({"observation": qs.start, "desired_goal": qs.goal}, [8])
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
