@@ -5,6 +5,10 @@ axis ``u`` is written ``P · Rz(q) · Pᵀ`` with a constant ``P`` that maps ``z
 only configuration-dependent work per joint is a cos/sin column update of ``R · Rz(q)``.
 Arms of the same type are stacked and share one pass over their chain: the Python loop
 runs over the chain depth, never over configurations.
+
+The bases are the scene's, or given per configuration (``base``: rotations (m, 3, 3, B) and
+positions (m, 3, B) of the m arms, batch-last), so that one scene holds a batch of cells
+whose arms stand in other places (:mod:`mammrl.scene.workcells`).
 """
 
 from __future__ import annotations
@@ -17,7 +21,10 @@ import torch
 from mammrl.scene.frames import FrameTree, axis_alignment
 from mammrl.scene.spec import SceneSpec
 
-__all__ = ["Kinematics", "axis_alignment"]
+__all__ = ["Base", "Kinematics", "axis_alignment"]
+
+#: Per-configuration base poses of every arm, batch-last: rotations (m, 3, 3, B), positions (m, 3, B).
+Base = tuple[torch.Tensor, torch.Tensor]
 
 
 @dataclass
@@ -33,6 +40,7 @@ class _Group:
     """All arms of one arm type, stacked along a leading arm axis."""
 
     arms: list[int]  # scene arm indices
+    arm_index: torch.Tensor  # the same, as a tensor (rows of a Base)
     dof_index: torch.Tensor  # (m_g, n) columns of q that drive these arms
     base_rot: torch.Tensor  # (m_g, 3, 3)
     base_pos: torch.Tensor  # (m_g, 3)
@@ -96,6 +104,7 @@ class Kinematics:
             self.groups.append(
                 _Group(
                     arms=arms,
+                    arm_index=torch.tensor(arms, dtype=torch.long, device=self.device),
                     dof_index=torch.tensor(
                         [[tree.dof_offset[i] + j for j in range(arm_type.dof)] for i in arms],
                         device=self.device,
@@ -122,13 +131,22 @@ class Kinematics:
             offset += len(g.arms) * nf
         self.moving_box_frame = torch.tensor(frame_row, dtype=torch.long, device=self.device)
 
-    def _group_frames(self, g: _Group, qt: torch.Tensor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    def _base(self, g: _Group, base: Base | None) -> Base:
+        """The group's base poses, batch-last: (m_g, 3, 3, B or 1), (m_g, 3, B or 1)."""
+        if base is None:
+            return g.base_rot.unsqueeze(-1), g.base_pos.unsqueeze(-1)
+        return base[0][g.arm_index], base[1][g.arm_index]
+
+    def _group_frames(
+        self, g: _Group, qt: torch.Tensor, base: Base | None = None
+    ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
         """Frame poses of one group, batch-last: per frame (m_g, 3, B) and (m_g, 3, 3, B).
 
-        Until the first joint the batch axis has size 1 (broadcast), so static frames cost nothing.
+        Until the first joint the batch axis has size 1 (broadcast) unless the bases are given
+        per configuration, so static frames cost nothing.
         """
         qa = qt[g.dof_index]  # (m_g, n, B)
-        rot, pos = g.base_rot.unsqueeze(-1), g.base_pos.unsqueeze(-1)
+        rot, pos = self._base(g, base)
         rots, poss = [], []
         for f in g.frames:
             pos = pos + _rot_vec(rot, f.t)
@@ -146,25 +164,27 @@ class Kinematics:
             poss.append(pos)
         return poss, rots
 
-    def frames(self, q: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    def frames(self, q: torch.Tensor, base: Base | None = None) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Per arm, the world positions (B, F, 3) and rotations (B, F, 3, 3) of its frames."""
         qt, batch = q.T, q.shape[0]
         out: list = [None] * self.num_arms
         for g in self.groups:
-            poss, rots = self._group_frames(g, qt)
+            poss, rots = self._group_frames(g, qt, base)
             for j, arm in enumerate(g.arms):
                 pos = torch.stack([p[j].expand(3, batch) for p in poss]).permute(2, 0, 1)
                 rot = torch.stack([r[j].expand(3, 3, batch) for r in rots]).permute(3, 0, 1, 2)
                 out[arm] = (pos, rot)
         return out
 
-    def moving_box_geometry(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def moving_box_geometry(
+        self, qt: torch.Tensor, base: Base | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The collision hot path, batch-last, for qt (dof, B): centres (D, 3, B) and world
         AABB half extents (D, 3, B) of the moving boxes (order: ``moving_boxes``), and the
         rotations (F, 3, 3, B) of their frames (row of each box: ``moving_box_frame``)."""
         centres, extents, rots = [], [], []
         for g in self.groups:
-            poss, frame_rots = self._group_frames(g, qt)
+            poss, frame_rots = self._group_frames(g, qt, base)
             cs, es = zip(
                 *(_frame_boxes(frame_rots[j], poss[j], c, h) for j, _, c, h in g.box_frames), strict=True
             )
@@ -175,14 +195,14 @@ class Kinematics:
             return centres[0], extents[0], rots[0]
         return torch.cat(centres), torch.cat(extents), torch.cat(rots)
 
-    def arm_boxes(self, qt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def arm_boxes(self, qt: torch.Tensor, base: Base | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """World centres (K_arm, 3, B) and rotations (K_arm, 3, 3, B) of all arm boxes, batch-last,
         arm-major (each arm's boxes in its type's order). ``qt`` is (dof, B)."""
         batch = qt.shape[1]
         per_arm: list = [None] * self.num_arms
         for g in self.groups:
-            poss, rots = self._group_frames(g, qt)
-            base_rot, base_pos = g.base_rot.unsqueeze(-1), g.base_pos.unsqueeze(-1)
+            poss, rots = self._group_frames(g, qt, base)
+            base_rot, base_pos = self._base(g, base)
             cen, rot = [], []
             for k, c in zip(g.box_frame, g.box_center, strict=True):
                 r, p = (base_rot, base_pos) if k < 0 else (rots[k], poss[k])

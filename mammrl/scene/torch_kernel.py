@@ -11,6 +11,11 @@ first), so that ``in_collision`` is exact everywhere.
 Every tensor keeps its batch axis last. The kernel numbers boxes its own way: the moving
 boxes in the kinematics' hot-path order, then the static ones (bases, obstacles), whose
 geometry it computes once.
+
+A batch may also give each configuration its own arm bases (:class:`LayoutBoxes` ``base``:
+a batch of cells of one family, :mod:`mammrl.scene.workcells`). The scene's pair culling
+holds for its own bases only, so such a batch tests every pair with a moving box, each by
+the SAT, and each row's bases against the static boxes once (``blocked``).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from dataclasses import dataclass
 import torch
 
 from mammrl.scene.collision import obb_intersect
-from mammrl.scene.kinematics import Kinematics
+from mammrl.scene.kinematics import Base, Kinematics
 from mammrl.scene.layouts import LayoutSpace
 from mammrl.scene.spec import SceneError, SceneSpec
 from mammrl.scene.tables import BROAD_MARGIN, Pair, SceneTables
@@ -43,18 +48,30 @@ class KernelPairs:
 class LayoutBoxes:
     """Per-row boxes of the randomised obstacles, batch-last: centres (R, 3, B), rotations
     (R, 3, 3, B), half sizes (R, 3, B), world AABB half extents (R, 3, B); and bool (B,): the
-    layouts whose obstacles meet a fixed box of an arm (then every configuration collides)."""
+    rows whose static boxes meet (a layout's obstacle on a base: then every configuration
+    collides). With ``base`` (each row's arm bases, :data:`~mammrl.scene.kinematics.Base`),
+    also the world centres (S_b, 3, B), rotations (S_b, 3, 3, B) and AABB half extents of the
+    arms' fixed boxes (``TorchKernel.base_boxes`` order)."""
 
     centre: torch.Tensor
     rot: torch.Tensor
     half: torch.Tensor
     ext: torch.Tensor
     blocked: torch.Tensor
+    base: Base | None = None
+    base_centre: torch.Tensor | None = None
+    base_rot: torch.Tensor | None = None
+    base_ext: torch.Tensor | None = None
 
     def rows(self, i: slice | torch.Tensor) -> LayoutBoxes:
+        def pick(x):
+            return None if x is None else x[..., i]
+
+        base = None if self.base is None else (self.base[0][..., i], self.base[1][..., i])
         return LayoutBoxes(
-            self.centre[..., i], self.rot[..., i], self.half[..., i], self.ext[..., i], self.blocked[i]
-        )
+            self.centre[..., i], self.rot[..., i], self.half[..., i], self.ext[..., i], self.blocked[i],
+            base, pick(self.base_centre), pick(self.base_rot), pick(self.base_ext),
+        )  # fmt: skip
 
 
 class TorchKernel:
@@ -83,6 +100,9 @@ class TorchKernel:
         self._init_hot_path(spec.box_offsets())
         self.exact = self._pair_lists(tables.live_pairs)
         self.certified = self._pair_lists(tables.certified_pairs, aabb_decided=False)
+        # bases per row: every pair with a moving box, by the SAT (the culling assumed the bases)
+        static = set(tables.static_pairs)
+        self.every = self._pair_lists([p for p in tables.pairs if p not in static], aabb_decided=False)
         #: (K_arm, dof): metres per radian a point of each arm box can travel (bounds.lever_arms)
         self.lever_arms = torch.tensor(tables.lever_arms, dtype=dtype, device=device)
         self.lever_moving = self.lever_arms[self._moving].contiguous()  # (D, dof), kernel order
@@ -129,6 +149,33 @@ class TorchKernel:
         self._base_rows = torch.tensor(
             [layout_boxes.index(b) for _, b in base_pairs], dtype=torch.long, device=self.device
         )
+        # the arms' fixed boxes (bases), which a row's own bases move: per box its arm, its
+        # centre in the base frame, its place among the static boxes, and per kernel box its row
+        arm_static = [b for b in static if info[b].arm >= 0]
+        self.base_boxes = arm_static  #: public indices of the arms' fixed boxes
+        arm_t = torch.tensor([info[b].arm for b in arm_static], dtype=torch.long, device=self.device)
+        rot0 = self.kinematics_base()
+        local = [rot0[0][info[b].arm].T @ (centres[b, :, 0] - rot0[1][info[b].arm]) for b in arm_static]
+        self._base_box_arm = arm_t
+        self._base_box_local = torch.stack(local) if local else torch.zeros(0, 3, dtype=self.dtype)
+        self._base_box_static = torch.tensor(
+            [self._internal[b] - len(moving) for b in arm_static], dtype=torch.long, device=self.device
+        )
+        base_row = torch.full((len(order),), -1, dtype=torch.long, device=self.device)
+        for row, b in enumerate(arm_static):
+            base_row[self._internal[b]] = row
+        self.base_row = base_row
+        # static pairs that hold a fixed arm box: within a row of its own bases, tested per row
+        self._cell_static = [(a, b) for a, b in self.tables.static_pairs if a in set(arm_static)]
+
+    def kinematics_base(self) -> Base:
+        """The scene's own base poses, unbatched: rotations (m, 3, 3) and positions (m, 3)."""
+        m = self.kinematics.num_arms
+        rot = torch.zeros(m, 3, 3, dtype=self.dtype, device=self.device)
+        pos = torch.zeros(m, 3, dtype=self.dtype, device=self.device)
+        for g in self.kinematics.groups:
+            rot[g.arm_index], pos[g.arm_index] = g.base_rot, g.base_pos
+        return rot, pos
 
     def _pair_lists(self, live: list[Pair], aabb_decided: bool = True) -> KernelPairs:
         """The kernel's pair lists; ``aabb_decided=False`` leaves every pair to the SAT (an
@@ -170,7 +217,7 @@ class TorchKernel:
         self, qt: torch.Tensor, lay: LayoutBoxes | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Batch-last world boxes for qt (dof, B): centres (K, 3, B), rotations (K, 3, 3, B)."""
-        centres, rots = self.kinematics.arm_boxes(qt)
+        centres, rots = self.kinematics.arm_boxes(qt, None if lay is None else lay.base)
         if len(self._obstacle_centres):
             batch = qt.shape[1]
             centres = torch.cat((centres, self._obstacle_centres.expand(-1, -1, batch)))
@@ -180,18 +227,67 @@ class TorchKernel:
                 rots[self.tables.layout_boxes] = lay.rot
         return centres, rots
 
-    def layout_geometry(self, layout: torch.Tensor) -> LayoutBoxes:
-        """Checked layouts (B, R, 9) as per-row boxes, each tested against the arms' fixed boxes."""
+    def layout_geometry(self, layout: torch.Tensor | None, base: Base | None = None) -> LayoutBoxes:
+        """Checked layouts (B, R, 9) as per-row boxes, each tested against the arms' fixed boxes;
+        with ``base`` (rotations (m, 3, 3, B), positions (m, 3, B)) each row's arms stand on
+        their own bases (``layout`` None: the scene's obstacles, no randomised ones)."""
+        if layout is None:
+            batch = base[1].shape[-1]
+            layout = torch.zeros(batch, 0, 9, dtype=self.dtype, device=self.device)
         centre, rot, half = LayoutSpace.boxes(layout.to(self.dtype))  # (B, R, ...)
         ext = (rot.abs() * half.unsqueeze(-2)).sum(-1)
-        blocked = self._base_hits(centre, rot, half).any(-1)
-        return LayoutBoxes(
+        lay = LayoutBoxes(
             centre.permute(1, 2, 0),
             rot.permute(1, 2, 3, 0),
             half.permute(1, 2, 0),
             ext.permute(1, 2, 0),
-            blocked,
+            torch.zeros(len(layout), dtype=torch.bool, device=self.device),
         )
+        if base is None:
+            lay.blocked[:] = self._base_hits(centre, rot, half).any(-1)
+            return lay
+        base = (base[0].to(self.dtype), base[1].to(self.dtype))
+        brot, bpos = base[0][self._base_box_arm], base[1][self._base_box_arm]
+        bcentre = bpos + (brot * self._base_box_local[:, None, :, None]).sum(2)  # (S_b, 3, B)
+        bhalf = self.half_sizes[self.base_boxes][..., None]
+        bext = (brot.abs() * bhalf.unsqueeze(1)).sum(2)
+        lay = LayoutBoxes(
+            lay.centre, lay.rot, lay.half, lay.ext, lay.blocked, base, bcentre, brot, bext,
+        )  # fmt: skip
+        lay.blocked[:] = self._cell_blocked(lay)
+        return lay
+
+    def _static_rows(self, lay: LayoutBoxes) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Each row's static boxes, kernel static order: centres (S, 3, B), rotations
+        (S, 3, 3, B), half sizes (S, 3, B), with the row's layout and its bases."""
+        batch, n = lay.blocked.shape[0], len(self.order) - self.num_moving
+        statics = torch.tensor(self.order[self.num_moving :], dtype=torch.long, device=self.device)
+        c = self._static_centre.expand(-1, -1, batch).clone()
+        r = self.static_rot.permute(2, 0, 1)[..., None].expand(-1, -1, -1, batch).clone()
+        h = self.half_sizes[statics][..., None].expand(-1, -1, batch).clone()
+        c[self._lay_static], r[self._lay_static], h[self._lay_static] = lay.centre, lay.rot, lay.half
+        if lay.base is not None:
+            c[self._base_box_static], r[self._base_box_static] = lay.base_centre, lay.base_rot
+        assert c.shape[0] == n
+        return c, r, h
+
+    def _cell_blocked(self, lay: LayoutBoxes) -> torch.Tensor:
+        """bool (B,): rows where a fixed arm box, on the row's bases, meets another static box."""
+        batch, pairs = lay.blocked.shape[0], self._cell_static
+        if not pairs or not batch:
+            return torch.zeros(batch, dtype=torch.bool, device=self.device)
+        c, r, h = self._static_rows(lay)
+        moving = self.num_moving
+        ia = torch.tensor([self._internal[a] - moving for a, _ in pairs], device=self.device)
+        ib = torch.tensor([self._internal[b] - moving for _, b in pairs], device=self.device)
+
+        def flat(x, i):  # (S, ..., B) rows i -> (..., P * B)
+            return x[i].movedim(0, -2).flatten(-2)
+
+        hit = obb_intersect(
+            flat(c, ia), flat(r, ia), flat(h, ia), flat(c, ib), flat(r, ib), flat(h, ib), self.eps
+        ).reshape(len(pairs), batch)
+        return hit.any(0)
 
     def blocking_rows(self, layout: torch.Tensor) -> torch.Tensor:
         """bool (B, R): each row of checked layouts (B, R, 9) meets a fixed box of an arm."""
@@ -301,7 +397,7 @@ class TorchKernel:
         the moving frames' rotations (F, 3, 3, B), bool (P_sat, B): where the world AABBs of
         a SAT pair overlap (a necessary condition), and bool (B,): configurations decided
         as colliding by an AABB-decided pair. ``margin`` (D, B) inflates the moving boxes."""
-        centre, ext, frame_rot = self.kinematics.moving_box_geometry(qt)
+        centre, ext, frame_rot = self.kinematics.moving_box_geometry(qt, None if lay is None else lay.base)
         if margin is not None:  # the AABB of a box inflated by m grows by m * |R| 1
             row_sums = frame_rot.abs().sum(2)[self.box_frame[: self.num_moving]]  # (D, 3, B)
             ext = ext + margin.unsqueeze(1) * row_sums
@@ -310,6 +406,8 @@ class TorchKernel:
         if lay is not None:  # each row's own randomised obstacles
             sc, se = sc.clone(), se.clone()
             sc[self._lay_static], se[self._lay_static] = lay.centre, lay.ext
+            if lay.base is not None:
+                sc[self._base_box_static], se[self._base_box_static] = lay.base_centre, lay.base_ext
         c = torch.cat((centre, sc))
         e = torch.cat((ext, se))
         lo, hi = c - e, c + e
@@ -321,6 +419,8 @@ class TorchKernel:
         self, qt: torch.Tensor, margin: torch.Tensor | None = None, lay: LayoutBoxes | None = None
     ) -> torch.Tensor:
         pairs = self.exact if margin is None else self.certified
+        if lay is not None and lay.base is not None:
+            pairs = self.every
         c, frame_rot, near, out = self._broad(qt, pairs, margin, lay)
         if lay is not None:
             out = out | lay.blocked
@@ -342,6 +442,12 @@ class TorchKernel:
                     rb, hb = rb.clone(), hb.clone()
                     rb[:, :, mine] = lay.rot[row[mine], :, :, cfg[mine]].permute(1, 2, 0)
                     hb[:, mine] = lay.half[row[mine], :, cfg[mine]].T
+            if lay is not None and lay.base is not None:  # pairs with a base: the row's
+                row = self.base_row[ib]
+                mine = torch.nonzero(row >= 0).flatten()
+                if mine.numel():
+                    rb = rb.clone()
+                    rb[:, :, mine] = lay.base_rot[row[mine], :, :, cfg[mine]].permute(1, 2, 0)
             if margin is not None:
                 ha = ha + margin[ia, cfg]
                 hb = hb + torch.where(static_b, 0.0, margin[ib.clamp(max=moving - 1), cfg])

@@ -84,3 +84,48 @@ def test_float32_fk_close_to_float64():
     c32 = s32.boxes(q)[0].double()
     c64 = s64.boxes(q)[0]
     assert (c32 - c64).abs().max() < 1e-6
+
+
+def _moved(spec, generator):
+    """The spec with each base moved up to 5 cm and turned about z by up to 0.5 rad."""
+    import dataclasses
+
+    arms = []
+    for arm in spec.arms:
+        dx, dy, yaw = (torch.rand(3, generator=generator, dtype=torch.float64) * 2 - 1).tolist()
+        c, s = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
+        rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.asarray(arm.rot)
+        pos = (arm.pos[0] + 0.05 * dx, arm.pos[1] + 0.05 * dy, arm.pos[2])
+        arms.append(dataclasses.replace(arm, pos=pos, rot=tuple(map(tuple, rot))))
+    return dataclasses.replace(spec, arms=tuple(arms))
+
+
+def test_bases_given_per_configuration_are_the_cells_with_those_bases():
+    """One scene's kinematics with each configuration's own base poses gives the frames and
+    boxes that each cell with those bases, built on its own, gives."""
+    from mammrl.scene.kinematics import Kinematics
+
+    template = load_scene("triple_arm", dtype=torch.float64)
+    g = torch.Generator().manual_seed(3)
+    cells = [template.spec, _moved(template.spec, g), _moved(template.spec, g)]
+    q = template.sample_uniform(30, g)
+    cell = torch.arange(30) % 3  # each configuration in one of the cells
+    rot = torch.tensor(np.array([[a.rot for a in c.arms] for c in cells]))[cell]  # (B, m, 3, 3)
+    pos = torch.tensor(np.array([[a.pos for a in c.arms] for c in cells]))[cell]  # (B, m, 3)
+    base = (rot.permute(1, 2, 3, 0), pos.permute(1, 2, 0))
+    kin = template.kinematics
+    centres, rots = kin.arm_boxes(q.T, base)
+    frames = kin.frames(q, base)
+    geometry = kin.moving_box_geometry(q.T, base)
+    for i, spec in enumerate(cells):
+        own, rows = Kinematics(spec, dtype=torch.float64), cell == i
+        c, r = own.arm_boxes(q[rows].T)
+        torch.testing.assert_close(centres[..., rows], c)
+        torch.testing.assert_close(rots[..., rows], r)
+        for (p, rr), (op, orr) in zip(frames, own.frames(q[rows]), strict=True):
+            torch.testing.assert_close(p[rows], op)
+            torch.testing.assert_close(rr[rows], orr)
+        for mine, theirs in zip(geometry, own.moving_box_geometry(q[rows].T), strict=True):
+            torch.testing.assert_close(mine[..., rows], theirs)
+    moved = cell == 1  # the given bases matter: the template's own put those boxes elsewhere
+    assert not torch.allclose(kin.arm_boxes(q[moved].T)[0], centres[..., moved])
