@@ -1,5 +1,7 @@
 """Scenes: geometry, kinematics and collision checking of m arms with n joints each."""
 
+from mammrl.scene.cells import CellScene, CellSpace
+from mammrl.scene.layouts import LayoutError
 from mammrl.scene.scene import Scene, load_scene
 from mammrl.scene.spec import (
     SceneError,
@@ -14,6 +16,9 @@ from mammrl.scene.spec import (
 from mammrl.scene.workcells import WorkcellError, WorkcellFamily, load_family, sample_workcells
 
 __all__ = [
+    "CellScene",
+    "CellSpace",
+    "LayoutError",
     "Scene",
     "SceneError",
     "WorkcellError",
