@@ -261,7 +261,8 @@ class MAMEnv(EnvBase):
                 noise = keyed_noise(
                     self._noise_keys, self._steps.cpu().numpy(), self.dof, self.device, q.dtype
                 )
-        q_hat = propose(q, a, cfg.alpha, cfg.noise_std, noise)
+        mask = None if self._layout is None else self.scene.joint_mask(self._layout)
+        q_hat = propose(q, a, cfg.alpha, cfg.noise_std, noise, mask)
         if self.moving:
             t = self.time
             step = cfg.exact_check_step or TIMED_CHECK_STEP

@@ -61,15 +61,19 @@ def propose(
     alpha: float,
     noise_std: float = 0.0,
     noise: torch.Tensor | None = None,
+    mask: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """The proposed next configuration q_hat = q + alpha * project(a) + noise_std * noise, with
     ``noise`` standard normal draws of q's shape (needed when ``noise_std`` > 0, ignored at 0).
-    ``a`` must already have q's dtype."""
+    ``a`` must already have q's dtype. ``mask`` (bool, q's shape; ``Scene.joint_mask``) keeps
+    the other joints still: their action and noise are dropped before the projection."""
+    if mask is not None:
+        a = a * mask
     q_hat = q + alpha * project(a)
     if noise_std > 0:
         if noise is None:
             raise ValueError(f"propose: noise_std={noise_std} > 0 needs the noise draws, got None")
-        q_hat = q_hat + noise_std * noise
+        q_hat = q_hat + noise_std * (noise if mask is None else noise * mask)
     return q_hat
 
 

@@ -392,6 +392,7 @@ class PolicyPlanner:
         stall = np.zeros(n, dtype=np.int64)
         stuck = np.full(n, self.sampling == "always") & sampled
         traj = [q.cpu().double().numpy()]
+        joints = None if lay is None else scene.joint_mask(lay)  # a cell's empty arm slots stay still
         cost = np.full(n, np.inf)  # per sampled row: its query's validated mean cost
         length, last = np.zeros(n), s64.copy()
         pruned = np.zeros(n, dtype=bool)
@@ -420,7 +421,7 @@ class PolicyPlanner:
                 if cfg.noise_std > 0:  # the running rows' draws 2 t, as MAMEnv draws them
                     noise = torch.zeros(q.shape, dtype=dt, device=dev)
                     noise[torch.from_numpy(rows).to(dev)] = keyed_noise(keys[rows], t, dof, dev, dt)
-                q_hat = propose(q, action.to(dt), cfg.alpha, cfg.noise_std, noise)
+                q_hat = propose(q, action.to(dt), cfg.alpha, cfg.noise_std, noise, joints)
                 ok = np.zeros(n, dtype=bool)
                 own = None if lay is None else lay[rows]
                 # exact moves: the certified segment alone (it proves the substeps points valid)

@@ -176,6 +176,9 @@ def sample_valid(
             return out
         cand = scene.sample_uniform(need.numel(), generator)
         own = None if obstacles is None else obstacles[need]
+        mask = None if own is None else scene.joint_mask(own)
+        if mask is not None:  # the joints of a cell's empty arm slots rest mid-range
+            cand = torch.where(mask, cand, (scene.joint_low + scene.joint_high) / 2)
         # among moving obstacles a start or goal is a pose the arms can rest at
         ok = scene.rest_valid(cand, own) if scene.has_motion else scene.is_valid(cand, own)
         if avoid is not None:

@@ -30,10 +30,10 @@ import torch
 from mammrl.scene.kinematics import Base
 from mammrl.scene.layouts import LayoutError, rpy_matrices
 from mammrl.scene.scene import Scene
-from mammrl.scene.spec import ArmSpec, ObstacleSpec, SceneSpec, rpy_matrix
+from mammrl.scene.spec import ArmSpec, ObstacleSpec, SceneSpec, load_scene_spec, parse_scene_spec, rpy_matrix
 from mammrl.scene.workcells import WorkcellFamily, is_floor
 
-__all__ = ["PARK", "CellScene", "CellSpace", "matrix_rpy", "template_spec"]
+__all__ = ["PARK", "CellScene", "CellSpace", "load_cell_scene", "matrix_rpy", "template_spec"]
 
 #: metres from the origin where empty arm and box slots are parked (3 m apart from each other)
 PARK = 100.0
@@ -100,7 +100,9 @@ class CellSpace:
     """The cells of a family as rows ``(M + R, 9)`` (the module docstring's format): encoding a
     cell's scene, decoding rows back to it, and what the kernel and the MDP read from rows."""
 
-    def __init__(self, family: WorkcellFamily, template: SceneSpec):
+    def __init__(self, family: WorkcellFamily, template: SceneSpec, nominal: SceneSpec | None = None):
+        """``nominal``: the cell a reset without cells uses (the family file's own member;
+        None: the family's first drawn cell of seed 0)."""
         self.family, self.template = family, template
         self.num_arms, self.num_boxes = family.arms[1], family.boxes[1]
         self.shape = (self.num_arms + self.num_boxes, 9)
@@ -111,6 +113,10 @@ class CellSpace:
         k = np.arange(self.num_boxes)
         self._arm_park = np.stack([PARK + _PARK_GAP * j, np.full(len(j), PARK), np.zeros(len(j))], -1)
         self._box_park = np.stack([PARK + _PARK_GAP * k, np.full(len(k), -PARK), np.ones(len(k))], -1)
+        if nominal is None:
+            drawn = family.sample(1, seed=0)[0]
+            nominal = parse_scene_spec(drawn, drawn["name"])
+        self.nominal = self.encode(nominal)
 
     # ------------------------------------------------------------------ cells and rows
 
@@ -205,6 +211,28 @@ class CellSpace:
                 raise LayoutError(f"{name}: expected one cell or {batch} (one per query), got {len(t)}")
         return t.to(dtype=dtype, device=device)
 
+    def check(
+        self, rows: Any, allow_outside: bool = False, name: str = "obstacles", batch: int | None = None
+    ) -> tuple[torch.Tensor, np.ndarray]:
+        """(the cells as a float64 (B, M + R, 9) tensor, bool (B,) cells outside the family),
+        after :meth:`as_tensor`'s checks; each distinct cell goes through the family's rule
+        (:meth:`~mammrl.scene.workcells.WorkcellFamily.problems`). A cell outside is an error
+        naming what is out of range, unless ``allow_outside``, when it is flagged."""
+        t = self.as_tensor(rows, name, batch=batch)
+        distinct, inverse = np.unique(t.numpy().reshape(len(t), -1), axis=0, return_inverse=True)
+        problems = [self.family.problems(self.decode(r.reshape(self.shape))) for r in distinct]
+        outside = np.array([bool(p) for p in problems])[inverse.reshape(-1)]
+        if outside.any() and not allow_outside:
+            first = int(np.argmax(outside))
+            lines = problems[int(inverse.reshape(-1)[first])]
+            raise LayoutError(
+                f"{name}: cells {np.flatnonzero(outside)[:10].tolist()} are outside family "
+                f"{self.family.name!r}; cell {first}: "
+                + "; ".join(lines)
+                + "; pass allow_outside=True to plan outside the trained family anyway"
+            )
+        return t, outside
+
     # ------------------------------------------------------------------ what the kernel and MDP read
 
     def arms_present(self, rows: torch.Tensor) -> torch.Tensor:
@@ -249,16 +277,32 @@ class CellScene(Scene):
         dtype: torch.dtype = torch.float32,
         chunk_size: int | None = None,
         tables=None,
+        nominal: SceneSpec | None = None,
     ):
         self.family = family
         super().__init__(template_spec(family), device, dtype, chunk_size, compiled=False, tables=tables)
-        self.cells = CellSpace(family, self.spec)
+        self.cells = CellSpace(family, self.spec, nominal)
         self.layouts = self.cells  # what every consumer of obstacles= reads: the cells' rows
 
     def to(self, device: torch.device | str) -> CellScene:
         dev = torch.device(device)
         chunk = self.chunk_size if dev.type == self.device.type else None
-        return CellScene(self.family, dev, self.dtype, chunk, self.tables)
+        scene = CellScene(self.family, dev, self.dtype, chunk, self.tables)
+        scene.cells.nominal = self.cells.nominal
+        return scene
+
+    def sample_layouts(self, n: int, seed: int = 0, generator: torch.Generator | None = None) -> np.ndarray:
+        """(n, M + R, 9) float64 cells drawn from the family (seeded by ``seed``, or by a draw of
+        ``generator``): every one a member, by the family's own sampler."""
+        if generator is not None:
+            seed = int(torch.randint(2**62, (1,), generator=generator, device=generator.device))
+        drawn = self.family.sample(n, seed=int(seed))
+        if not drawn:
+            return np.zeros((0, *self.cells.shape))
+        return np.stack([self.cells.encode(parse_scene_spec(c, c["name"])) for c in drawn])
+
+    def joint_mask(self, obstacles: Any) -> torch.Tensor:
+        return self.cells.joint_mask(self.cells.as_tensor(obstacles, dtype=self.dtype, device=self.device))
 
     def _rows_layout(self, obstacles: Any, batch: int, name: str = "obstacles"):
         if obstacles is None:
@@ -280,3 +324,13 @@ class CellScene(Scene):
     def cell_scene(self, cell: Any, name: str = "cell") -> Scene:
         """One cell (M + R, 9) as a scene of its own (its arms' joints only)."""
         return Scene(self.cells.decode(cell, name), self.device, self.dtype)
+
+
+def load_cell_scene(
+    name_or_path: str = "workcells", device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
+) -> CellScene:
+    """The template scene of the family a scene file declares (its ``cell:`` section), with the
+    file's own cell as the nominal one."""
+    from mammrl.scene.workcells import load_family
+
+    return CellScene(load_family(name_or_path), device, dtype, nominal=load_scene_spec(name_or_path))

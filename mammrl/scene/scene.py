@@ -182,6 +182,12 @@ class Scene:
         t = self._layouts_or_fail().as_tensor(obstacles, name, self.dtype, self.device, batch)
         return self._kernel.layout_geometry(t)
 
+    def joint_mask(self, obstacles: Any) -> torch.Tensor | None:
+        """bool (B, dof): the joints that move in each row's cell, the others held still by the
+        MDP; None: every joint (a scene's arms are all there; a family's template,
+        :class:`~mammrl.scene.cells.CellScene`, says it per cell)."""
+        return None
+
     @property
     def compiled(self):
         """The scene's checks compiled with numba, on float64 arrays (:mod:`mammrl.scene.compiled`)."""
