@@ -18,6 +18,12 @@ Positions are then taken from the cell's centre (the mean of its bases), so that
 reads the same wherever it stands. The fixed boxes come from the scene, a layout's from the
 ``obstacles`` input; the floor is left out (every cell has one). No weight depends on the
 number of boxes either.
+
+On a family's template (:class:`~mammrl.scene.cells.CellScene`) the ``obstacles`` input is the
+cell itself: each arm's base and each box come from the cell's rows, the empty slots are
+masked out of the attention (as keys) and out of the critics' mean, so that the same weights
+read a cell of 2 arms and one box and a cell of 6 arms and 4 boxes, and load into the network
+of any fixed cell (``rebind``).
 """
 
 from __future__ import annotations
@@ -91,11 +97,15 @@ class _Attention(nn.Module):
         self.qkv, self.out = nn.Linear(dim, 3 * dim), nn.Linear(dim, dim)
         self.ff = nn.Sequential(nn.Linear(dim, 2 * dim), activation(), nn.Linear(2 * dim, dim))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:  # (..., m, d)
+    def forward(self, x: torch.Tensor, present: torch.Tensor | None = None) -> torch.Tensor:  # (..., m, d)
+        """``present`` (..., m) bool: the tokens that others attend to (None: all)."""
         *batch, m, d = x.shape
         q, k, v = self.qkv(self.norm1(x)).reshape(*batch, m, 3, self.heads, d // self.heads).unbind(-3)
         q, k, v = (t.transpose(-3, -2) for t in (q, k, v))  # (..., heads, m, d / heads)
-        w = torch.softmax(q @ k.transpose(-1, -2) / math.sqrt(d // self.heads), dim=-1)
+        logits = q @ k.transpose(-1, -2) / math.sqrt(d // self.heads)
+        if present is not None:
+            logits = logits.masked_fill(~present[..., None, None, :], float("-inf"))
+        w = torch.softmax(logits, dim=-1)
         x = x + self.out((w @ v).transpose(-3, -2).reshape(*batch, m, d))
         return x + self.ff(self.norm2(x))
 
@@ -131,6 +141,12 @@ class ArmAttentionNet(nn.Module):
             )
             raise ValueError(f"network.arch=arms does not read {what}; scene {scene.name!r} has them")
         self.takes_layout = scene.layouts is not None
+        self.reads_cells = getattr(scene, "cells", None) is not None
+        if self.reads_cells and not self.obstacles:
+            raise ValueError(
+                f"scene {scene.name!r} is a family of cells: network.arch=arms needs "
+                "network.obstacle_tokens=true to read them"
+            )
         self._bind(scene)
         self.alpha, self.features, self.per_arm = float(alpha), list(features), per_arm
         n_in = self.joints * (len(features) + int(action_in)) + BASE_FEATURES
@@ -161,7 +177,13 @@ class ArmAttentionNet(nn.Module):
             "centre": (scene.joint_low + scene.joint_high) / 2,
             "radius": (scene.joint_high - scene.joint_low) / 2,
         }
-        if self.obstacles:
+        if self.reads_cells:  # every base and box comes from the cell's rows
+            m = scene.cells.num_arms
+            rows = torch.arange(m, m + scene.cells.num_boxes, device=scene.device)
+            zero = torch.zeros(3, dtype=scene.dtype, device=scene.device)
+            fixed = torch.zeros(0, BOX_FEATURES, dtype=scene.dtype, device=scene.device)
+            buffers.update(base=torch.zeros_like(base), cell_centre=zero, fixed_boxes=fixed, box_rows=rows)
+        elif self.obstacles:
             cell, fixed, rows = box_tokens(scene)
             base = base.clone()
             base[:, :3] = (base[:, :3] - cell) / _METRES
@@ -180,6 +202,11 @@ class ArmAttentionNet(nn.Module):
             raise ValueError(
                 f"these weights are for arms of {self.joints} joints, scene {scene.name!r} has {joints}"
             )
+        if (getattr(scene, "cells", None) is not None) != self.reads_cells:
+            raise ValueError(
+                f"these weights were bound to {'a family' if self.reads_cells else 'one cell'}; rebind "
+                f"builds a network for scene {scene.name!r} and loads them instead"
+            )
         if (scene.layouts is not None) != self.takes_layout:
             raise ValueError(
                 f"these weights read {'a' if self.takes_layout else 'no'} layout; scene {scene.name!r} "
@@ -188,15 +215,33 @@ class ArmAttentionNet(nn.Module):
         self._bind(scene)
         return self
 
-    def _boxes(self, batch: tuple[int, ...], layout: torch.Tensor | None) -> torch.Tensor:
-        """(..., k, 12) box tokens: the fixed boxes, then the layout's rows that are boxes."""
+    def _cell(self, cells: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """From a family's cells (..., M + R, 9): the base features (..., M, 9) from the cell's
+        centre (the mean of its bases), that centre (..., 3), and bool (..., M): arms there."""
+        from mammrl.scene.layouts import rpy_matrices
+
+        arms = cells[..., : self.arms, :].to(self.fixed_boxes.dtype)
+        here = arms[..., 3] > 0
+        weight = here.to(arms.dtype)[..., None]
+        centre = (arms[..., 0:3] * weight).sum(-2) / weight.sum(-2).clamp(min=1.0)
+        centre = centre * torch.tensor([1.0, 1.0, 0.0], dtype=arms.dtype, device=arms.device)
+        rot = rpy_matrices(arms[..., 6:9])
+        pos = (arms[..., 0:3] - centre[..., None, :]) / _METRES
+        return torch.cat([pos, rot[..., :, 0], rot[..., :, 1]], -1), centre, here
+
+    def _boxes(
+        self, batch: tuple[int, ...], layout: torch.Tensor | None, centre: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """(..., k, 12) box tokens: the fixed boxes, then the layout's rows that are boxes
+        (positions from ``centre`` (..., 3), the cell's, else the scene's)."""
         from mammrl.scene.layouts import rpy_matrices
 
         parts = [self.fixed_boxes.expand(*batch, *self.fixed_boxes.shape)]
         if layout is not None:
             rows = layout.to(self.fixed_boxes.dtype)[..., self.box_rows, :]
             rot = rpy_matrices(rows[..., 6:9])
-            centre = (rows[..., 0:3] - self.cell_centre) / _METRES
+            at = self.cell_centre if centre is None else centre[..., None, :]
+            centre = (rows[..., 0:3] - at) / _METRES
             parts.append(
                 torch.cat([centre, rows[..., 3:6] / (2 * _METRES), rot[..., :, 0], rot[..., :, 1]], -1)
             )
@@ -213,14 +258,24 @@ class ArmAttentionNet(nn.Module):
         batch, m, n = q.shape[:-1], self.arms, self.joints
         tokens = [parts[f]().reshape(*batch, m, n) for f in self.features]
         tokens += [r.reshape(*batch, m, n) for r in rest]
-        tokens.append(self.base.expand(*batch, m, BASE_FEATURES))
+        present, arms_here, centre = None, None, None
+        if self.reads_cells:
+            base, centre, arms_here = self._cell(layout)
+            boxes_here = layout[..., self.box_rows, 3] > 0
+            present = torch.cat([arms_here, boxes_here], dim=-1)
+            tokens.append(base)
+        else:
+            tokens.append(self.base.expand(*batch, m, BASE_FEATURES))
         x = self.encoder(torch.cat(tokens, dim=-1))
         if self.obstacles:  # the boxes join the arms in every attention block
-            x = torch.cat([x, self.box_encoder(self._boxes(tuple(batch), layout))], dim=-2)
+            x = torch.cat([x, self.box_encoder(self._boxes(tuple(batch), layout, centre))], dim=-2)
         for block in self.blocks:
-            x = block(x)
+            x = block(x, present)
         x = x[..., :m, :]  # the heads read the arm tokens
         if self.per_arm:  # (..., m, k n) -> (..., k, m n): k blocks over all the joints
             y = self.head(x).reshape(*batch, m, self.per_arm, n).transpose(-3, -2)
             return y.reshape(*batch, self.per_arm * m * n)
-        return self.head(x.mean(dim=-2))
+        if arms_here is None:
+            return self.head(x.mean(dim=-2))
+        weight = arms_here.to(x.dtype)[..., None]  # the mean over the arms that are there
+        return self.head((x * weight).sum(-2) / weight.sum(-2).clamp(min=1.0))

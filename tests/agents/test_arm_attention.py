@@ -233,3 +233,50 @@ def test_sac_trains_the_box_encoder_on_a_layout_scene():
     assert all(not torch.equal(before[k], after[k]) for k in before if "target" not in k)
     td = algo.actor(env.reset())
     assert td["action"].shape == (8, 6) and td["action"].abs().max() <= 1
+
+
+def test_a_network_on_a_familys_cells_acts_as_its_weights_do_in_each_cell_alone():
+    """One network on the family's template, each row a drawn cell of 2 to 6 arms: its actor's
+    outputs for the arms that are there and its critic's value equal those of the same weights
+    in each cell's own scene (its boxes fixed there), whatever the empty slots hold."""
+    import numpy as np
+
+    from mammrl.scene.cells import load_cell_scene
+
+    template = load_cell_scene("workcells")
+    torch.manual_seed(0)
+    actor = _net(template, per_arm=2, obstacles=True)
+    critic = _net(template, pooled_out=1, obstacles=True)
+    cells = torch.tensor(template.sample_layouts(6, seed=4), dtype=torch.float32)
+    arms = template.cells.arms_present(cells).sum(-1)
+    assert len(set(arms.tolist())) > 2
+    g = torch.Generator().manual_seed(1)
+    q, goal = template.sample_uniform(6, g), template.sample_uniform(6, g)
+    junk = q.clone()
+    junk[~template.cells.joint_mask(cells)] = 9.0  # the empty slots' joints: no effect
+    out, value = actor(junk, goal, cells).reshape(6, 2, 18), critic(q, goal, cells)
+    mask = template.cells.joint_mask(cells)
+    for i in range(6):
+        own = template.cell_scene(cells[i].double())
+        mine = _net(own, per_arm=2, obstacles=True)
+        mine.load_state_dict(actor.state_dict())
+        theirs = _net(own, pooled_out=1, obstacles=True)
+        theirs.load_state_dict(critic.state_dict())
+        qi, gi = q[i][mask[i]][None], goal[i][mask[i]][None]
+        expected = mine(qi, gi).reshape(2, -1)
+        torch.testing.assert_close(out[i][:, mask[i]], expected, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(value[i], theirs(qi, gi)[0], atol=1e-5, rtol=1e-5)
+    moved = cells.clone()
+    moved[:, template.cells.num_arms, 0] += 0.05  # each cell's first box, 5 cm along x
+    assert not np.allclose(out.detach(), actor(junk, goal, moved).reshape(6, 2, 18).detach())
+
+
+def test_the_mlp_or_a_network_blind_to_boxes_is_refused_on_a_family():
+    from mammrl.agents.networks import make_value
+    from mammrl.scene.cells import load_cell_scene
+
+    template = load_cell_scene("workcells")
+    with pytest.raises(ValueError, match="network.obstacle_tokens=true"):
+        _net(template, pooled_out=1)
+    with pytest.raises(ValueError, match="network.arch=arms"):
+        make_value(template, 0.3813, NetworkConfig())
