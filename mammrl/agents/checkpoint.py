@@ -26,7 +26,7 @@ from mammrl.agents.networks import SCENE_BUFFERS, make_deterministic_actor, make
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.problem.procedure import CONFIG_KEYS, PAPER
-from mammrl.scene import Scene, load_scene, parse_scene_spec
+from mammrl.scene import Scene, parse_scene_spec, scene_from_config
 from mammrl.validation import check_device
 
 __all__ = [
@@ -136,9 +136,7 @@ def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, S
 def _parts(cfg: dict, device: str | torch.device) -> tuple[Scene, EnvConfig, NetworkConfig, Bounded]:
     """What an algorithm and its actor alone are both built from: the scene, the env config,
     the network config and the action spec of a resolved config dict."""
-    scene = load_scene(
-        parse_scene_spec(cfg["scene"], source=f"config of {cfg['algo']['name']}"), device=device
-    )
+    scene = scene_from_config(cfg["scene"], device, source=f"config of {cfg['algo']['name']}")
     env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
     spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
     return scene, env_cfg, NetworkConfig(**cfg["network"]), spec

@@ -33,7 +33,15 @@ from mammrl.scene.scene import Scene
 from mammrl.scene.spec import ArmSpec, ObstacleSpec, SceneSpec, load_scene_spec, parse_scene_spec, rpy_matrix
 from mammrl.scene.workcells import WorkcellFamily, is_floor
 
-__all__ = ["PARK", "CellScene", "CellSpace", "load_cell_scene", "matrix_rpy", "template_spec"]
+__all__ = [
+    "PARK",
+    "CellScene",
+    "CellSpace",
+    "load_cell_scene",
+    "matrix_rpy",
+    "scene_from_config",
+    "template_spec",
+]
 
 #: metres from the origin where empty arm and box slots are parked (3 m apart from each other)
 PARK = 100.0
@@ -334,3 +342,13 @@ def load_cell_scene(
     from mammrl.scene.workcells import load_family
 
     return CellScene(load_family(name_or_path), device, dtype, nominal=load_scene_spec(name_or_path))
+
+
+def scene_from_config(data: Any, device: torch.device | str = "cpu", source: str = "<config>") -> Scene:
+    """The scene of a config's scene section (a mapping, as ``conf/scene`` files read): a
+    :class:`CellScene` when it declares a family (``cell:``), else the one cell it is."""
+    spec = parse_scene_spec(data, source=source)
+    if "cell" not in data:
+        return Scene(spec, device=device)
+    family = WorkcellFamily.parse(data["cell"], spec.arm_types, spec.name)
+    return CellScene(family, device, nominal=spec)

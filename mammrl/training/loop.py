@@ -407,12 +407,6 @@ def train(
         log.info("%s is finished (done.json); skipping", run_dir)
         return json.loads((run_dir / "done.json").read_text())["eval"]
     check_config(cfg)
-    if "cell" in cfg.scene:
-        raise ConfigError(
-            f"scene {cfg.scene.name!r} declares a family of cells (its 'cell:' section, docs/workcells.md); "
-            "training over a family is not built yet: train one of its cells (write a cell of "
-            "mammrl.scene.sample_workcells to conf/scene/<name>.yaml, then scene=<name>)"
-        )
     staged_s = 0.0
     if state is None:
         previous, staged_s = _train_stages(cfg, run_dir)

@@ -563,7 +563,6 @@ def test_failed_resume_from_the_command_line_is_one_line_and_leaves_nothing(tmp_
         ("collector.frames_per_batch=60", r"frames_per_batch=60 must be a multiple of collector.num_envs=8"),
         ("train.max_frames=null", r"set at least one of train.max_frames"),
         ("device=tpu", r"device='tpu' is not"),
-        ("scene=workcells", r"scene 'workcells' declares a family of cells .* not built yet"),
     ],
 )
 def test_bad_config_values_fail_before_anything_is_created(tmp_path, override, message):
@@ -744,3 +743,40 @@ def test_a_run_saved_without_joint_limits_plans_with_the_shipped_ones(finished_r
         save_atomic(s, tmp_path / f"{name}.pt")
         scene = restore_actor(tmp_path / f"{name}.pt")[1]
         assert torch.allclose(scene.velocity_limits, torch.full((6,), expected))
+
+
+def test_a_family_trains_one_arm_network_that_plans_a_cell_it_never_saw(tmp_path):
+    """scene=workcells: episodes in drawn cells of 2 to 6 arms, the arm network on their rows;
+    the run plans queries of held-out cells (its in-run queries are of cells it never
+    trained in), and every path it returns is valid in its cell's own scene."""
+    from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
+
+    run = tmp_path / "run"
+    arms = ["network.arm_embed=16", "network.attention_heads=2", "eval.num_queries=20"]
+    metrics = train(config("scene=workcells", *arms, "eval.queries_per_layout=5"), run)
+    assert 0.0 <= metrics["eval/success_rate"] <= 1.0
+    state = load_checkpoint(checkpoint_path(run))
+    assert state["config"]["network"]["arch"] == "arms" and "cell" in state["config"]["scene"]
+    planner = PolicyPlanner.from_run(run, fallback=None)
+    cells = planner.scene.sample_layouts(2, seed=123)
+    from mammrl.problem.sampling import sample_queries
+
+    obstacles = torch.as_tensor(cells, dtype=planner.scene.dtype).repeat_interleave(3, 0)
+    start, goal = sample_queries(planner.scene, 6, torch.Generator().manual_seed(0), 0.1, obstacles)
+    result = planner.plan(start, goal, obstacles)
+    mask = planner.scene.joint_mask(obstacles)
+    for i, path in enumerate(result.paths):
+        if path is None:
+            continue
+        own = planner.scene.cell_scene(cells[i // 3])
+        pts = torch.as_tensor(path)[:, mask[i]]
+        assert own.segment_valid(pts[:-1], pts[1:], 0.01).all()
+        assert np.allclose(path[:, ~mask[i].numpy()], path[0, ~mask[i].numpy()])  # the empty slots stay
+
+
+def test_the_mlp_is_refused_on_a_family_before_anything_is_created(tmp_path):
+    with pytest.raises(ValueError, match=r"network.arch=arms with network.obstacle_tokens=true"):
+        train(
+            config("scene=workcells", "network.arch=mlp", "network.obstacle_tokens=false"), tmp_path / "run"
+        )
+    assert not (tmp_path / "run").exists()
