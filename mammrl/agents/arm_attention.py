@@ -141,7 +141,7 @@ class ArmAttentionNet(nn.Module):
             )
             raise ValueError(f"network.arch=arms does not read {what}; scene {scene.name!r} has them")
         self.takes_layout = scene.layouts is not None
-        self.reads_cells = getattr(scene, "cells", None) is not None
+        self.reads_cells = scene.cells is not None
         if self.reads_cells and not self.obstacles:
             raise ValueError(
                 f"scene {scene.name!r} is a family of cells: network.arch=arms needs "
@@ -202,7 +202,7 @@ class ArmAttentionNet(nn.Module):
             raise ValueError(
                 f"these weights are for arms of {self.joints} joints, scene {scene.name!r} has {joints}"
             )
-        if (getattr(scene, "cells", None) is not None) != self.reads_cells:
+        if (scene.cells is not None) != self.reads_cells:
             raise ValueError(
                 f"these weights were bound to {'a family' if self.reads_cells else 'one cell'}; rebind "
                 f"builds a network for scene {scene.name!r} and loads them instead"

@@ -205,7 +205,7 @@ def _goal_net(
 ) -> nn.Module:
     """The body for ``out`` outputs from (q, goal[, extra_in action numbers]); an actor's
     ``out`` is a multiple of the dof (its per-joint outputs), a critic's is 1."""
-    if getattr(scene, "cells", None) is not None and cfg.arch != "arms":
+    if scene.cells is not None and cfg.arch != "arms":
         raise ValueError(
             f"scene {scene.name!r} is a family of cells of 2 to {scene.cells.num_arms} arms: it needs "
             "network.arch=arms with network.obstacle_tokens=true (the MLP has one input per joint of "

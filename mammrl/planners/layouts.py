@@ -68,23 +68,45 @@ def _roadmap_of(planner: Any):
 
 
 def _plan_layout(
-    make: Callable[[Scene], Any], scene: Scene, start: torch.Tensor, goal: torch.Tensor
+    make: Callable[[Scene], Any],
+    scene: Scene,
+    start: torch.Tensor,
+    goal: torch.Tensor,
+    joints: torch.Tensor | None = None,
 ) -> tuple[list, list[str], float, float]:
     """One layout's job: build the planner on its fixed scene, plan its queries; (paths,
-    reasons, the roadmap's build seconds, the planning call's seconds)."""
+    reasons, the roadmap's build seconds, the planning call's seconds). ``joints`` (bool
+    (dof,)): a family's cell, whose scene has those of the queries' joints only; its paths
+    come back with the other joints where the queries hold them."""
     planner = make(scene)
     roadmap = _roadmap_of(planner)
     build = 0.0 if roadmap is None else float(roadmap.build_s)
-    res = planner.plan(start, goal)
-    return list(res.paths), list(res.reason) or [""] * len(start), build, res.time_s
+    if joints is None:
+        res = planner.plan(start, goal)
+        paths = list(res.paths)
+    else:
+        res = planner.plan(start[:, joints], goal[:, joints])
+        paths = [None if p is None else _embed(p, s, joints) for p, s in zip(res.paths, start, strict=True)]
+    return paths, list(res.reason) or [""] * len(start), build, res.time_s
+
+
+def _embed(path: np.ndarray, start: torch.Tensor, joints: torch.Tensor) -> np.ndarray:
+    """A cell's path (L, n) in the template's joints (L, dof): the others held at the start's."""
+    full = np.repeat(start.double().cpu().numpy()[None], len(path), axis=0)
+    full[:, joints.cpu().numpy()] = path
+    return full
 
 
 def _plan_layout_in_worker(
-    make: Callable[[Scene], Any], spec: SceneSpec, layout: np.ndarray, start: torch.Tensor, goal: torch.Tensor
+    make: Callable[[Scene], Any],
+    spec: SceneSpec,
+    start: torch.Tensor,
+    goal: torch.Tensor,
+    joints: torch.Tensor | None = None,
 ):
-    """:func:`_plan_layout` in a worker process, with one thread, from the scene's spec."""
+    """:func:`_plan_layout` in a worker process, with one thread, from the layout's fixed spec."""
     torch.set_num_threads(1)
-    return _plan_layout(make, Scene(spec).with_obstacles(layout), start, goal)
+    return _plan_layout(make, Scene(spec), start, goal, joints)
 
 
 class PerLayoutPlanner:
@@ -114,16 +136,26 @@ class PerLayoutPlanner:
     def _each_layout(self, groups, s: torch.Tensor, g: torch.Tensor):
         """Per layout group, :func:`_plan_layout`'s answer: here, or in ``workers`` spawned
         processes of one thread each."""
-        jobs = [(layout, torch.as_tensor(rows)) for layout, rows in groups]
+        jobs = [(layout, torch.as_tensor(rows), self._joints(layout)) for layout, rows in groups]
         if self.workers <= 1:
-            return [_plan_layout(self.make, self.scenes[layout], s[idx], g[idx]) for layout, idx in jobs]
+            return [
+                _plan_layout(self.make, self.scenes[layout], s[idx], g[idx], joints)
+                for layout, idx, joints in jobs
+            ]
         env = os.environ.get("OMP_NUM_THREADS")
         os.environ["OMP_NUM_THREADS"] = "1"  # the spawned workers' threads
         try:
             with ProcessPoolExecutor(self.workers, mp_context=get_context("spawn")) as pool:
                 futures = [
-                    pool.submit(_plan_layout_in_worker, self.make, self.scene.spec, layout, s[idx], g[idx])
-                    for layout, idx in jobs
+                    pool.submit(
+                        _plan_layout_in_worker,
+                        self.make,
+                        self.scene.layouts.fixed_spec(self.scene.spec, layout),
+                        s[idx],
+                        g[idx],
+                        joints,
+                    )
+                    for layout, idx, joints in jobs
                 ]
                 return [f.result() for f in futures]
         finally:
@@ -131,6 +163,11 @@ class PerLayoutPlanner:
                 os.environ.pop("OMP_NUM_THREADS")
             else:
                 os.environ["OMP_NUM_THREADS"] = env
+
+    def _joints(self, layout: np.ndarray) -> torch.Tensor | None:
+        """bool (dof,): the joints of a family's cell (None: a layout's scene has them all)."""
+        mask = self.scene.joint_mask(torch.as_tensor(layout)[None])
+        return None if mask is None else mask[0].cpu()
 
     def plan(self, start: Any, goal: Any, obstacles: Any = None, allow_outside: bool = False) -> PlanResult:
         t0 = time.perf_counter()

@@ -165,7 +165,8 @@ class OMPLPlanner:
         path, simplified as a whole."""
         t0 = time.perf_counter()
         checked = check_plan_inputs(self.scene, start, goal, obstacles, allow_outside)
-        if checked.outside is not None and checked.outside.any():
+        per_cell = self.scene.cells is not None  # a family's cell: in its own scene, its own joints
+        if per_cell or (checked.outside is not None and checked.outside.any()):
             return plan_in_layouts(self.scene, self._on, start, goal, obstacles, allow_outside)
         s64, g64 = checked.start64, checked.goal64
         approaches = _check_approaches(approaches, s64)

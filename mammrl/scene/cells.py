@@ -177,6 +177,10 @@ class CellSpace:
         floor = self.template.obstacles[-1]
         return dataclasses.replace(self.template, name=name, arms=arms, obstacles=(*boxes, floor))
 
+    def fixed_spec(self, spec: SceneSpec, layout: Any) -> SceneSpec:
+        """One cell's own scene (:meth:`decode`); ``spec``, the template's, is not needed."""
+        return self.decode(layout)
+
     def as_tensor(
         self, rows: Any, name: str = "cell", dtype=torch.float64, device="cpu", batch: int | None = None
     ) -> torch.Tensor:
@@ -292,6 +296,13 @@ class CellScene(Scene):
         self.cells = CellSpace(family, self.spec, nominal)
         self.layouts = self.cells  # what every consumer of obstacles= reads: the cells' rows
 
+    @property
+    def compiled(self):
+        raise LayoutError(
+            f"scene {self.name!r} is a family's template: the compiled checker knows fixed bases only; "
+            "a planner of one workcell plans a cell in its own scene (with_obstacles)"
+        )
+
     def to(self, device: torch.device | str) -> CellScene:
         dev = torch.device(device)
         chunk = self.chunk_size if dev.type == self.device.type else None
@@ -332,6 +343,11 @@ class CellScene(Scene):
     def cell_scene(self, cell: Any, name: str = "cell") -> Scene:
         """One cell (M + R, 9) as a scene of its own (its arms' joints only)."""
         return Scene(self.cells.decode(cell, name), self.device, self.dtype)
+
+    def with_obstacles(self, layout: Any) -> Scene:
+        """The planners that build on one workcell (PRM, the reference, OMPL) plan a cell in its
+        own scene: its arms' joints only (``joint_mask`` says which of the template's)."""
+        return Scene(self.cells.decode(layout), self.device, self.dtype, self.chunk_size)
 
 
 def load_cell_scene(

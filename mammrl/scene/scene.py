@@ -37,6 +37,9 @@ class Scene:
     Boxes are ordered arm-major (each arm's boxes in its type's order), then obstacles.
     """
 
+    #: a family's cells (:class:`~mammrl.scene.cells.CellSpace`) on its template scene; None here
+    cells = None
+
     def __init__(
         self,
         spec: SceneSpec,

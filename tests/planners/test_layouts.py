@@ -194,3 +194,33 @@ def test_plan_command_plans_each_query_in_its_layout(tmp_path, tiny_layout_run, 
     assert json.loads((tmp_path / "o.json").read_text())["queries"][0]["outside"] is True
     assert main(args[:-1] + ["1 2 3"]) == 2
     assert "--obstacles must be 18 numbers" in capsys.readouterr().err
+
+
+def test_planners_of_one_workcell_plan_a_familys_cells_each_in_its_own_scene():
+    """RRT-Connect and PRM on the family's template: each cell planned in its own scene (its
+    own joints), the paths valid there, from the query's start to its goal, the empty slots'
+    joints held still."""
+    from mammrl.planners import PRMPlanner
+    from mammrl.planners.ompl import OMPLPlanner
+    from mammrl.problem.sampling import sample_queries
+    from mammrl.scene.cells import load_cell_scene
+
+    template = load_cell_scene("workcells")
+    cells = torch.as_tensor(template.sample_layouts(2, seed=7)).float().repeat_interleave(2, 0)
+    start, goal = sample_queries(template, 4, torch.Generator().manual_seed(0), 0.1, cells)
+    mask = template.joint_mask(cells)
+    for planner in (
+        OMPLPlanner(template, time_limit=1.0),
+        PRMPlanner(template, cache_dir=None, n_samples=300, k=8),
+    ):
+        result = planner.plan(start, goal, cells)
+        assert result.success.any(), type(planner).__name__
+        for i, path in enumerate(result.paths):
+            if path is None:
+                continue
+            own = template.cell_scene(cells[i].double())
+            pts = torch.as_tensor(path)[:, mask[i]]
+            assert own.segment_valid(pts[:-1], pts[1:], 0.01).all()
+            np.testing.assert_allclose(path[0], start[i].double().numpy(), atol=1e-6)
+            np.testing.assert_allclose(path[-1], goal[i].double().numpy(), atol=1e-6)
+            assert np.all(path[:, ~mask[i].numpy()] == start[i].double().numpy()[~mask[i].numpy()])
