@@ -13,8 +13,10 @@ itself, so a scene read by name or path equals the one Hydra puts in ``cfg.scene
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -604,6 +606,13 @@ def _merge(base: dict, update: dict) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=32)
+def _arm_type_file(path: Path, mtime_ns: int) -> Any:
+    """An arm type file's YAML, read once per version of the file (a family's sampler parses
+    a scene per draw; reading the file dominated that)."""
+    return yaml.safe_load(path.read_text())
+
+
 def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path], dict[str, dict[str, Path | None]]]:
     """Resolve the scene's defaults list as Hydra does, for the subset scene files use:
     ``/arm_type@arm_types.<name>: <file>`` puts ``conf/arm_type/<file>.yaml`` at
@@ -649,7 +658,7 @@ def _compose(ctx: _Ctx, data: dict) -> tuple[dict, dict[str, Path], dict[str, di
             )
         path = conf_dir() / "arm_type" / f"{file}.yaml"
         try:
-            content = yaml.safe_load(path.read_text())
+            content = copy.deepcopy(_arm_type_file(path, path.stat().st_mtime_ns))
         except yaml.YAMLError as e:
             raise SceneError(f"arm type file {path}: not valid YAML: {e}") from None
         composed = _merge(composed, {"arm_types": {name: content}})
