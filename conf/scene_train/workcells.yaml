@@ -14,3 +14,5 @@ train:
   max_wall_time_s: 3600   # the issue's budget: 60 minutes on the 2-core machine
 eval:
   action_noise: 0.5       # as the layout scenes: a fixed noise on the retries escapes obstacles
+curriculum:               # cells of 2 or 3 arms first (a 9-D template, quicker steps), then the whole family
+  - {scene: workcells, max_wall_time_s: 1200, overrides: ["scene.cell.arms=[2, 3]"]}

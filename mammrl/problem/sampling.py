@@ -36,6 +36,7 @@ __all__ = [
 ]
 
 _MAX_ROUNDS = 1000
+_PATIENT = 100  # rounds of one candidate per row before drawing more (no shipped scene needs them)
 
 
 class Stream(IntEnum):
@@ -171,18 +172,27 @@ def sample_valid(
     """
     out = torch.empty(n, scene.dof, dtype=scene.dtype, device=scene.device)
     need = torch.arange(n, device=scene.device)
-    for _ in range(_MAX_ROUNDS):
+    for rounds in range(_MAX_ROUNDS):
         if need.numel() == 0:
             return out
-        cand = scene.sample_uniform(need.numel(), generator)
-        own = None if obstacles is None else obstacles[need]
+        # after _PATIENT rounds a row still drawing is in a cell of little free space: it
+        # then draws more candidates a round (the first valid one of them is still uniform)
+        reps = 1 if rounds < _PATIENT else min(2 ** ((rounds - _PATIENT) // 10 + 1), 1024)
+        rows = need.repeat_interleave(reps)
+        cand = scene.sample_uniform(rows.numel(), generator)
+        own = None if obstacles is None else obstacles[rows]
         mask = None if own is None else scene.joint_mask(own)
         if mask is not None:  # the joints of a cell's empty arm slots rest mid-range
             cand = torch.where(mask, cand, (scene.joint_low + scene.joint_high) / 2)
         # among moving obstacles a start or goal is a pose the arms can rest at
         ok = scene.rest_valid(cand, own) if scene.has_motion else scene.is_valid(cand, own)
         if avoid is not None:
-            ok &= torch.linalg.vector_norm(cand - avoid[need], dim=-1) > min_distance
+            ok &= torch.linalg.vector_norm(cand - avoid[rows], dim=-1) > min_distance
+        if reps > 1:  # per row its first valid candidate
+            ok = ok.reshape(-1, reps)
+            first = torch.argmax(ok.to(torch.int8), dim=1)
+            cand = cand.reshape(-1, reps, scene.dof)[torch.arange(len(need), device=need.device), first]
+            ok = ok.any(1)
         out[need[ok]] = cand[ok]
         need = need[~ok]
     raise RuntimeError(

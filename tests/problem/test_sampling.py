@@ -32,3 +32,21 @@ def test_unknown_stream_is_an_error():
         r"\['TRAIN', 'EVAL', 'HER', 'PRM', 'DEMO', 'LAYOUT', 'PLAN', 'SHIFT', 'VALID', 'VALID_LAYOUT'\]",
     ):
         stream_generator(0, 10)
+
+
+def test_rows_that_keep_drawing_draw_many_candidates_a_round(monkeypatch):
+    """Past _PATIENT rounds a row draws several candidates a round and keeps its first valid
+    one: still valid configurations, the same for the same stream, and as spread as before."""
+    import mammrl.problem.sampling as sampling
+    from mammrl.scene import load_scene
+
+    scene = load_scene("triple_arm")
+    monkeypatch.setattr(sampling, "_PATIENT", 0)
+    a = sampling.sample_valid(scene, 400, stream_generator(3, Stream.EVAL))
+    b = sampling.sample_valid(scene, 400, stream_generator(3, Stream.EVAL))
+    assert torch.equal(a, b) and bool(scene.is_valid(a).all())
+    monkeypatch.setattr(sampling, "_PATIENT", 10**6)
+    c = sampling.sample_valid(scene, 400, stream_generator(3, Stream.EVAL))
+    assert not torch.equal(a, c)  # other draws ...
+    torch.testing.assert_close(a.mean(0), c.mean(0), atol=0.15, rtol=0)  # ... of the same distribution
+    torch.testing.assert_close(a.std(0), c.std(0), atol=0.12, rtol=0)
