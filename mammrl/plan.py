@@ -24,7 +24,9 @@ obstacles the option is an error). Each query's JSON then has its ``obstacles``.
 ``--scene`` plans another scene (a name or a scene file) with the run's weights: a run of
 ``network.arch=arms`` plans any number of arms of its arm type (with
 ``network.obstacle_tokens``, reading the scene's boxes too); weights that do not fit the
-scene are an error naming what does not fit.
+scene are an error naming what does not fit. Weights trained on a family of cells
+(``scene=workcells``) refuse a scene outside the family, naming what is out of range, unless
+``--allow-outside``; the JSON's ``outside_family`` then lists it.
 
 Among moving obstacles (a run on ``dual_arm_moving``) the run plans with
 :class:`~mammrl.planners.moving.TimedPolicyPlanner` from t = 0: a query file's ``phase``
@@ -136,7 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     planner = _planner(a)
     timed = planner.scene.has_motion
     space = planner.scene.layouts
-    if space is None and (a.obstacles is not None or a.allow_outside):
+    # a family's run planning another scene: --allow-outside is about the family
+    family = getattr(planner, "outside_family", None) is not None
+    if space is None and (a.obstacles is not None or (a.allow_outside and not family)):
         option = "--obstacles" if a.obstacles is not None else "--allow-outside"
         raise ValueError(
             f"{option}: scene {planner.scene.name!r} has no randomised obstacles (it plans in its "
@@ -208,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
             row["obstacles"] = layouts[i if len(layouts) > 1 else 0].tolist()
             row["outside"] = bool(result.outside[i])
     head = {"run": str(a.run)} | ({"scene": planner.scene.name} if a.scene else {})
+    if getattr(planner, "outside_family", None):  # planned with --allow-outside: what is out of range
+        head["outside_family"] = planner.outside_family
     text = json.dumps({**head, "time_s": result.time_s, "queries": rows}, indent=1)
     scenes = [planner.scene] * len(rows)  # where each path is timed: its own layout's scene
     if result.outside is not None and not timed:
@@ -232,14 +238,14 @@ def main(argv: list[str] | None = None) -> int:
 def _planner(a: argparse.Namespace):
     """The run's planner: the timed one among moving obstacles (which has no fallback), else
     the learned planner with ``--fallback`` (none, off: no fallback, as in a config)."""
-    from mammrl.agents.checkpoint import restore_actor
+    from mammrl.agents.checkpoint import outside_family, restore_actor
     from mammrl.planners import PolicyPlanner
     from mammrl.planners.moving import TimedPolicyPlanner
     from mammrl.problem.procedure import DEFAULT_FALLBACK, fallback_name
     from mammrl.scene import load_scene_config
 
     other = None if a.scene is None else load_scene_config(a.scene)
-    actor, scene, env_config, options = restore_actor(a.run, a.device, other)
+    actor, scene, env_config, options = restore_actor(a.run, a.device, other, a.allow_outside)
     if scene.has_motion:
         if a.fallback is not None and fallback_name(a.fallback) is not None:
             raise ValueError(
@@ -250,12 +256,15 @@ def _planner(a: argparse.Namespace):
     if a.phase is not None:
         raise ValueError(f"--phase: scene {scene.name!r} has no moving obstacle")
     fallback = fallback_name(DEFAULT_FALLBACK if a.fallback is None else a.fallback)
-    return PolicyPlanner(
+    planner = PolicyPlanner(
         actor,
         scene,
         env_config,
         **{**options, "fallback": fallback, "fallback_time_limit": a.fallback_time_limit},
     )
+    if other is not None and a.allow_outside:  # a family's run planning a scene outside it: flagged
+        planner.outside_family = outside_family(a.run, other)  # None: a run of one cell
+    return planner
 
 
 def _phase(values: list[float], scene) -> list[float]:

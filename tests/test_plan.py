@@ -293,3 +293,45 @@ def test_a_run_of_the_arm_network_plans_a_scene_file_it_never_saw(tmp_path, tiny
         "are for arms of 3 joints (omx3); scene 'dual_ur5e' has arms of other joint counts: "
         "left (ur5e, 6), right (ur5e, 6)",
     )
+
+
+def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tmp_path, tiny_run, capsys):
+    """Issue 26: weights trained on the workcell family plan a member (a shipped cell) as they
+    are; a scene outside the family is one error line naming what is out of range, or, with
+    --allow-outside, planned and flagged with those lines."""
+    import yaml
+
+    from mammrl.agents.checkpoint import build_algorithm, checkpoint_path, load_checkpoint, save_checkpoint
+    from mammrl.plan import main
+    from mammrl.planners import PolicyPlanner
+    from mammrl.scene import load_scene_config
+
+    cfg = load_checkpoint(checkpoint_path(tiny_run))["config"]
+    net = {"arch": "arms", "arm_embed": 16, "attention_heads": 2, "obstacle_tokens": True}
+    family_cfg = {**cfg, "scene": load_scene_config("workcells"), "network": {**cfg["network"], **net}}
+    torch.manual_seed(0)
+    run = tmp_path / "family.pt"
+    save_checkpoint(run, family_cfg, build_algorithm(family_cfg, "cpu")[0].state_dict(), {}, {})
+    member = PolicyPlanner.from_run(
+        run, scene=load_scene_config("triple_arm"), fallback=None, allow_outside=True
+    )
+    assert member.outside_family == [] and member.scene.dof == 9
+    wide = load_scene_config("dual_arm")
+    wide["name"], wide["arms"][1]["pos"] = "dual_arm_wide", [0.0, 0.6, 0.0]
+    (tmp_path / "wide.yaml").write_text(yaml.safe_dump(wide))
+    scene = load_scene(tmp_path / "wide.yaml")
+    make_query_set(scene, 2, seed=1, min_distance=EnvConfig.from_file().goal_tolerance).save(
+        tmp_path / "q.npz"
+    )
+    argv = [str(run), "--scene", str(tmp_path / "wide.yaml"), "--queries", str(tmp_path / "q.npz")]
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: scene 'dual_arm_wide' is not a cell of the family 'workcells'"), err
+    assert (
+        "spacing 0.6000 m outside [0.25, 0.4]" in err and "--allow-outside" in err and "Traceback" not in err
+    )
+    main([*argv, "--allow-outside", "--fallback", "none", "--out", str(tmp_path / "out.json")])
+    out = json.loads((tmp_path / "out.json").read_text())
+    assert any("spacing 0.6000 m outside [0.25, 0.4]" in line for line in out["outside_family"])
+    assert len(out["queries"]) == 2

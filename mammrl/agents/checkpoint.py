@@ -26,7 +26,7 @@ from mammrl.agents.networks import SCENE_BUFFERS, make_deterministic_actor, make
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.problem.procedure import CONFIG_KEYS, PAPER
-from mammrl.scene import Scene, parse_scene_spec, scene_from_config
+from mammrl.scene import Scene, SceneSpec, WorkcellError, WorkcellFamily, parse_scene_spec, scene_from_config
 from mammrl.validation import check_device
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "load_actor_state",
     "load_algorithm_state",
     "load_checkpoint",
+    "outside_family",
     "planner_options",
     "restore_actor",
     "save_atomic",
@@ -281,12 +282,44 @@ def _check_joints(trained, other, ckpt: Path) -> None:
         )
 
 
-def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: dict | None = None):
+def _family_problems(cfg: dict, trained: SceneSpec, wanted: SceneSpec, allow_outside: bool) -> list[str]:
+    """What puts ``wanted`` outside the family a run trained on (none for a run of one cell):
+    a :class:`~mammrl.scene.WorkcellError` listing it, or with ``allow_outside`` the lines."""
+    if "cell" not in cfg["scene"]:
+        return []
+    family = WorkcellFamily.parse(cfg["scene"]["cell"], trained.arm_types, trained.name)
+    lines = family.check(wanted, allow_outside=True)
+    if lines and not allow_outside:
+        raise WorkcellError(
+            f"scene {wanted.name!r} is not a cell of the family {family.name!r} these weights trained on:\n  "
+            + "\n  ".join(lines)
+            + "\n(to plan it anyway, flagged: allow_outside=True, or --allow-outside on the command line)"
+        )
+    return lines
+
+
+def outside_family(path: str | Path, scene: dict) -> list[str] | None:
+    """The lines of what puts a scene (a scene config) outside the family the run at ``path``
+    trained on: [] for a member, None for a run of one cell (it has no family)."""
+    cfg = load_checkpoint(checkpoint_path(path))["config"]
+    if "cell" not in cfg["scene"]:
+        return None
+    return _family_problems(cfg, parse_scene_spec(cfg["scene"]), parse_scene_spec(scene), True)
+
+
+def restore_actor(
+    path: str | Path,
+    device: str | torch.device = "cpu",
+    scene: dict | None = None,
+    allow_outside: bool = False,
+):
     """(actor, scene, env config, planner options from the run's ``eval`` config): the actor
     network alone (:func:`build_actor`, :func:`load_actor_state`), in eval mode.
 
     ``scene`` (a scene config, as in ``conf/scene``) plans with the run's weights on another
-    scene than the one it trained on (for ``network.arch=arms``)."""
+    scene than the one it trained on (for ``network.arch=arms``). A run trained on a family of
+    cells refuses a scene outside it, naming what is out of range, unless ``allow_outside``
+    (:func:`outside_family` gives those lines)."""
     check_device(device)
     ckpt = checkpoint_path(path)
     state = load_checkpoint(ckpt, map_location=device)
@@ -296,6 +329,8 @@ def restore_actor(path: str | Path, device: str | torch.device = "cpu", scene: d
     other = wanted is not None and wanted != trained
     if other and cfg["network"].get("arch") == "arms":
         _check_joints(trained, wanted, ckpt)
+    if other:
+        _family_problems(cfg, trained, wanted, allow_outside)
     scene_cfg = scene if other else cfg["scene"]
     actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)

@@ -73,7 +73,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
-from mammrl.agents.checkpoint import restore_actor
+from mammrl.agents.checkpoint import outside_family, restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
 from mammrl.planners.compiled import INVALID, SOLVED, CompiledPolicy, compile_policy, plan_compiled
@@ -170,6 +170,9 @@ class PolicyPlanner:
         self.exact_moves = bool(exact_moves)
         self._envs: dict[tuple[int, bool], MAMEnv] = {}
         self._fixed: LayoutScenes | None = None  # the fixed scenes of outside layouts
+        #: what puts the scene outside the family the weights trained on (``from_run`` with
+        #: ``allow_outside`` and another scene): [] for a member; None: not asked, or no family
+        self.outside_family: list[str] | None = None
         self._kernel_policy: Any = False  # the compiled rollout's arrays (None: not compilable)
 
     @property
@@ -244,10 +247,16 @@ class PolicyPlanner:
         carry over to another number of arms (``restore_actor``). The fallback is on
         (:data:`~mammrl.problem.procedure.DEFAULT_FALLBACK`, or the run's ``eval.fallback``
         where it names one) unless ``fallback=None`` is given: a user's planner is complete as
-        far as the fallback is."""
-        actor, scene, env_config, options = restore_actor(path, device, scene)
+        far as the fallback is. A run trained on a family of cells refuses a ``scene`` outside
+        it unless ``allow_outside=True``; the planner's ``outside_family`` then lists what is
+        out of range (empty for a member)."""
+        allow = bool(kwargs.pop("allow_outside", False))
+        actor, built, env_config, options = restore_actor(path, device, scene, allow)
         options["fallback"] = options.get("fallback") or DEFAULT_FALLBACK
-        return cls(actor, scene, env_config, **{**options, **kwargs})
+        planner = cls(actor, built, env_config, **{**options, **kwargs})
+        if allow and scene is not None:
+            planner.outside_family = outside_family(path, scene)
+        return planner
 
     def _env(self, n: int) -> MAMEnv:
         key = (n, self.exact_moves)
