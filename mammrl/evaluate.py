@@ -85,11 +85,14 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     from mammrl.problem import QuerySet, make_query_set
     from mammrl.problem.procedure import given_options
     from mammrl.runtime import tune_malloc
-    from mammrl.scene import load_scene, load_scene_spec, parse_scene_spec
+    from mammrl.scene import load_scene_spec, scene_from_config
 
     tune_malloc()
     out_dir = Path(out_dir)
-    scene = load_scene(parse_scene_spec(cfg.scene, source="the evaluation's scene"))
+    # a family's config (scene=workcells): its template, each query in a held-out cell
+    scene = scene_from_config(
+        OmegaConf.to_container(cfg.scene, resolve=True), source="the evaluation's scene"
+    )
     tol = EnvConfig.from_file().goal_tolerance
     if cfg.queries.file:
         queries = QuerySet.load(cfg.queries.file, scene)
@@ -152,7 +155,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     for p in cost_figures(ev.records, out_dir):
         files[p.stem] = p
     if sweep:
-        files.update(_layout_outputs(cfg, ev, fixed, out_dir, procedures, kinds))
+        files.update(_layout_outputs(cfg, ev, scene, fixed, out_dir, procedures, kinds))
     runs = {name: run for name, run in runs.items() if run.is_dir()}
     if runs:
         first = next(iter(runs.values()))
@@ -187,7 +190,7 @@ def _same_arms(a, b) -> bool:
 
 
 def _layout_outputs(
-    cfg: DictConfig, ev, fixed: dict, out_dir: Path, procedures: list[str], kinds: dict[str, str]
+    cfg: DictConfig, ev, scene, fixed: dict, out_dir: Path, procedures: list[str], kinds: dict[str, str]
 ) -> dict[str, Path]:
     """A layout sweep's table and figure (of the rows whose ``kinds`` is "learned"); each
     fixed-layout run is also timed on its own scene (as many queries, batched): the planning
@@ -216,7 +219,12 @@ def _layout_outputs(
     ]
     files = layout_table(ev, out_dir, extra, notes)
     learned = [n for n in ev.records if kinds[n] == "learned"]
-    if learned:
+    if scene.cells is not None:  # a family's cells: per arm count, not per post position
+        from mammrl.evaluation.workcells import cell_table
+
+        files.update(cell_table(ev, scene, out_dir))
+        print(files["cells_md"].read_text())
+    elif learned:
         files["fig_layouts"] = layout_figure(ev, out_dir / "fig_layouts.png", learned)
     print(files["layouts_md"].read_text())
     return files

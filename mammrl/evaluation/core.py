@@ -48,6 +48,19 @@ def _execution_time(scene: Scene, path: np.ndarray | None, validate_step: float)
         return float("nan")
 
 
+def _own_scene(
+    scene: Scene, scenes: LayoutScenes | None, lay: Any, i: int, path: np.ndarray | None
+) -> tuple[Scene, np.ndarray | None]:
+    """Query i's fixed scene and its path there: the scene itself, its layout's scene, or a
+    family's cell's own scene with the path on that cell's joints."""
+    if lay is None:
+        return scene, path
+    mask = scene.joint_mask(lay[i : i + 1])
+    if mask is None or path is None:
+        return scenes[lay[i]], path
+    return scenes[lay[i]], path[:, mask[0].cpu().numpy()]
+
+
 def _mean_over(values: np.ndarray, rows: np.ndarray) -> float:
     return float(np.mean(values[rows])) if rows.any() else float("nan")
 
@@ -328,7 +341,7 @@ def evaluate_planners(
         rough = np.array([roughness(p) if p is not None else np.nan for p in paths])
         execution = np.array(
             [
-                _execution_time(scene if lay is None else scenes[lay[i]], p, validate_step)
+                _execution_time(*_own_scene(scene, scenes, lay, i, p), validate_step)
                 for i, p in enumerate(paths)
             ]
         )

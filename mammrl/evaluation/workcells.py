@@ -1,4 +1,5 @@
-"""Pictures of workcells: cells drawn from a family, seen from above.
+"""Pictures and tables of workcells: cells drawn from a family, seen from above, and an
+evaluation's figures per arm count over held-out cells (:func:`cell_table`).
 
 ``python -m mammrl.evaluation.workcells --cells 12 --seed 0 --figure docs/img/workcells.png``
 draws cells of ``conf/scene/workcells.yaml`` (:func:`mammrl.scene.workcells.sample_workcells`):
@@ -24,7 +25,55 @@ from scipy.spatial import ConvexHull  # noqa: E402
 from mammrl.scene import load_scene, parse_scene_spec  # noqa: E402
 from mammrl.scene.workcells import WorkcellFamily, is_floor, load_family, sample_workcells  # noqa: E402
 
-__all__ = ["cell_figure"]
+__all__ = ["cell_figure", "cell_table"]
+
+
+def cell_table(ev, scene, out_dir: Path) -> dict[str, Path]:
+    """``cells.md`` and ``cells.csv`` of an evaluation over a family's held-out cells: per
+    planner and arm count, the queries, the success, the mean cost over the queries every
+    planner solved, and the median planning time per query."""
+    import csv
+
+    from mammrl.planners.layouts import layout_groups
+
+    counts = scene.cells.arms_present(torch.as_tensor(ev.queries.obstacles)).sum(-1).cpu().numpy()
+    common = ev.common
+    rows = []
+    for name, rec in ev.records.items():
+        for m in [*sorted(set(counts.tolist())), None]:
+            mine = np.ones(len(counts), dtype=bool) if m is None else counts == m
+            both = mine & common
+            rows.append(
+                {
+                    "planner": name,
+                    "arms": "all" if m is None else int(m),
+                    "queries": int(mine.sum()),
+                    "success": float(rec.success[mine].mean()),
+                    "cost_common": float(rec.cost[both].mean()) if both.any() else float("nan"),
+                    "common": int(both.sum()),
+                    "time_ms_median": float(np.median(rec.time_s[mine]) * 1e3),
+                }
+            )
+    out_dir = Path(out_dir)
+    with open(out_dir / "cells.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = [
+        f"Held-out cells: {len(counts)} queries over {len(layout_groups(ev.queries.obstacles))} cells, "
+        "every path validated in its own cell",
+        "",
+        "| planner | arms | queries | success | mean cost (common) | common | time per query (ms, median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        cost = "-" if math.isnan(r["cost_common"]) else f"{r['cost_common']:.4f}"
+        lines.append(
+            f"| {r['planner']} | {r['arms']} | {r['queries']} | {r['success']:.3f} | {cost} | "
+            f"{r['common']} | {r['time_ms_median']:.2f} |"
+        )
+    (out_dir / "cells.md").write_text("\n".join(lines) + "\n")
+    return {"cells_md": out_dir / "cells.md", "cells_csv": out_dir / "cells.csv"}
 
 
 def _footprint(centre: np.ndarray, rot: np.ndarray, half: np.ndarray) -> np.ndarray:

@@ -120,3 +120,46 @@ def test_the_ompl_section_reaches_each_planner(tmp_path, scene):
     assert q["reason"] == "prm_star: no exact solution in 1e-06 s"
     with pytest.raises(ValueError, match=r"ompl\.planner='rrt' is unknown"):
         evaluation(tmp_path, "bad", path, "ompl.planners=[rrt]", "prm.enabled=false")
+
+
+def test_evaluate_on_the_workcell_family_plans_held_out_cells_each_in_its_own(tmp_path):
+    """scene=workcells: queries in held-out cells of the family; the family's weights plan on
+    the template, PRM and RRT-Connect are built per cell; cells.md gives each planner's
+    success per arm count, which the evaluation's own records give again."""
+    import torch
+
+    from mammrl.agents.checkpoint import build_algorithm, save_checkpoint
+    from mammrl.scene import load_scene_config
+    from tests.training.test_train import config
+
+    cfg = config("scene=workcells", "network.arm_embed=16", "network.attention_heads=2")
+    from omegaconf import OmegaConf
+
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    torch.manual_seed(0)
+    run = tmp_path / "family.pt"
+    save_checkpoint(run, plain, build_algorithm(plain, "cpu")[0].state_dict(), {}, {})
+    assert "cell" in load_scene_config("workcells")
+    overrides = ["scene=workcells", f"runs.sac={run}", "queries.num=6", "queries.per_layout=2"]
+    overrides += ["prm.n_samples=300", "ompl.planners=[rrt_connect]", "fallback=false", "attempts=2"]
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        ecfg = compose(
+            "evaluate",
+            overrides=[
+                *overrides,
+                "reference.enabled=false",
+                "logger.backend=none",
+                f"cache_dir={tmp_path / 'c'}",
+            ],
+        )
+    ev, files = run_evaluation(ecfg, tmp_path / "out")
+    assert {"sac", "prm", "ompl_rrt_connect"} <= set(ev.records)
+    assert ev.records["ompl_rrt_connect"].success.mean() > 0.5
+    with open(files["cells_csv"]) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        rec = ev.records[r["planner"]]
+        if r["arms"] == "all":
+            assert float(r["success"]) == pytest.approx(rec.success.mean())
+    counts = {r["arms"] for r in rows} - {"all"}
+    assert counts and all(2 <= int(c) <= 6 for c in counts)
