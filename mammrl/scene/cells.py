@@ -367,4 +367,6 @@ def scene_from_config(data: Any, device: torch.device | str = "cpu", source: str
     if "cell" not in data:
         return Scene(spec, device=device)
     family = WorkcellFamily.parse(data["cell"], spec.arm_types, spec.name)
-    return CellScene(family, device, nominal=spec)
+    # the file's own cell is the nominal one while it is a member (a curriculum's stage may
+    # narrow the ranges past it: then the family's first drawn cell)
+    return CellScene(family, device, nominal=None if family.problems(spec) else spec)

@@ -98,3 +98,17 @@ def test_a_cell_of_another_arm_type_or_too_many_boxes_is_refused(template):
     with pytest.raises(LayoutError, match="randomised|fixed"):
         template.cells.encode(load_scene("dual_arm_layouts").spec)
     assert template.cells.encode(load_scene("hex_arm").spec)[:6, 3].tolist() == [1.0] * 6
+
+
+def test_a_narrowed_family_keeps_its_own_nominal_cell_only_while_it_is_a_member():
+    """A curriculum stage of 2 or 3 arms: the file's five-arm cell does not fit its template,
+    so a reset without cells uses the family's first drawn cell."""
+    from mammrl.scene import load_scene_config, scene_from_config
+
+    data = load_scene_config("workcells")
+    full = scene_from_config(data)
+    assert full.cells.nominal[: full.cells.num_arms, 3].sum() == 5
+    data["cell"]["arms"] = [2, 3]
+    narrow = scene_from_config(data)
+    assert narrow.cells.num_arms == 3 and 2 <= narrow.cells.nominal[:3, 3].sum() <= 3
+    assert not narrow.cells.check(narrow.cells.nominal)[1].any()
