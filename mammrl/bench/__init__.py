@@ -18,6 +18,7 @@ BENCHMARKS = {
     "prm": "mammrl.bench.prm",
     "scaling": "mammrl.bench.scaling",
     "trajectory": "mammrl.bench.trajectory",
+    "workcells": "mammrl.bench.workcells",
 }
 
 

@@ -1,0 +1,145 @@
+"""One network for every workcell: a family's run, planned zero-shot on the shipped cells and on
+held-out cells of the family, against RRT-Connect on the same queries.
+
+Per scene, the same queries (its evaluation stream, as ``python -m mammrl.evaluate`` draws
+them) for three planners: the run with the evaluation's procedure (``conf/evaluate.yaml``:
+8 attempts, then RRT-Connect for 1 s on what no rollout solves), the same without the
+fallback (the network alone), and RRT-Connect with simplification alone (1 s). Each query is
+planned alone and timed; every path is validated in its own cell. The columns: success, the
+mean cost over the queries that the run and RRT-Connect both solved, and the median planning
+time per query. The held-out cells (``--cells`` of them, ``--per-cell`` queries each) are
+drawn by the family's sampler from the evaluation stream; their rows also give the success
+per arm count.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mammrl.bench.common import check_counts, print_table
+
+__all__ = ["SHIPPED", "run"]
+
+#: the shipped cells of the paper's arm, every one a member of the family
+SHIPPED = ("dual_arm", "dual_arm_layouts", "triple_arm", "quad_arm", "hex_arm")
+
+
+def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
+    """The run with the evaluation's procedure, without its fallback, and RRT-Connect."""
+    from mammrl.planners import PolicyPlanner
+    from mammrl.planners.factory import make_ompl
+    from mammrl.problem.procedure import CONFIG_KEYS, configured
+
+    procedure = configured().as_options(CONFIG_KEYS)
+    procedure.pop("action_noise")  # null in the evaluation: each run's own
+    learned = PolicyPlanner.from_run(run_dir, scene=scene_cfg, **procedure)
+    return {
+        "learned + fallback": learned,
+        "learned alone": learned.variant(fallback=None),
+        "rrt_connect": make_ompl(learned.scene, {"planner": "rrt_connect"}),
+    }
+
+
+def _rows(label: str, planners: dict, queries, counts: np.ndarray | None, step: float) -> tuple[list, dict]:
+    from mammrl.evaluation.core import evaluate_planners
+
+    ev = evaluate_planners(
+        planners, planners["learned + fallback"].scene, queries, step, reference=None, baseline=None
+    )
+    rrt = ev.records["rrt_connect"]
+    rows, figures = [], {}
+    groups = [("all", np.ones(len(queries), dtype=bool))]
+    if counts is not None:
+        groups += [(f"{m} arms", counts == m) for m in sorted(set(counts.tolist()))]
+    for group, mine in groups:
+        for name, rec in ev.records.items():
+            both = mine & rec.success & rrt.success
+            cost = f"{rec.cost[both].mean():.4f}" if both.any() else "-"
+            rrt_cost = f"{rrt.cost[both].mean():.4f}" if both.any() and name != "rrt_connect" else "-"
+            rows.append(
+                [
+                    label if group == "all" else "",
+                    group,
+                    str(int(mine.sum())),
+                    name,
+                    f"{rec.success[mine].mean():.3f}",
+                    cost,
+                    rrt_cost,
+                    f"{np.median(rec.time_s[mine]) * 1e3:.1f}",
+                ]
+            )
+            if group == "all":
+                figures[f"{label}/{name}/success"] = float(rec.success.mean())
+    return rows, figures
+
+
+def run(
+    run_dir: str | Path,
+    scenes: tuple[str, ...] = SHIPPED,
+    queries: int = 1000,
+    cells: int = 100,
+    per_cell: int = 10,
+    seed: int = 0,
+    step: float = 0.01,
+) -> dict[str, float]:
+    """Print the table; return each scene's success per planner (``scene/planner/success``)."""
+    from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
+    from mammrl.envs import EnvConfig
+    from mammrl.problem import make_query_set
+    from mammrl.scene import load_scene_config
+
+    check_counts(options=False, queries=queries, cells=cells, per_cell=per_cell)
+    run_dir = Path(run_dir)
+    trained = load_checkpoint(checkpoint_path(run_dir))["config"]["scene"]
+    if "cell" not in trained:
+        raise ValueError(f"run {run_dir} trained on scene {trained['name']!r}, not a family of cells")
+    tol = EnvConfig.from_file().goal_tolerance
+    rows, figures = [], {}
+    family = _planners(run_dir, None)
+    template = family["learned + fallback"].scene
+    held_out = make_query_set(template, cells * per_cell, seed, tol, per_layout=per_cell)
+    counts = template.cells.arms_present(torch.as_tensor(held_out.obstacles)).sum(-1).cpu().numpy()
+    got, figs = _rows(f"held-out cells ({cells})", family, held_out, counts, step)
+    rows += got
+    figures.update(figs)
+    for name in scenes:
+        planners = _planners(run_dir, load_scene_config(name))
+        scene = planners["learned + fallback"].scene
+        qs = make_query_set(scene, queries, seed, tol, per_layout=10)
+        got, figs = _rows(name, planners, qs, None, step)
+        rows += got
+        figures.update(figs)
+    print_table(
+        f"one network for every workcell: {run_dir} zero-shot, against RRT-Connect (1 s, simplified)",
+        torch.device("cpu"),
+        [
+            "scene",
+            "arms",
+            "queries",
+            "planner",
+            "success",
+            "mean cost (both solved)",
+            "RRT-Connect's",
+            "ms/query (median)",
+        ],
+        rows,
+    )
+    return figures
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m mammrl.bench workcells", description=__doc__)
+    p.add_argument("--run", required=True, help="a run trained on a family (scene=workcells)")
+    p.add_argument("--scenes", default=",".join(SHIPPED), help="shipped cells, comma-separated")
+    p.add_argument("--queries", type=int, default=1000, help="per shipped cell")
+    p.add_argument("--cells", type=int, default=100, help="held-out cells of the family")
+    p.add_argument("--per-cell", type=int, default=10, help="queries per held-out cell")
+    p.add_argument("--seed", type=int, default=0)
+    a = p.parse_args(argv)
+    check_counts(queries=a.queries, cells=a.cells, per_cell=a.per_cell)
+    scenes = tuple(s for s in a.scenes.split(",") if s)
+    run(a.run, scenes, a.queries, a.cells, a.per_cell, a.seed)

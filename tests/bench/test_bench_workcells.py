@@ -1,0 +1,47 @@
+"""python -m mammrl.bench workcells: a family's weights zero-shot on shipped cells and held-out
+cells, against RRT-Connect, on tiny counts."""
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from mammrl.agents.checkpoint import build_algorithm, save_checkpoint
+from tests.training.test_train import config
+
+
+@pytest.fixture(scope="module")
+def family_run(tmp_path_factory):
+    """An untrained family checkpoint: the table's numbers are then RRT-Connect's and the
+    fallback's, which the test can check."""
+    cfg = OmegaConf.to_container(
+        config("scene=workcells", "network.arm_embed=16", "network.attention_heads=2"), resolve=True
+    )
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("family") / "family.pt"
+    save_checkpoint(path, cfg, build_algorithm(cfg, "cpu")[0].state_dict(), {}, {})
+    return path
+
+
+def test_the_table_has_each_scene_and_arm_count_and_the_fallback_completes_the_network(family_run, capsys):
+    from mammrl.bench.workcells import run
+
+    pytest.importorskip("ompl")
+    figures = run(family_run, scenes=("triple_arm",), queries=4, cells=3, per_cell=2)
+    out = capsys.readouterr().out
+    assert "| held-out cells (3) | all | 6 | learned + fallback |" in out
+    assert "| triple_arm | all | 4 | rrt_connect |" in out and " arms | " in out
+    for scene in ("held-out cells (3)", "triple_arm"):
+        alone, full = (
+            figures[f"{scene}/learned alone/success"],
+            figures[f"{scene}/learned + fallback/success"],
+        )
+        assert full >= alone and figures[f"{scene}/rrt_connect/success"] > 0.5
+
+
+def test_a_run_of_one_cell_or_a_bad_count_is_refused(tmp_path, tiny_run):
+    from mammrl.bench.workcells import main
+
+    with pytest.raises(ValueError, match=r"--cells 0 is invalid; expected an integer >= 1"):
+        main(["--run", str(tmp_path), "--cells", "0"])
+    with pytest.raises(ValueError, match=r"trained on scene 'dual_arm', not a family of cells"):
+        main(["--run", str(tiny_run), "--queries", "2"])
