@@ -2,9 +2,9 @@
 held-out cells of the family, against RRT-Connect on the same queries.
 
 Per scene, the same queries (its evaluation stream, as ``python -m mammrl.evaluate`` draws
-them) for three planners: the run with the evaluation's procedure (``conf/evaluate.yaml``:
-8 attempts, then RRT-Connect for 1 s on what no rollout solves), the same without the
-fallback (the network alone), and RRT-Connect with simplification alone (1 s). Each query is
+them) for two planners: the run with the evaluation's procedure (``conf/evaluate.yaml``: 8
+attempts, then RRT-Connect for 1 s on what no rollout solves), and RRT-Connect with
+simplification alone (1 s); "learned alone" counts the queries a learned rollout answered. Each query is
 planned alone and timed; every path is validated in its own cell. The columns: success, the
 mean cost over the queries that the run and RRT-Connect both solved, and the median planning
 time per query. The held-out cells (``--cells`` of them, ``--per-cell`` queries each) are
@@ -29,7 +29,7 @@ SHIPPED = ("dual_arm", "dual_arm_layouts", "triple_arm", "quad_arm", "hex_arm")
 
 
 def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
-    """The run with the evaluation's procedure, without its fallback, and RRT-Connect."""
+    """The run with the evaluation's procedure, and RRT-Connect."""
     from mammrl.planners import PolicyPlanner
     from mammrl.planners.factory import make_ompl
     from mammrl.problem.procedure import CONFIG_KEYS, configured
@@ -39,7 +39,6 @@ def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
     learned = PolicyPlanner.from_run(run_dir, scene=scene_cfg, **procedure)
     return {
         "learned + fallback": learned,
-        "learned alone": learned.variant(fallback=None),
         "rrt_connect": make_ompl(learned.scene, {"planner": "rrt_connect"}),
     }
 
@@ -50,30 +49,35 @@ def _rows(label: str, planners: dict, queries, counts: np.ndarray | None, step: 
     ev = evaluate_planners(
         planners, planners["learned + fallback"].scene, queries, step, reference=None, baseline=None
     )
-    rrt = ev.records["rrt_connect"]
+    rrt, full = ev.records["rrt_connect"], ev.records["learned + fallback"]
+    # the network alone: the queries a learned rollout answered (the fallback took the others)
+    alone = full.success & (np.array(full.answered_by) == "learned")
+    outcomes = {
+        "learned + fallback": (full.success, full.cost, full.time_s),
+        "learned alone": (alone, full.cost, None),
+        "rrt_connect": (rrt.success, rrt.cost, rrt.time_s),
+    }
     rows, figures = [], {}
     groups = [("all", np.ones(len(queries), dtype=bool))]
     if counts is not None:
         groups += [(f"{m} arms", counts == m) for m in sorted(set(counts.tolist()))]
     for group, mine in groups:
-        for name, rec in ev.records.items():
-            both = mine & rec.success & rrt.success
-            cost = f"{rec.cost[both].mean():.4f}" if both.any() else "-"
-            rrt_cost = f"{rrt.cost[both].mean():.4f}" if both.any() and name != "rrt_connect" else "-"
+        for name, (success, cost, time_s) in outcomes.items():
+            both = mine & success & rrt.success
             rows.append(
                 [
                     label if group == "all" else "",
                     group,
                     str(int(mine.sum())),
                     name,
-                    f"{rec.success[mine].mean():.3f}",
-                    cost,
-                    rrt_cost,
-                    f"{np.median(rec.time_s[mine]) * 1e3:.1f}",
+                    f"{success[mine].mean():.3f}",
+                    f"{cost[both].mean():.4f}" if both.any() else "-",
+                    f"{rrt.cost[both].mean():.4f}" if both.any() and name != "rrt_connect" else "-",
+                    "-" if time_s is None else f"{np.median(time_s[mine]) * 1e3:.1f}",
                 ]
             )
             if group == "all":
-                figures[f"{label}/{name}/success"] = float(rec.success.mean())
+                figures[f"{label}/{name}/success"] = float(success.mean())
     return rows, figures
 
 
