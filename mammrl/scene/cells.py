@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from mammrl.scene.kinematics import Base
-from mammrl.scene.layouts import LayoutError, rpy_matrices
+from mammrl.scene.layouts import LayoutError, per_query, rpy_matrices
 from mammrl.scene.scene import Scene
 from mammrl.scene.spec import ArmSpec, ObstacleSpec, SceneSpec, load_scene_spec, parse_scene_spec, rpy_matrix
 from mammrl.scene.workcells import WorkcellFamily, is_floor
@@ -216,12 +216,7 @@ class CellSpace:
                 f"{name}: cells {rows_bad} are malformed: an arm slot's columns 3-5 are 1 1 1 (an arm) "
                 "or 0 0 0 (empty), at least one arm; a box slot has sizes > 0 or is all zeros (empty)"
             )
-        if batch is not None:
-            if len(t) == 1 and batch != 1:
-                t = t.expand(batch, -1, -1)
-            if len(t) != batch:
-                raise LayoutError(f"{name}: expected one cell or {batch} (one per query), got {len(t)}")
-        return t.to(dtype=dtype, device=device)
+        return per_query(t, batch, f"{name}: expected one cell").to(dtype=dtype, device=device)
 
     def check(
         self, rows: Any, allow_outside: bool = False, name: str = "obstacles", batch: int | None = None

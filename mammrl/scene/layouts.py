@@ -26,7 +26,7 @@ from mammrl.errors import UserError
 from mammrl.scene.motion import EpisodeMotion, _terms, rows_at, velocities_at
 from mammrl.scene.spec import LAYOUT_PARAMS, ObstacleSpec, SceneSpec, rpy_matrix
 
-__all__ = ["MOVING_MARGIN", "LayoutError", "LayoutSpace", "rpy_matrices"]
+__all__ = ["MOVING_MARGIN", "LayoutError", "LayoutSpace", "per_query", "rpy_matrices"]
 
 #: how far (in the layout's units) a value may stray past its declared range and still count
 #: as inside it: float32 round trips of a drawn value
@@ -38,6 +38,18 @@ MOVING_MARGIN = 0.01
 
 class LayoutError(UserError):
     """A layout is malformed (shape, NaN, a size <= 0) or outside the scene's declared ranges."""
+
+
+def per_query(t: torch.Tensor, batch: int | None, expected: str) -> torch.Tensor:
+    """(B, K, 9) rows, one per query: one row repeated for every one of ``batch`` queries, or
+    ``batch`` rows; any other count is a :class:`LayoutError` (``expected``: its start)."""
+    if batch is None:
+        return t
+    if len(t) == 1 and batch != 1:
+        t = t.expand(batch, -1, -1)
+    if len(t) != batch:
+        raise LayoutError(f"{expected} or {batch} (one per query), got {len(t)}")
+    return t
 
 
 def rpy_matrices(rpy: torch.Tensor) -> torch.Tensor:
@@ -297,12 +309,7 @@ class LayoutSpace:
             raise LayoutError(
                 f"{name}: layout rows {rows} have a box size <= 0 (first: {t[rows[0]].tolist()})"
             )
-        if batch is not None:
-            if len(t) == 1 and batch != 1:
-                t = t.expand(batch, -1, -1)
-            if len(t) != batch:
-                raise LayoutError(f"{name}: expected one layout or {batch} (one per query), got {len(t)}")
-        return t.to(dtype=dtype, device=device)
+        return per_query(t, batch, f"{name}: expected one layout").to(dtype=dtype, device=device)
 
     def outside(self, layout: torch.Tensor) -> torch.Tensor:
         """bool (B, K, 9): the values outside their declared ranges (a fixed parameter's range

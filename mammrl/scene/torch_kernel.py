@@ -130,13 +130,7 @@ class TorchKernel:
         self.box_frame = torch.cat((frame, torch.zeros(len(static), dtype=torch.long, device=self.device)))
         # the randomised obstacles: their places among the static boxes, and per kernel box its
         # layout row (-1: not randomised)
-        self._lay_static = torch.tensor(
-            [self._internal[b] - len(moving) for b in layout_boxes], dtype=torch.long, device=self.device
-        )
-        lay_row = torch.full((len(order),), -1, dtype=torch.long, device=self.device)
-        for row, b in enumerate(layout_boxes):
-            lay_row[self._internal[b]] = row
-        self.lay_row = lay_row
+        self._lay_static, self.lay_row = self._rows_of(layout_boxes)
         # pairs of a fixed arm box (a base) and a randomised obstacle: static for a layout, so
         # no kernel tests them; each layout is tested once (LayoutBoxes.blocked)
         base_pairs = self.tables.base_pairs
@@ -158,15 +152,18 @@ class TorchKernel:
         local = [rot0[0][info[b].arm].T @ (centres[b, :, 0] - rot0[1][info[b].arm]) for b in arm_static]
         self._base_box_arm = arm_t
         self._base_box_local = torch.stack(local) if local else torch.zeros(0, 3, dtype=self.dtype)
-        self._base_box_static = torch.tensor(
-            [self._internal[b] - len(moving) for b in arm_static], dtype=torch.long, device=self.device
-        )
-        base_row = torch.full((len(order),), -1, dtype=torch.long, device=self.device)
-        for row, b in enumerate(arm_static):
-            base_row[self._internal[b]] = row
-        self.base_row = base_row
+        self._base_box_static, self.base_row = self._rows_of(arm_static)
         # static pairs that hold a fixed arm box: within a row of its own bases, tested per row
         self._cell_static = [(a, b) for a, b in self.tables.static_pairs if a in set(arm_static)]
+
+    def _rows_of(self, boxes: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """For static boxes (public indices) that a row gives its own of: their places among
+        the static boxes, and per kernel box its row among them (-1: not one of them)."""
+        places = [self._internal[b] - self.num_moving for b in boxes]
+        row = torch.full((len(self.order),), -1, dtype=torch.long, device=self.device)
+        for i, b in enumerate(boxes):
+            row[self._internal[b]] = i
+        return torch.tensor(places, dtype=torch.long, device=self.device), row
 
     def kinematics_base(self) -> Base:
         """The scene's own base poses, unbatched: rotations (m, 3, 3) and positions (m, 3)."""
