@@ -15,6 +15,7 @@ per arm count.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -90,7 +91,8 @@ def run(
     seed: int = 0,
     step: float = 0.01,
 ) -> dict[str, float]:
-    """Print the table; return each scene's success per planner (``scene/planner/success``)."""
+    """Print a table per scene as it is done; return each scene's success per planner
+    (``scene/planner/success``)."""
     from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
     from mammrl.envs import EnvConfig
     from mammrl.problem import make_query_set
@@ -102,36 +104,26 @@ def run(
     if "cell" not in trained:
         raise ValueError(f"run {run_dir} trained on scene {trained['name']!r}, not a family of cells")
     tol = EnvConfig.from_file().goal_tolerance
-    rows, figures = [], {}
+    header = ["scene", "arms", "queries", "planner", "success", "mean cost (both solved)", "RRT-Connect's"]
+    header.append("ms/query (median)")
+    figures: dict[str, float] = {}
+
+    def table(label: str, planners: dict, queries_set, counts) -> None:  # printed as each is done
+        got, figs = _rows(label, planners, queries_set, counts, step)
+        title = f"one network for every workcell: {run_dir} zero-shot on {label}, against RRT-Connect (1 s)"
+        print_table(title, torch.device("cpu"), header, got)
+        sys.stdout.flush()
+        figures.update(figs)
+
     family = _planners(run_dir, None)
     template = family["learned + fallback"].scene
     held_out = make_query_set(template, cells * per_cell, seed, tol, per_layout=per_cell)
     counts = template.cells.arms_present(torch.as_tensor(held_out.obstacles)).sum(-1).cpu().numpy()
-    got, figs = _rows(f"held-out cells ({cells})", family, held_out, counts, step)
-    rows += got
-    figures.update(figs)
+    table(f"held-out cells ({cells})", family, held_out, counts)
     for name in scenes:
         planners = _planners(run_dir, load_scene_config(name))
         scene = planners["learned + fallback"].scene
-        qs = make_query_set(scene, queries, seed, tol, per_layout=10)
-        got, figs = _rows(name, planners, qs, None, step)
-        rows += got
-        figures.update(figs)
-    print_table(
-        f"one network for every workcell: {run_dir} zero-shot, against RRT-Connect (1 s, simplified)",
-        torch.device("cpu"),
-        [
-            "scene",
-            "arms",
-            "queries",
-            "planner",
-            "success",
-            "mean cost (both solved)",
-            "RRT-Connect's",
-            "ms/query (median)",
-        ],
-        rows,
-    )
+        table(name, planners, make_query_set(scene, queries, seed, tol, per_layout=10), None)
     return figures
 
 
