@@ -44,7 +44,7 @@ her:                      # mammrl.agents.her.HERConfig
   strategy: future        # future | final | episode | none
   k: 4                    # relabelled per real transition: k/(k+1) of each batch
 
-demos:                    # PRM's paths written into the replay before training (mammrl.training.demos)
+demos:                    # PRM's paths (RRT-Connect's, per drawn layout) written into the replay before training (mammrl.training.demos)
   episodes: 0             # random queries PRM plans; 0: no demonstrations
   n_samples: 35000        # PRM's roadmap (cached under outputs/prm_cache)
   k: 10

@@ -14,5 +14,7 @@ train:
   max_wall_time_s: 3600   # the issue's budget: 60 minutes on the 2-core machine
 eval:
   action_noise: 0.5       # as the layout scenes: a fixed noise on the retries escapes obstacles
+demos:
+  episodes: 600           # RRT-Connect paths, each in its own drawn cell (the whole family's stage)
 curriculum:               # cells of 2 or 3 arms first (a 9-D template, quicker steps), then the whole family
-  - {scene: workcells, max_wall_time_s: 1200, overrides: ["scene.cell.arms=[2, 3]"]}
+  - {scene: workcells, max_wall_time_s: 1200, overrides: ["scene.cell.arms=[2, 3]", demos.episodes=0]}

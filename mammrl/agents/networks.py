@@ -40,6 +40,7 @@ __all__ = [
     "make_deterministic_actor",
     "make_qvalue",
     "make_stochastic_actor",
+    "MaskedTanhNormal",
     "make_value",
 ]
 
@@ -277,19 +278,57 @@ class _Then(nn.Module):
         return self.head(self.body(*inputs))
 
 
+class MaskedTanhNormal(TanhNormal):
+    """A TanhNormal whose log-density counts a family's present joints only.
+
+    The MDP holds an empty arm slot's joints still (``Scene.joint_mask``), so their density
+    says nothing about the policy; summed in, their entropy would stand in for the present
+    joints' against the temperature's target. Each joint with ``mask`` False adds ``fill``
+    instead: SAC passes minus the target entropy per joint, so an empty joint sits exactly at
+    the target, and the temperature tracks ``target_entropy`` per *present* joint, whatever
+    the cell's arm count."""
+
+    def __init__(self, loc, scale, rows, mask_of, low=-1.0, high=1.0, fill: float = 0.0):
+        """``mask_of(rows)``: the bool (..., dof) present joints of the cells ``rows``."""
+        super().__init__(loc, scale, low=low, high=high, event_dims=0)  # one density per joint
+        self.mask, self.fill = mask_of(rows), fill
+
+    def _total(self, log_prob: torch.Tensor) -> torch.Tensor:
+        return torch.where(self.mask, log_prob, torch.full_like(log_prob, self.fill)).sum(-1)
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        return self._total(super().log_prob(value))
+
+    def rsample_and_log_prob(self, sample_shape=()):
+        sample, log_prob = super().rsample_and_log_prob(sample_shape)
+        return sample, self._total(log_prob)
+
+    def sample_and_log_prob(self, sample_shape=()):
+        sample, log_prob = super().sample_and_log_prob(sample_shape)
+        return sample, self._total(log_prob)
+
+
 def make_stochastic_actor(
-    scene, alpha: float, cfg: NetworkConfig, action_spec: Bounded
+    scene, alpha: float, cfg: NetworkConfig, action_spec: Bounded, empty_log_prob: float = 0.0
 ) -> ProbabilisticActor:
-    """SAC's actor: a tanh-squashed Gaussian; its deterministic action is tanh(mean)."""
+    """SAC's actor: a tanh-squashed Gaussian; its deterministic action is tanh(mean). On a
+    family's template the density is a :class:`MaskedTanhNormal` over each cell's present
+    joints, an empty joint counting ``empty_log_prob``."""
     head = NormalParamExtractor(scale_mapping="biased_softplus_1.0", scale_lb=1e-4)
     net = _goal_net(scene, alpha, cfg, cfg.actor, 0, 2 * scene.dof, head)
     module = TensorDictModule(net, in_keys=input_keys(scene), out_keys=["loc", "scale"])
+    bounds = {"low": action_spec.space.low[..., :], "high": action_spec.space.high[..., :]}
+    if scene.cells is None:
+        dist, in_keys, kwargs = TanhNormal, ["loc", "scale"], bounds
+    else:  # the same modules (and weights) as on one cell: only the density reads the cells
+        dist, in_keys = MaskedTanhNormal, {"loc": "loc", "scale": "scale", "rows": "obstacles"}
+        kwargs = {**bounds, "mask_of": scene.cells.joint_mask, "fill": float(empty_log_prob)}
     return ProbabilisticActor(
         module,
-        in_keys=["loc", "scale"],
+        in_keys=in_keys,
         spec=action_spec,
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": action_spec.space.low[..., :], "high": action_spec.space.high[..., :]},
+        distribution_class=dist,
+        distribution_kwargs=kwargs,
         return_log_prob=False,
         default_interaction_type="random",
     )

@@ -66,10 +66,12 @@ class SAC(Algorithm):
     def __init__(self, scene, alpha: float, action_spec, net: NetworkConfig, cfg: SACConfig):
         super().__init__(cfg.grad_clip)
         self.cfg = cfg
-        self.actor = make_stochastic_actor(scene, alpha, net, action_spec)
+        learned = cfg.target_entropy is not None
+        # a family's empty joints count as at the target entropy (MaskedTanhNormal)
+        empty = -float(cfg.target_entropy) if learned else 0.0
+        self.actor = make_stochastic_actor(scene, alpha, net, action_spec, empty_log_prob=empty)
         qvalue, value = make_qvalue(scene, alpha, net), make_value(scene, alpha, net)
         loss_cls = NoEntropySACLoss if cfg.beta == 0 else SACLoss
-        learned = cfg.target_entropy is not None
         loss = loss_cls(
             self.actor,
             qvalue,

@@ -56,6 +56,7 @@ class Stream(IntEnum):
     SHIFT = 7  #: the phase shifts the plans do not know of (``python -m mammrl.bench moving``)
     VALID = 8  #: training's held-out queries, which pick its best checkpoint (``make_query_set``)
     VALID_LAYOUT = 9  #: the layouts (and phases) of those validation queries
+    DEMO_LAYOUT = 10  #: the layouts (or cells) of the demonstrations' queries
 
 
 def stream_generator(seed: int, stream: Stream, device: torch.device | str = "cpu") -> torch.Generator:

@@ -30,8 +30,15 @@ import torch
 from mammrl.scene.kinematics import Base
 from mammrl.scene.layouts import LayoutError, per_query, rpy_matrices
 from mammrl.scene.scene import Scene
-from mammrl.scene.spec import ArmSpec, ObstacleSpec, SceneSpec, load_scene_spec, parse_scene_spec, rpy_matrix
-from mammrl.scene.workcells import WorkcellFamily, is_floor
+from mammrl.scene.spec import (
+    ArmSpec,
+    ObstacleSpec,
+    SceneSpec,
+    load_scene_config,
+    parse_scene_spec,
+    rpy_matrix,
+)
+from mammrl.scene.workcells import WorkcellError, WorkcellFamily, is_floor
 
 __all__ = [
     "PARK",
@@ -108,9 +115,11 @@ class CellSpace:
     """The cells of a family as rows ``(M + R, 9)`` (the module docstring's format): encoding a
     cell's scene, decoding rows back to it, and what the kernel and the MDP read from rows."""
 
-    def __init__(self, family: WorkcellFamily, template: SceneSpec, nominal: SceneSpec | None = None):
-        """``nominal``: the cell a reset without cells uses (the family file's own member;
-        None: the family's first drawn cell of seed 0)."""
+    def __init__(
+        self, family: WorkcellFamily, template: SceneSpec, nominal: SceneSpec | np.ndarray | None = None
+    ):
+        """``nominal``: the cell a reset without cells uses, a scene or its rows (the family
+        file's own member; None: the family's first drawn cell of seed 0)."""
         self.family, self.template = family, template
         self.num_arms, self.num_boxes = family.arms[1], family.boxes[1]
         self.shape = (self.num_arms + self.num_boxes, 9)
@@ -122,9 +131,9 @@ class CellSpace:
         self._arm_park = np.stack([PARK + _PARK_GAP * j, np.full(len(j), PARK), np.zeros(len(j))], -1)
         self._box_park = np.stack([PARK + _PARK_GAP * k, np.full(len(k), -PARK), np.ones(len(k))], -1)
         if nominal is None:
-            drawn = family.sample(1, seed=0)[0]
-            nominal = parse_scene_spec(drawn, drawn["name"])
-        self.nominal = self.encode(nominal)
+            nominal = family.sample_specs(1, seed=0)[0]
+        rows = isinstance(nominal, np.ndarray)
+        self.nominal = np.array(nominal, dtype=np.float64) if rows else self.encode(nominal)
 
     # ------------------------------------------------------------------ cells and rows
 
@@ -244,11 +253,11 @@ class CellSpace:
 
     def arms_present(self, rows: torch.Tensor) -> torch.Tensor:
         """bool (B, M): the arm slots that hold an arm."""
-        return rows[:, : self.num_arms, 3] > 0
+        return rows[..., : self.num_arms, 3] > 0
 
     def boxes_present(self, rows: torch.Tensor) -> torch.Tensor:
         """bool (B, R): the box slots that hold a box."""
-        return rows[:, self.num_arms :, 3] > 0
+        return rows[..., self.num_arms :, 3] > 0
 
     def joint_mask(self, rows: torch.Tensor) -> torch.Tensor:
         """bool (B, dof): the joints of the arms that are there (the others stay still)."""
@@ -284,7 +293,7 @@ class CellScene(Scene):
         dtype: torch.dtype = torch.float32,
         chunk_size: int | None = None,
         tables=None,
-        nominal: SceneSpec | None = None,
+        nominal: SceneSpec | np.ndarray | None = None,
     ):
         self.family = family
         super().__init__(template_spec(family), device, dtype, chunk_size, compiled=False, tables=tables)
@@ -301,19 +310,17 @@ class CellScene(Scene):
     def to(self, device: torch.device | str) -> CellScene:
         dev = torch.device(device)
         chunk = self.chunk_size if dev.type == self.device.type else None
-        scene = CellScene(self.family, dev, self.dtype, chunk, self.tables)
-        scene.cells.nominal = self.cells.nominal
-        return scene
+        return CellScene(self.family, dev, self.dtype, chunk, self.tables, nominal=self.cells.nominal)
 
     def sample_layouts(self, n: int, seed: int = 0, generator: torch.Generator | None = None) -> np.ndarray:
         """(n, M + R, 9) float64 cells drawn from the family (seeded by ``seed``, or by a draw of
         ``generator``): every one a member, by the family's own sampler."""
         if generator is not None:
             seed = int(torch.randint(2**62, (1,), generator=generator, device=generator.device))
-        drawn = self.family.sample(n, seed=int(seed))
+        drawn = self.family.sample_specs(n, seed=int(seed))
         if not drawn:
             return np.zeros((0, *self.cells.shape))
-        return np.stack([self.cells.encode(parse_scene_spec(c, c["name"])) for c in drawn])
+        return np.stack([self.cells.encode(c) for c in drawn])
 
     def joint_mask(self, obstacles: Any) -> torch.Tensor:
         return self.cells.joint_mask(self.cells.as_tensor(obstacles, dtype=self.dtype, device=self.device))
@@ -336,13 +343,13 @@ class CellScene(Scene):
         return self._kernel.layout_geometry(*self.cells.kernel_inputs(t)).blocked.cpu().numpy()
 
     def cell_scene(self, cell: Any, name: str = "cell") -> Scene:
-        """One cell (M + R, 9) as a scene of its own (its arms' joints only)."""
-        return Scene(self.cells.decode(cell, name), self.device, self.dtype)
+        """One cell (M + R, 9) as a scene of its own: its arms' joints only (``joint_mask`` says
+        which of the template's). The planners that build on one workcell (PRM, the reference,
+        OMPL) plan a cell there (``with_obstacles``)."""
+        return Scene(self.cells.decode(cell, name), self.device, self.dtype, self.chunk_size)
 
     def with_obstacles(self, layout: Any) -> Scene:
-        """The planners that build on one workcell (PRM, the reference, OMPL) plan a cell in its
-        own scene: its arms' joints only (``joint_mask`` says which of the template's)."""
-        return Scene(self.cells.decode(layout), self.device, self.dtype, self.chunk_size)
+        return self.cell_scene(layout)
 
 
 def load_cell_scene(
@@ -350,18 +357,24 @@ def load_cell_scene(
 ) -> CellScene:
     """The template scene of the family a scene file declares (its ``cell:`` section), with the
     file's own cell as the nominal one."""
-    from mammrl.scene.workcells import load_family
+    data = load_scene_config(name_or_path)
+    if "cell" not in data:
+        raise WorkcellError(f"scene {name_or_path!r} declares no family (no 'cell:' section)")
+    return scene_from_config(data, device, str(name_or_path), dtype)
 
-    return CellScene(load_family(name_or_path), device, dtype, nominal=load_scene_spec(name_or_path))
 
-
-def scene_from_config(data: Any, device: torch.device | str = "cpu", source: str = "<config>") -> Scene:
+def scene_from_config(
+    data: Any,
+    device: torch.device | str = "cpu",
+    source: str = "<config>",
+    dtype: torch.dtype = torch.float32,
+) -> Scene:
     """The scene of a config's scene section (a mapping, as ``conf/scene`` files read): a
     :class:`CellScene` when it declares a family (``cell:``), else the one cell it is."""
     spec = parse_scene_spec(data, source=source)
     if "cell" not in data:
-        return Scene(spec, device=device)
+        return Scene(spec, device=device, dtype=dtype)
     family = WorkcellFamily.parse(data["cell"], spec.arm_types, spec.name)
     # the file's own cell is the nominal one while it is a member (a curriculum's stage may
     # narrow the ranges past it: then the family's first drawn cell)
-    return CellScene(family, device, nominal=None if family.problems(spec) else spec)
+    return CellScene(family, device, dtype, nominal=None if family.problems(spec) else spec)

@@ -83,13 +83,14 @@ class SceneTables:
         layout_boxes = [num_arm_boxes + i for i in spec.randomised]
         pairs = spec.checked_pairs()
         lo, hi = _reachable_aabbs(spec, layouts)
+        hull = [l.min(0) for l in lo], [h.max(0) for h in hi]  # each box's whole reach
 
         def live(margin: float) -> list[Pair]:
             return [
                 (a, b)
                 for a, b in pairs
                 if not (box_info[a].static and box_info[b].static)
-                and _can_touch(box_info, a, b, lo, hi, margin)
+                and _can_touch(box_info, a, b, (lo, hi), hull, margin)
             ]
 
         live_pairs = live(BROAD_MARGIN)
@@ -114,6 +115,9 @@ class SceneTables:
             certified_pairs=live(2 * math.sqrt(3) * MAX_SWEEP_MARGIN),
             base_pairs=[(a, b) for a, b in pairs if b in layout_boxes and box_info[a].static],
         )
+
+
+AABBs = tuple[list[np.ndarray], list[np.ndarray]]  # per box, its (S, 3) or (3,) lo and hi
 
 
 def _reachable_aabbs(
@@ -141,16 +145,12 @@ def _reachable_aabbs(
     return lo, hi
 
 
-def _can_touch(
-    box_info: list[BoxInfo], a: int, b: int, lo: list[np.ndarray], hi: list[np.ndarray], margin: float
-) -> bool:
+def _can_touch(box_info: list[BoxInfo], a: int, b: int, sub: AABBs, hull: AABBs, margin: float) -> bool:
     """False only if boxes a and b are more than ``margin`` apart (per axis) for every q
-    inside the limits. Boxes of one arm are compared sub-box by sub-box (same joints),
-    others by their reachable hulls."""
-    same_arm = box_info[a].arm == box_info[b].arm >= 0
+    inside the limits. Boxes of one arm are compared sub-box by sub-box (``sub``: same
+    joints), others by their reachable hulls (``hull``)."""
+    lo, hi = sub if box_info[a].arm == box_info[b].arm >= 0 else hull
     la, ha, lb, hb = lo[a], hi[a], lo[b], hi[b]
-    if not same_arm:
-        la, ha, lb, hb = la.min(0), ha.max(0), lb.min(0), hb.max(0)
     overlap = ((la <= hb + margin) & (lb <= ha + margin)).all(-1)
     return bool(np.any(overlap))
 

@@ -485,6 +485,13 @@ class WorkcellFamily:
     def sample(self, n: int, seed: int = 0, prefix: str = "cell") -> list[dict]:
         """``n`` cells of the family as scene-file mappings (``yaml.safe_dump`` writes them out;
         :func:`~mammrl.scene.spec.parse_scene_spec` reads them), the same for the same seed."""
+        return [cell for cell, _ in self._sample(n, seed, prefix)]
+
+    def sample_specs(self, n: int, seed: int = 0, prefix: str = "cell") -> list[SceneSpec]:
+        """The cells :meth:`sample` draws, parsed."""
+        return [spec for _, spec in self._sample(n, seed, prefix)]
+
+    def _sample(self, n: int, seed: int, prefix: str) -> list[tuple[dict, SceneSpec]]:
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise ValueError(f"n: expected a whole number >= 0 of cells, got {n!r}")
         rng = np.random.default_rng(seed)
@@ -497,8 +504,9 @@ class WorkcellFamily:
                     "its ranges leave little room"
                 )
             cell = self._draw(rng, f"{prefix}_{seed}_{len(out)}")
-            if not self.problems(parse_scene_spec(cell, f"<{cell['name']}>")):
-                out.append(cell)
+            spec = parse_scene_spec(cell, cell["name"])
+            if not self.problems(spec):
+                out.append((cell, spec))
         return out
 
 

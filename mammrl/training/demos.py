@@ -13,6 +13,11 @@ environment would. Demonstrated moves carry no environment noise. The episodes e
 replay as the collector's do (:meth:`mammrl.agents.HindsightReplay.add_episodes`), and HER
 relabels them like any other episode (Ha et al. 2020 mix BiRRT paths in likewise).
 
+On a scene that draws its obstacles per episode (layouts, a family's cells) a roadmap would
+serve one workcell only: each demonstration is its own drawn layout's query, planned by OMPL's
+RRT-Connect with simplification in that layout, and its episode carries the layout as the
+collector's do.
+
 Among moving obstacles a PRM path is not timed: the demonstrations are episodes of the timed
 MDP itself (:func:`scripted_episodes`), from the environment's own random resets, by a
 scripted policy that heads straight at the goal; the episodes that arrive are kept.
@@ -26,12 +31,18 @@ from tensordict import TensorDict
 
 from mammrl.agents import HindsightReplay
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached, goal_reward
-from mammrl.planners import PRMPlanner
+from mammrl.planners import PRMPlanner, make_ompl
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.problem.sampling import Stream, sample_queries, stream_generator
 from mammrl.scene import Scene
 
-__all__ = ["add_demonstrations", "demonstration_episodes", "path_moves", "scripted_episodes"]
+__all__ = [
+    "add_demonstrations",
+    "demonstration_episodes",
+    "layout_episodes",
+    "path_moves",
+    "scripted_episodes",
+]
 
 
 def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
@@ -46,14 +57,19 @@ def path_moves(path: np.ndarray, alpha: float) -> np.ndarray:
 
 
 def demonstration_episodes(
-    scene: Scene, env_cfg: EnvConfig, paths: list[np.ndarray], goals: torch.Tensor
+    scene: Scene,
+    env_cfg: EnvConfig,
+    paths: list[np.ndarray],
+    goals: torch.Tensor,
+    obstacles: torch.Tensor | None = None,
 ) -> tuple[TensorDict, torch.Tensor]:
     """The MDP episodes (E, max_steps) that follow ``paths``, in the collector's layout of env
     steps (``observation``, ..., ``("next", "reward")``, ``("next", "done")``, ...), and their
-    lengths (E,); paths that need more than ``max_steps`` moves are left out."""
+    lengths (E,); paths that need more than ``max_steps`` moves are left out. ``obstacles``
+    (one layout per path) goes into every step of its episode."""
     t_max, dof, dtype = env_cfg.max_steps, scene.dof, scene.dtype
-    rows, lengths = [], []
-    for path, goal in zip(paths, goals, strict=True):
+    rows, lengths, kept = [], [], []
+    for i, (path, goal) in enumerate(zip(paths, goals, strict=True)):
         pts = torch.as_tensor(path_moves(np.asarray(path, dtype=np.float64), env_cfg.alpha), dtype=dtype)
         reached = goal_reached(pts[1:], goal.expand(len(pts) - 1, dof), env_cfg.goal_tolerance)
         if not bool(reached.any()):
@@ -63,6 +79,7 @@ def demonstration_episodes(
             continue
         rows.append((pts[: n + 1], goal))
         lengths.append(n)
+        kept.append(i)
     e = len(rows)
 
     def zeros(*shape, dtype=dtype):
@@ -78,6 +95,9 @@ def demonstration_episodes(
         },
         batch_size=[e, t_max],
     )
+    if obstacles is not None:
+        lay = torch.as_tensor(obstacles)[kept].to(dtype)
+        ep["obstacles"] = lay[:, None].expand(e, t_max, *lay.shape[1:]).clone()
     for r, ((pts, goal), n) in enumerate(zip(rows, lengths, strict=True)):
         q, q_next = pts[:n], pts[1 : n + 1]
         done = goal_reached(q_next, goal.expand(n, dof), env_cfg.goal_tolerance).unsqueeze(-1)
@@ -111,10 +131,9 @@ def add_demonstrations(
         replay.add_episodes(ep, length)
         return len(length)
     if scene.layouts is not None:
-        raise ValueError(
-            f"demos.episodes={episodes}: PRM demonstrations plan one fixed workcell, and scene "
-            f"{scene.name!r} draws a layout per episode; set demos.episodes=0"
-        )
+        ep, length = layout_episodes(scene, env_cfg, episodes, seed)
+        replay.add_episodes(ep, length)
+        return len(length)
     start, goal = sample_queries(
         scene, episodes, stream_generator(seed, Stream.DEMO, scene.device), env_cfg.goal_tolerance
     )
@@ -127,6 +146,26 @@ def add_demonstrations(
     ep, length = demonstration_episodes(scene, env_cfg, paths, goal[ok].cpu())
     replay.add_episodes(ep, length)  # the path of the collector's finished episodes
     return len(length)
+
+
+def layout_episodes(
+    scene: Scene, env_cfg: EnvConfig, episodes: int, seed: int, seconds: float = 1.0
+) -> tuple[TensorDict, torch.Tensor]:
+    """The episodes of ``episodes`` random queries, each in its own layout drawn like the
+    environment's (the seed's DEMO_LAYOUT stream; queries from its DEMO stream), along the
+    paths RRT-Connect with simplification finds in ``seconds``; the queries it does not solve
+    are left out."""
+    layouts = scene.sample_layouts(episodes, generator=stream_generator(seed, Stream.DEMO_LAYOUT))
+    obstacles = torch.as_tensor(layouts, dtype=scene.dtype, device=scene.device)
+    start, goal = sample_queries(
+        scene, episodes, stream_generator(seed, Stream.DEMO, scene.device), env_cfg.goal_tolerance, obstacles
+    )
+    rrt = make_ompl(scene, {"planner": "rrt_connect", "time_limit": seconds, "seed": seed}, "demos")
+    result = rrt.plan(start, goal, obstacles)
+    ok = [i for i, p in enumerate(result.paths) if p is not None]
+    return demonstration_episodes(
+        scene, env_cfg, [result.paths[i] for i in ok], goal[ok].cpu(), obstacles[ok].cpu()
+    )
 
 
 def scripted_episodes(

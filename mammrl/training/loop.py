@@ -447,7 +447,7 @@ def train(
             log.info(
                 "wrote %d %s demonstrations into the replay (%d transitions) in %.0f s",
                 n,
-                "scripted timed-MDP" if scene.has_motion else "PRM",
+                "scripted timed-MDP" if scene.has_motion else "RRT-Connect" if scene.layouts else "PRM",
                 len(replay),
                 c.elapsed_s,
             )

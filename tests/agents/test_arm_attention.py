@@ -280,3 +280,47 @@ def test_the_mlp_or_a_network_blind_to_boxes_is_refused_on_a_family():
         _net(template, pooled_out=1)
     with pytest.raises(ValueError, match="network.arch=arms"):
         make_value(template, 0.3813, NetworkConfig())
+
+
+def test_on_a_family_the_actors_density_and_the_temperature_count_the_present_joints_only():
+    """The actor's log-density on a family's template is the TanhNormal log-density of the
+    present joints plus minus the target entropy per empty joint: the alpha loss is then
+    zero exactly when the present joints' entropy is ``target_entropy`` per present joint,
+    whatever the cell's arm count."""
+    from dataclasses import replace
+
+    from tensordict import TensorDict
+    from torchrl.modules import TanhNormal
+
+    from mammrl.agents.networks import MaskedTanhNormal
+    from mammrl.scene.cells import load_cell_scene
+
+    template = load_cell_scene("workcells")
+    from torchrl.data import Bounded
+
+    spec = Bounded(-torch.ones(template.dof), torch.ones(template.dof), shape=(template.dof,))
+    net = replace(ARMS, obstacle_tokens=True)
+    algo = make_algorithm("sac", template, 0.3813, spec, net)
+    assert algo.cfg.target_entropy == -1.0
+    cells = torch.tensor(template.sample_layouts(6, seed=4), dtype=torch.float32)
+    g = torch.Generator().manual_seed(1)
+    q, goal = template.sample_uniform(6, g).float(), template.sample_uniform(6, g).float()
+    td = TensorDict({"observation": q, "desired_goal": goal, "obstacles": cells}, batch_size=[6])
+    dist = algo.actor.get_dist(td)
+    assert isinstance(dist, MaskedTanhNormal)
+    action, log_prob = dist.rsample_and_log_prob()
+    mask = template.cells.joint_mask(cells)
+    assert mask.sum(-1).unique().numel() > 2  # cells of several arm counts
+    for i in range(6):
+        own = TanhNormal(dist.loc[i][mask[i]], dist.scale[i][mask[i]], low=-1.0, high=1.0)
+        expected = own.log_prob(action[i][mask[i]]) + 1.0 * (~mask[i]).sum()
+        torch.testing.assert_close(log_prob[i], expected, atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(dist.log_prob(action), log_prob, atol=1e-4, rtol=1e-4)
+    # the alpha loss is -log_alpha (log_prob + target): its factor is the present joints' own
+    # log-density minus their count, so it vanishes at an entropy of -1 nat per present joint
+    target = algo.loss_module.target_entropy
+    assert float(target) == -template.dof
+    own = torch.stack(
+        [TanhNormal(dist.loc[i][m], dist.scale[i][m]).log_prob(action[i][m]) for i, m in enumerate(mask)]
+    )
+    torch.testing.assert_close(log_prob + target, own - mask.sum(-1), atol=1e-4, rtol=1e-4)

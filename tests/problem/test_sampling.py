@@ -8,8 +8,9 @@ from mammrl.envs import Stream, stream_generator
 
 
 def test_every_stream_has_its_own_id_and_draws():
-    assert [int(s) for s in Stream] == list(range(10))  # part of what a seed reproduces
+    assert [int(s) for s in Stream] == list(range(11))  # part of what a seed reproduces
     names = ["TRAIN", "EVAL", "HER", "PRM", "DEMO", "LAYOUT", "PLAN", "SHIFT", "VALID", "VALID_LAYOUT"]
+    names.append("DEMO_LAYOUT")
     assert [s.name for s in Stream] == names
     draws = [torch.rand(8, generator=stream_generator(7, s)) for s in Stream]
     for i in range(len(draws)):
@@ -28,10 +29,11 @@ def test_stream_generator_is_the_seed_sequence_of_seed_and_stream():
 def test_unknown_stream_is_an_error():
     with pytest.raises(
         ValueError,
-        match=r"stream 10 is unknown; expected one of "
-        r"\['TRAIN', 'EVAL', 'HER', 'PRM', 'DEMO', 'LAYOUT', 'PLAN', 'SHIFT', 'VALID', 'VALID_LAYOUT'\]",
+        match=r"stream 11 is unknown; expected one of "
+        r"\['TRAIN', 'EVAL', 'HER', 'PRM', 'DEMO', 'LAYOUT', 'PLAN', 'SHIFT', 'VALID', 'VALID_LAYOUT', "
+        r"'DEMO_LAYOUT'\]",
     ):
-        stream_generator(0, 10)
+        stream_generator(0, 11)
 
 
 def test_rows_that_keep_drawing_draw_many_candidates_a_round(monkeypatch):

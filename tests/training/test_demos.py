@@ -122,3 +122,31 @@ def test_moving_scene_demonstrations_are_the_timed_mdps_own_arrivals():
     replay = HindsightReplay(4, cfg.max_steps, cfg.goal_tolerance, 10_000, 64, HERConfig("future", 2))
     assert add_demonstrations(replay, scene, cfg, 20, seed=0, prm={}, cache_dir=None) == 20
     assert replay.transitions_written == int(length.sum())
+
+
+def test_a_familys_demonstrations_are_rrt_connect_paths_each_in_its_own_cell():
+    """On a family's template every demonstration is a query in its own drawn cell, and its
+    episode carries that cell: every move is legal and collision-free in it, an empty arm
+    slot's joints never move, and the episode ends at the goal as the MDP's would."""
+    from mammrl.scene.cells import load_cell_scene
+    from mammrl.training.demos import layout_episodes
+
+    scene, cfg = load_cell_scene("workcells"), EnvConfig.from_file()
+    ep, length = layout_episodes(scene, cfg, 4, seed=3)
+    assert len(length) >= 3
+    cells = ep["obstacles"][:, 0]
+    assert len({tuple(c.flatten().tolist()) for c in cells}) == len(length)  # one cell each
+    assert (ep["obstacles"] == cells[:, None]).all()  # the same cell at every step
+    assert not scene.cells.check(cells.numpy())[1].any()  # members of the family
+    for r, n in enumerate(length.tolist()):
+        q, a, q_next = ep["observation"][r, :n], ep["action"][r, :n], ep["next", "observation"][r, :n]
+        own = cells[r].expand(n, *cells.shape[1:]).to(scene.dtype)
+        assert (torch.linalg.vector_norm(a, dim=-1) <= 1 + 1e-5).all()
+        torch.testing.assert_close(q_next, q + cfg.alpha * a, atol=1e-5, rtol=0)
+        assert scene.segment_valid(q, q_next, 0.01, obstacles=own).all()
+        still = ~scene.joint_mask(own[:1])[0]
+        assert still.any() == (scene.cells.arms_present(own[:1]).sum() < scene.cells.num_arms)
+        assert (a[:, still] == 0).all()
+        goal = ep["desired_goal"][r, 0]
+        assert torch.linalg.vector_norm(q_next[-1] - goal) <= cfg.goal_tolerance
+        assert ep["next", "terminated"][r, :n, 0].tolist() == [False] * (n - 1) + [True]

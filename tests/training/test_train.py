@@ -753,7 +753,10 @@ def test_a_family_trains_one_arm_network_that_plans_a_cell_it_never_saw(tmp_path
 
     run = tmp_path / "run"
     arms = ["network.arm_embed=16", "network.attention_heads=2", "eval.num_queries=20"]
-    metrics = train(config("scene=workcells", "curriculum=[]", *arms, "eval.queries_per_layout=5"), run)
+    metrics = train(
+        config("scene=workcells", "curriculum=[]", "demos.episodes=3", *arms, "eval.queries_per_layout=5"),
+        run,
+    )
     assert 0.0 <= metrics["eval/success_rate"] <= 1.0
     state = load_checkpoint(checkpoint_path(run))
     assert state["config"]["network"]["arch"] == "arms" and "cell" in state["config"]["scene"]
