@@ -15,6 +15,7 @@ per arm count.
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 from pathlib import Path
 
@@ -96,7 +97,7 @@ def run(
     from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
     from mammrl.envs import EnvConfig
     from mammrl.problem import make_query_set
-    from mammrl.scene import load_scene_config
+    from mammrl.scene import load_scene, load_scene_config
 
     check_counts(options=False, queries=queries, cells=cells, per_cell=per_cell)
     run_dir = Path(run_dir)
@@ -121,10 +122,83 @@ def run(
     counts = template.cells.arms_present(torch.as_tensor(held_out.obstacles)).sum(-1).cpu().numpy()
     table(f"held-out cells ({cells})", family, held_out, counts)
     for name in scenes:
+        if load_scene(name).layouts is not None:  # each drawn layout is a cell of its own
+            got, figs = _layout_rows(name, run_dir, queries, seed, tol, step)
+            title = f"one network for every workcell: {run_dir} zero-shot on {name}'s layouts, each a cell"
+            print_table(title, torch.device("cpu"), header, got)
+            sys.stdout.flush()
+            figures.update(figs)
+            continue
         planners = _planners(run_dir, load_scene_config(name))
         scene = planners["learned + fallback"].scene
         table(name, planners, make_query_set(scene, queries, seed, tol, per_layout=10), None)
     return figures
+
+
+def _fixed_config(data: dict, layout: np.ndarray, rows: list[int], name: str) -> dict:
+    """A scene config (``data``) with its drawn obstacles (``rows``, in layout order) fixed at
+    ``layout`` (K, 9): centre, size, rpy."""
+    out = copy.deepcopy(data)
+    out["name"] = name
+    for row, i in enumerate(rows):
+        o = out["obstacles"][i]
+        o.pop("random", None)
+        o["center"], o["size"], o["rpy"] = (layout[row, a:b].tolist() for a, b in ((0, 3), (3, 6), (6, 9)))
+    return out
+
+
+def _layout_rows(name: str, run_dir: Path, queries: int, seed: int, tol: float, step: float):
+    """A layout scene's held-out queries (10 per layout, as the evaluation draws them), each
+    layout planned as the fixed cell it is, by the run and by RRT-Connect: the rows of one
+    table over all of them."""
+    from mammrl.evaluation.core import evaluate_planners
+    from mammrl.problem import QuerySet, make_query_set
+    from mammrl.scene import load_scene, load_scene_config
+
+    if queries % 10:
+        raise ValueError(f"queries={queries} is invalid on {name}: 10 per layout, so a multiple of 10")
+    scene, data = load_scene(name), load_scene_config(name)
+    qs = make_query_set(scene, queries, seed, tol, per_layout=10)
+    lay = qs.obstacles.cpu().numpy()
+    outcomes = {k: ([], [], []) for k in ("learned + fallback", "learned alone", "rrt_connect")}
+    for j, first in enumerate(range(0, queries, 10)):
+        mine = slice(first, first + 10)
+        cell = _fixed_config(data, lay[first], scene.spec.randomised, f"{name}_layout{j}")
+        planners = _planners(run_dir, cell)
+        own = QuerySet(qs.start[mine], qs.goal[mine], seed, cell["name"])
+        ev = evaluate_planners(
+            planners, planners["learned + fallback"].scene, own, step, reference=None, baseline=None
+        )
+        full, rrt = ev.records["learned + fallback"], ev.records["rrt_connect"]
+        alone = full.success & (np.array(full.answered_by) == "learned")
+        for key, (ok, cost, t) in (
+            ("learned + fallback", (full.success, full.cost, full.time_s)),
+            ("learned alone", (alone, full.cost, None)),
+            ("rrt_connect", (rrt.success, rrt.cost, rrt.time_s)),
+        ):
+            outcomes[key][0].append(ok & rrt.success)
+            outcomes[key][1].append(ok)
+            outcomes[key][2].append((cost, rrt.cost, t))
+    rows, figures = [], {}
+    for key, (both, ok, extra) in outcomes.items():
+        both, ok = np.concatenate(both), np.concatenate(ok)
+        cost = np.concatenate([c for c, _, _ in extra])
+        theirs = np.concatenate([r for _, r, _ in extra])
+        times = None if extra[0][2] is None else np.concatenate([t for _, _, t in extra])
+        rows.append(
+            [
+                f"{name} ({queries // 10} layouts)",
+                "all",
+                str(queries),
+                key,
+                f"{ok.mean():.3f}",
+                f"{cost[both].mean():.4f}" if both.any() else "-",
+                f"{theirs[both].mean():.4f}" if both.any() and key != "rrt_connect" else "-",
+                "-" if times is None else f"{np.median(times) * 1e3:.1f}",
+            ]
+        )
+        figures[f"{name}/{key}/success"] = float(ok.mean())
+    return rows, figures
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -45,3 +45,21 @@ def test_a_run_of_one_cell_or_a_bad_count_is_refused(tmp_path, tiny_run):
         main(["--run", str(tmp_path), "--cells", "0"])
     with pytest.raises(ValueError, match=r"trained on scene 'dual_arm', not a family of cells"):
         main(["--run", str(tiny_run), "--queries", "2"])
+
+
+def test_a_layout_scene_is_planned_layout_by_layout_each_as_its_own_cell(family_run, capsys):
+    """dual_arm_layouts is a member layout by layout: its queries (10 per held-out layout) are
+    planned in each layout's fixed cell, not refused as a scene whose boxes are drawn."""
+    from mammrl.bench.workcells import run
+
+    pytest.importorskip("ompl")
+    figures = run(family_run, scenes=("dual_arm_layouts",), queries=10, cells=1, per_cell=1)
+    out = capsys.readouterr().out
+    assert "| dual_arm_layouts (1 layouts) | all | 10 | rrt_connect |" in out
+    assert (
+        figures["dual_arm_layouts/learned + fallback/success"]
+        >= figures["dual_arm_layouts/learned alone/success"]
+    )
+    assert figures["dual_arm_layouts/rrt_connect/success"] > 0.5
+    with pytest.raises(ValueError, match="queries=15 is invalid on dual_arm_layouts"):
+        run(family_run, scenes=("dual_arm_layouts",), queries=15, cells=1, per_cell=1)
