@@ -123,7 +123,8 @@ def add_demonstrations(
 ) -> int:
     """Plan ``episodes`` random queries with PRM (``prm``: its parameters) and write the paths
     it finds (shortcut first, with ``shortcut``) into ``replay``; returns how many episodes
-    were written."""
+    were written. A scene that draws its obstacles gets RRT-Connect's paths, each in its own
+    layout (:func:`layout_episodes`); a moving one the timed MDP's (:func:`scripted_episodes`)."""
     if episodes <= 0:
         return 0
     if scene.has_motion:
