@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -45,13 +46,33 @@ def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
     }
 
 
-def _rows(label: str, planners: dict, queries, counts: np.ndarray | None, step: float) -> tuple[list, dict]:
+def _records(planners: dict, queries, step: float) -> tuple:
+    """The run's and RRT-Connect's records (``PlannerRecord``) on ``queries``."""
     from mammrl.evaluation.core import evaluate_planners
 
     ev = evaluate_planners(
         planners, planners["learned + fallback"].scene, queries, step, reference=None, baseline=None
     )
-    rrt, full = ev.records["rrt_connect"], ev.records["learned + fallback"]
+    return ev.records["learned + fallback"], ev.records["rrt_connect"]
+
+
+def _joined(records: list):
+    """One planner's records over several query sets, as one record."""
+    from mammrl.evaluation.core import PlannerRecord
+
+    def join(values: list):
+        if isinstance(values[0], np.ndarray):
+            return np.concatenate(values)
+        if isinstance(values[0], list):
+            return [v for vs in values for v in vs]
+        return values[0]
+
+    fields = dataclasses.fields(PlannerRecord)
+    return PlannerRecord(**{f.name: join([getattr(r, f.name) for r in records]) for f in fields})
+
+
+def _rows(label: str, key: str, full, rrt, counts: np.ndarray | None) -> tuple[list, dict]:
+    """The table's rows (labelled ``label``) and figures (``key/planner/success``)."""
     # the network alone: the queries a learned rollout answered (the fallback took the others)
     alone = full.success & (np.array(full.answered_by) == "learned")
     outcomes = {
@@ -60,7 +81,7 @@ def _rows(label: str, planners: dict, queries, counts: np.ndarray | None, step: 
         "rrt_connect": (rrt.success, rrt.cost, rrt.time_s),
     }
     rows, figures = [], {}
-    groups = [("all", np.ones(len(queries), dtype=bool))]
+    groups = [("all", np.ones(len(full.success), dtype=bool))]
     if counts is not None:
         groups += [(f"{m} arms", counts == m) for m in sorted(set(counts.tolist()))]
     for group, mine in groups:
@@ -79,7 +100,7 @@ def _rows(label: str, planners: dict, queries, counts: np.ndarray | None, step: 
                 ]
             )
             if group == "all":
-                figures[f"{label}/{name}/success"] = float(success.mean())
+                figures[f"{key}/{name}/success"] = float(success.mean())
     return rows, figures
 
 
@@ -97,7 +118,7 @@ def run(
     from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
     from mammrl.envs import EnvConfig
     from mammrl.problem import make_query_set
-    from mammrl.scene import load_scene, load_scene_config
+    from mammrl.scene import load_scene_config, load_scene_spec
 
     check_counts(options=False, queries=queries, cells=cells, per_cell=per_cell)
     run_dir = Path(run_dir)
@@ -109,8 +130,8 @@ def run(
     header.append("ms/query (median)")
     figures: dict[str, float] = {}
 
-    def table(label: str, planners: dict, queries_set, counts) -> None:  # printed as each is done
-        got, figs = _rows(label, planners, queries_set, counts, step)
+    def table(label: str, records: tuple, counts, key: str | None = None) -> None:  # printed as each is done
+        got, figs = _rows(label, key or label, *records, counts)
         title = f"one network for every workcell: {run_dir} zero-shot on {label}, against RRT-Connect (1 s)"
         print_table(title, torch.device("cpu"), header, got)
         sys.stdout.flush()
@@ -120,18 +141,15 @@ def run(
     template = family["learned + fallback"].scene
     held_out = make_query_set(template, cells * per_cell, seed, tol, per_layout=per_cell)
     counts = template.cells.arms_present(torch.as_tensor(held_out.obstacles)).sum(-1).cpu().numpy()
-    table(f"held-out cells ({cells})", family, held_out, counts)
+    table(f"held-out cells ({cells})", _records(family, held_out, step), counts)
     for name in scenes:
-        if load_scene(name).layouts is not None:  # each drawn layout is a cell of its own
-            got, figs = _layout_rows(name, run_dir, queries, seed, tol, step)
-            title = f"one network for every workcell: {run_dir} zero-shot on {name}'s layouts, each a cell"
-            print_table(title, torch.device("cpu"), header, got)
-            sys.stdout.flush()
-            figures.update(figs)
+        if load_scene_spec(name).randomised:  # each drawn layout is a cell of its own
+            records = _layout_records(name, run_dir, queries, seed, tol, step)
+            table(f"{name} ({queries // 10} layouts)", records, None, key=name)
             continue
         planners = _planners(run_dir, load_scene_config(name))
         scene = planners["learned + fallback"].scene
-        table(name, planners, make_query_set(scene, queries, seed, tol, per_layout=10), None)
+        table(name, _records(planners, make_query_set(scene, queries, seed, tol, per_layout=10), step), None)
     return figures
 
 
@@ -147,11 +165,10 @@ def _fixed_config(data: dict, layout: np.ndarray, rows: list[int], name: str) ->
     return out
 
 
-def _layout_rows(name: str, run_dir: Path, queries: int, seed: int, tol: float, step: float):
+def _layout_records(name: str, run_dir: Path, queries: int, seed: int, tol: float, step: float) -> tuple:
     """A layout scene's held-out queries (10 per layout, as the evaluation draws them), each
-    layout planned as the fixed cell it is, by the run and by RRT-Connect: the rows of one
-    table over all of them."""
-    from mammrl.evaluation.core import evaluate_planners
+    layout planned as the fixed cell it is, by the run and by RRT-Connect: their records over
+    all the layouts."""
     from mammrl.problem import QuerySet, make_query_set
     from mammrl.scene import load_scene, load_scene_config
 
@@ -160,45 +177,13 @@ def _layout_rows(name: str, run_dir: Path, queries: int, seed: int, tol: float, 
     scene, data = load_scene(name), load_scene_config(name)
     qs = make_query_set(scene, queries, seed, tol, per_layout=10)
     lay = qs.obstacles.cpu().numpy()
-    outcomes = {k: ([], [], []) for k in ("learned + fallback", "learned alone", "rrt_connect")}
+    per_layout = []
     for j, first in enumerate(range(0, queries, 10)):
-        mine = slice(first, first + 10)
         cell = _fixed_config(data, lay[first], scene.spec.randomised, f"{name}_layout{j}")
-        planners = _planners(run_dir, cell)
+        mine = slice(first, first + 10)
         own = QuerySet(qs.start[mine], qs.goal[mine], seed, cell["name"])
-        ev = evaluate_planners(
-            planners, planners["learned + fallback"].scene, own, step, reference=None, baseline=None
-        )
-        full, rrt = ev.records["learned + fallback"], ev.records["rrt_connect"]
-        alone = full.success & (np.array(full.answered_by) == "learned")
-        for key, (ok, cost, t) in (
-            ("learned + fallback", (full.success, full.cost, full.time_s)),
-            ("learned alone", (alone, full.cost, None)),
-            ("rrt_connect", (rrt.success, rrt.cost, rrt.time_s)),
-        ):
-            outcomes[key][0].append(ok & rrt.success)
-            outcomes[key][1].append(ok)
-            outcomes[key][2].append((cost, rrt.cost, t))
-    rows, figures = [], {}
-    for key, (both, ok, extra) in outcomes.items():
-        both, ok = np.concatenate(both), np.concatenate(ok)
-        cost = np.concatenate([c for c, _, _ in extra])
-        theirs = np.concatenate([r for _, r, _ in extra])
-        times = None if extra[0][2] is None else np.concatenate([t for _, _, t in extra])
-        rows.append(
-            [
-                f"{name} ({queries // 10} layouts)",
-                "all",
-                str(queries),
-                key,
-                f"{ok.mean():.3f}",
-                f"{cost[both].mean():.4f}" if both.any() else "-",
-                f"{theirs[both].mean():.4f}" if both.any() and key != "rrt_connect" else "-",
-                "-" if times is None else f"{np.median(times) * 1e3:.1f}",
-            ]
-        )
-        figures[f"{name}/{key}/success"] = float(ok.mean())
-    return rows, figures
+        per_layout.append(_records(_planners(run_dir, cell), own, step))
+    return tuple(_joined(list(r)) for r in zip(*per_layout, strict=True))
 
 
 def main(argv: list[str] | None = None) -> None:

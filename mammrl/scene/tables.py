@@ -120,9 +120,7 @@ class SceneTables:
 AABBs = tuple[list[np.ndarray], list[np.ndarray]]  # per box, its (S, 3) or (3,) lo and hi
 
 
-def _reachable_aabbs(
-    spec: SceneSpec, layouts: LayoutSpace | None
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def _reachable_aabbs(spec: SceneSpec, layouts: LayoutSpace | None) -> AABBs:
     """Per box, conservative world AABBs over the joint range: (S, 3) lo and hi, one row per
     sub-box of its arm's joint space (see :mod:`mammrl.scene.bounds`); one row for obstacles."""
     lo, hi = [], []

@@ -127,12 +127,9 @@ def add_demonstrations(
     layout (:func:`layout_episodes`); a moving one the timed MDP's (:func:`scripted_episodes`)."""
     if episodes <= 0:
         return 0
-    if scene.has_motion:
-        ep, length = scripted_episodes(scene, env_cfg, episodes, seed)
-        replay.add_episodes(ep, length)
-        return len(length)
-    if scene.layouts is not None:
-        ep, length = layout_episodes(scene, env_cfg, episodes, seed)
+    if scene.layouts is not None:  # a roadmap serves one workcell
+        episodes_of = scripted_episodes if scene.has_motion else layout_episodes
+        ep, length = episodes_of(scene, env_cfg, episodes, seed)
         replay.add_episodes(ep, length)
         return len(length)
     start, goal = sample_queries(
