@@ -304,7 +304,7 @@ def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tm
     from mammrl.agents.checkpoint import build_algorithm, checkpoint_path, load_checkpoint, save_checkpoint
     from mammrl.plan import main
     from mammrl.planners import PolicyPlanner
-    from mammrl.scene import load_scene_config
+    from mammrl.scene import WorkcellError, load_scene_config
 
     cfg = load_checkpoint(checkpoint_path(tiny_run))["config"]
     net = {"arch": "arms", "arm_embed": 16, "attention_heads": 2, "obstacle_tokens": True}
@@ -316,6 +316,20 @@ def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tm
         run, scene=load_scene_config("triple_arm"), fallback=None, allow_outside=True
     )
     assert member.outside_family == [] and member.scene.dof == 9
+    # the kernel computes the box tokens of a fixed cell: a member plans compiled
+    assert member._compiled_policy() is not None
+    qs = make_query_set(member.scene, 6, seed=4, min_distance=EnvConfig.from_file().goal_tolerance)
+    want = member.plan(qs.start, qs.goal)
+    # the scene as its name, its built Scene (load_scene(path)) or its spec: the same planner
+    for given in ("triple_arm", load_scene("triple_arm"), load_scene("triple_arm").spec):
+        got = PolicyPlanner.from_run(run, scene=given, fallback=None).plan(qs.start, qs.goal)
+        assert got.success.tolist() == want.success.tolist()
+        assert all(
+            a is None and b is None or np.array_equal(a, b)
+            for a, b in zip(got.paths, want.paths, strict=True)
+        )
+    with pytest.raises(TypeError, match=r"scene=3: expected a scene config, a scene's name or \.yaml path"):
+        PolicyPlanner.from_run(run, scene=3)
     wide = load_scene_config("dual_arm")
     wide["name"], wide["arms"][1]["pos"] = "dual_arm_wide", [0.0, 0.6, 0.0]
     (tmp_path / "wide.yaml").write_text(yaml.safe_dump(wide))
@@ -325,6 +339,8 @@ def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tm
     )
     argv = [str(run), "--scene", str(tmp_path / "wide.yaml"), "--queries", str(tmp_path / "q.npz")]
     capsys.readouterr()
+    with pytest.raises(WorkcellError, match="scene 'dual_arm_wide' is not a cell of the family 'workcells'"):
+        PolicyPlanner.from_run(run, scene=scene)  # a built Scene is checked as its file is
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: scene 'dual_arm_wide' is not a cell of the family 'workcells'"), err

@@ -134,10 +134,14 @@ def build_algorithm(cfg: dict, device: str | torch.device) -> tuple[Algorithm, S
     return make_algorithm(cfg["algo"]["name"], scene, env_cfg.alpha, spec, net, **algo_kwargs), scene, env_cfg
 
 
-def _parts(cfg: dict, device: str | torch.device) -> tuple[Scene, EnvConfig, NetworkConfig, Bounded]:
-    """What an algorithm and its actor alone are both built from: the scene, the env config,
-    the network config and the action spec of a resolved config dict."""
-    scene = scene_from_config(cfg["scene"], device, source=f"config of {cfg['algo']['name']}")
+def _parts(
+    cfg: dict, device: str | torch.device, scene: Scene | None = None
+) -> tuple[Scene, EnvConfig, NetworkConfig, Bounded]:
+    """What an algorithm and its actor alone are both built from: the scene (``scene``, else
+    the config's), the env config, the network config and the action spec of a resolved
+    config dict."""
+    if scene is None:
+        scene = scene_from_config(cfg["scene"], device, source=f"config of {cfg['algo']['name']}")
     env_cfg = EnvConfig.from_dict(dict(cfg["env"]))
     spec = Bounded(-1.0, 1.0, shape=(scene.dof,), dtype=scene.dtype, device=scene.device)
     return scene, env_cfg, NetworkConfig(**cfg["network"]), spec
@@ -221,11 +225,14 @@ def _actor_builder(name: str):
     raise ValueError(f"algorithm {name!r} has no known actor builder")
 
 
-def build_actor(cfg: dict, device: str | torch.device) -> tuple[TensorDictModuleBase, Scene, EnvConfig]:
-    """Scene, env config and a freshly initialised actor network alone from a resolved
-    config dict: what planning needs, without the algorithm's critics, losses and optimisers
-    (:func:`build_algorithm` builds the same actor with the same builder)."""
-    scene, env_cfg, net, spec = _parts(cfg, device)
+def build_actor(
+    cfg: dict, device: str | torch.device, scene: Scene | None = None
+) -> tuple[TensorDictModuleBase, Scene, EnvConfig]:
+    """Scene (``scene``, else the config's), env config and a freshly initialised actor
+    network alone from a resolved config dict: what planning needs, without the algorithm's
+    critics, losses and optimisers (:func:`build_algorithm` builds the same actor with the
+    same builder)."""
+    scene, env_cfg, net, spec = _parts(cfg, device, scene)
     return _actor_builder(cfg["algo"]["name"])(scene, env_cfg.alpha, net, spec), scene, env_cfg
 
 
@@ -298,26 +305,51 @@ def _family_problems(cfg: dict, trained: SceneSpec, wanted: SceneSpec, allow_out
     return lines
 
 
-def outside_family(path: str | Path, scene: dict) -> list[str] | None:
-    """The lines of what puts a scene (a scene config) outside the family the run at ``path``
-    trained on: [] for a member, None for a run of one cell (it has no family)."""
+#: what names a scene to plan with a run's weights: a scene config (a mapping, as ``conf/scene``
+#: files read), a scene's name or file, its spec, or the scene itself
+SceneArg = dict | str | Path | SceneSpec | Scene
+
+
+def _wanted(scene: SceneArg) -> tuple[SceneSpec, dict | None, Scene | None]:
+    """(spec, config or None, built scene or None) of a :data:`SceneArg`."""
+    from omegaconf import DictConfig
+
+    from mammrl.scene import load_scene_config
+
+    if isinstance(scene, Scene):
+        return scene.spec, None, scene
+    if isinstance(scene, SceneSpec):
+        return scene, None, None
+    if isinstance(scene, str | Path):
+        scene = load_scene_config(scene)
+    if not isinstance(scene, dict | DictConfig):
+        raise TypeError(
+            f"scene={scene!r}: expected a scene config, a scene's name or .yaml path, a SceneSpec or a Scene"
+        )
+    return parse_scene_spec(scene), scene, None
+
+
+def outside_family(path: str | Path, scene: SceneArg) -> list[str] | None:
+    """The lines of what puts a scene (a :data:`SceneArg`) outside the family the run at
+    ``path`` trained on: [] for a member, None for a run of one cell (it has no family)."""
     cfg = load_checkpoint(checkpoint_path(path))["config"]
     if "cell" not in cfg["scene"]:
         return None
-    return _family_problems(cfg, parse_scene_spec(cfg["scene"]), parse_scene_spec(scene), True)
+    return _family_problems(cfg, parse_scene_spec(cfg["scene"]), _wanted(scene)[0], True)
 
 
 def restore_actor(
     path: str | Path,
     device: str | torch.device = "cpu",
-    scene: dict | None = None,
+    scene: SceneArg | None = None,
     allow_outside: bool = False,
 ):
     """(actor, scene, env config, planner options from the run's ``eval`` config): the actor
     network alone (:func:`build_actor`, :func:`load_actor_state`), in eval mode.
 
-    ``scene`` (a scene config, as in ``conf/scene``) plans with the run's weights on another
-    scene than the one it trained on (for ``network.arch=arms``). A run trained on a family of
+    ``scene`` (a :data:`SceneArg`: a config, a name or file, a spec or a built scene, used as
+    moved to ``device``) plans with the run's weights on another scene than the one it
+    trained on (for ``network.arch=arms``). A run trained on a family of
     cells refuses a scene outside it, naming what is out of range, unless ``allow_outside``
     (:func:`outside_family` gives those lines)."""
     check_device(device)
@@ -325,14 +357,18 @@ def restore_actor(
     state = load_checkpoint(ckpt, map_location=device)
     cfg = state["config"]  # a dict (load_checkpoint's migration makes it one)
     trained = parse_scene_spec(cfg["scene"])
-    wanted = None if scene is None else parse_scene_spec(scene)
+    wanted, wanted_cfg, given = (None, None, None) if scene is None else _wanted(scene)
     other = wanted is not None and wanted != trained
     if other and cfg["network"].get("arch") == "arms":
         _check_joints(trained, wanted, ckpt)
     if other:
         _family_problems(cfg, trained, wanted, allow_outside)
-    scene_cfg = scene if other else cfg["scene"]
-    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device)
+    if other and given is None and wanted_cfg is None:  # a spec: its one cell
+        given = Scene(wanted, device=device)
+    elif given is not None and given.device != torch.device(device):
+        given = given.to(device)
+    scene_cfg = wanted_cfg if other and wanted_cfg is not None else cfg["scene"]
+    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device, given if other else None)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)
     actor.eval()
     return actor, built, env_cfg, planner_options(cfg)

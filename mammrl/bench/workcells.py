@@ -9,7 +9,9 @@ planned alone and timed; every path is validated in its own cell. The columns: s
 mean cost over the queries that the run and RRT-Connect both solved, and the median planning
 time per query. The held-out cells (``--cells`` of them, ``--per-cell`` queries each) are
 drawn by the family's sampler from the evaluation stream; their rows also give the success
-per arm count.
+per arm count. Every cell, shipped, a layout or held out, is planned in its own scene
+(``PolicyPlanner.from_run(run, scene=...)``, as a user plans a cell): the kernel then computes
+the network, its boxes' tokens encoded once per cell.
 """
 
 from __future__ import annotations
@@ -137,11 +139,10 @@ def run(
         sys.stdout.flush()
         figures.update(figs)
 
-    family = _planners(run_dir, None)
-    template = family["learned + fallback"].scene
+    template = _planners(run_dir, None)["learned + fallback"].scene
     held_out = make_query_set(template, cells * per_cell, seed, tol, per_layout=per_cell)
-    counts = template.cells.arms_present(torch.as_tensor(held_out.obstacles)).sum(-1).cpu().numpy()
-    table(f"held-out cells ({cells})", _records(family, held_out, step), counts)
+    records, counts = _held_out_records(run_dir, template, held_out, step)
+    table(f"held-out cells ({cells})", records, counts)
     for name in scenes:
         if load_scene_spec(name).randomised:  # each drawn layout is a cell of its own
             records = _layout_records(name, run_dir, queries, seed, tol, step)
@@ -165,10 +166,16 @@ def _fixed_config(data: dict, layout: np.ndarray, rows: list[int], name: str) ->
     return out
 
 
+def _cells_records(run_dir: Path, cells: list[tuple], step: float) -> tuple:
+    """Each cell (its scene, as ``PolicyPlanner.from_run`` takes it, and its queries) planned
+    in its own scene, by the run and by RRT-Connect: their records over all the cells."""
+    per_cell = [_records(_planners(run_dir, scene), queries, step) for scene, queries in cells]
+    return tuple(_joined(list(r)) for r in zip(*per_cell, strict=True))
+
+
 def _layout_records(name: str, run_dir: Path, queries: int, seed: int, tol: float, step: float) -> tuple:
     """A layout scene's held-out queries (10 per layout, as the evaluation draws them), each
-    layout planned as the fixed cell it is, by the run and by RRT-Connect: their records over
-    all the layouts."""
+    layout planned as the fixed cell it is."""
     from mammrl.problem import QuerySet, make_query_set
     from mammrl.scene import load_scene, load_scene_config
 
@@ -177,13 +184,30 @@ def _layout_records(name: str, run_dir: Path, queries: int, seed: int, tol: floa
     scene, data = load_scene(name), load_scene_config(name)
     qs = make_query_set(scene, queries, seed, tol, per_layout=10)
     lay = qs.obstacles.cpu().numpy()
-    per_layout = []
+    cells = []
     for j, first in enumerate(range(0, queries, 10)):
         cell = _fixed_config(data, lay[first], scene.spec.randomised, f"{name}_layout{j}")
         mine = slice(first, first + 10)
-        own = QuerySet(qs.start[mine], qs.goal[mine], seed, cell["name"])
-        per_layout.append(_records(_planners(run_dir, cell), own, step))
-    return tuple(_joined(list(r)) for r in zip(*per_layout, strict=True))
+        cells.append((cell, QuerySet(qs.start[mine], qs.goal[mine], seed, cell["name"])))
+    return _cells_records(run_dir, cells, step)
+
+
+def _held_out_records(run_dir: Path, template, queries, step: float) -> tuple[tuple, np.ndarray]:
+    """The held-out cells' queries (drawn on the family's template), each cell planned in its
+    own scene (its spec, as a user's ``load_scene(path)`` gives it) on its own joints: what a
+    user of the run does with a cell it never saw. Returns the records and, in their order,
+    each query's number of arms."""
+    from mammrl.planners.layouts import layout_groups
+    from mammrl.problem import QuerySet
+
+    cells, counts = [], []
+    for j, (rows, idx) in enumerate(layout_groups(queries.obstacles)):
+        spec = template.cells.decode(rows, name=f"held_out{j}")
+        joints = template.cells.joint_mask(torch.as_tensor(rows)[None])[0]
+        own = QuerySet(queries.start[idx][:, joints], queries.goal[idx][:, joints], queries.seed, spec.name)
+        cells.append((spec, own))
+        counts += [len(spec.arms)] * len(idx)
+    return _cells_records(run_dir, cells, step), np.array(counts)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -26,8 +26,10 @@ TorchRL environment's rollout to float32 rounding (``tests/planners/test_compile
 Supported actors: SAC's (tanh-squashed Gaussian) and TD3's (tanh) over a goal-conditioned MLP
 with ReLU (:class:`~mammrl.agents.networks.GoalInput`), the network's layout input included, or
 over the arm-attention network with ReLU (:class:`~mammrl.agents.arm_attention.ArmAttentionNet`:
-the encoder per arm, the attention blocks, the per-arm head); :func:`compile_policy` returns
-None for any other, which then plans by ``rollout="fast"``.
+the encoder per arm, the attention blocks, the per-arm head, and on a fixed cell the box
+tokens of a network that reads obstacles, encoded once); :func:`compile_policy` returns None
+for any other (a layout's or a family template's boxes change per query), which then plans by
+``rollout="fast"``.
 """
 
 from __future__ import annotations
@@ -80,7 +82,9 @@ class CompiledPolicy:
     #: the arm-attention body's other arrays (``weights`` and ``biases`` are then its encoder's):
     #: (arms, heads, LayerNorm eps, base features (arms, 9), then per block tuples of norm1
     #: weight and bias, qkv weight and bias, out weight and bias, norm2 weight and bias, the
-    #: feed-forward layers' weights and biases, then the head's weight and bias); arms 0: an MLP
+    #: feed-forward layers' weights and biases, then the head's weight and bias, then the fixed
+    #: boxes' tokens as the box encoder writes them (F, embed): a cell's boxes do not move, so
+    #: their encoding is computed once); arms 0: an MLP
     arms: tuple
     #: the network's obstacle-velocity input among moving obstacles: (velocity_index, its
     #: scale), or None
@@ -91,18 +95,20 @@ def _no_arms() -> tuple:
     """The ``arms`` arrays of an MLP actor: no arms, empty arrays of the same types."""
     v, w = np.zeros(0, dtype=np.float32), np.zeros((0, 0), dtype=np.float32)
     block = ((v,), (v,), (w,), (v,))  # the types of a norm's weight and bias, then a layer's
-    return (0, 1, np.float32(0.0), w, *block, (w,), (v,), *block, (w,), (v,), w, v)
+    return (0, 1, np.float32(0.0), w, *block, (w,), (v,), *block, (w,), (v,), w, v, w)
 
 
 def _arms_arrays(body: Any) -> tuple | None:
     """The ``arms`` arrays (views) of an ArmAttentionNet actor body with ReLU and a per-arm
-    head, with its encoder's (weights, biases); None for any other network."""
+    head, with its encoder's (weights, biases); None for any other network. A body that reads
+    obstacles is computed on a fixed cell only (its boxes the scene's, not a layout's or a
+    family's rows): its box tokens are then encoded here, once."""
     from mammrl.agents.arm_attention import ArmAttentionNet
     from mammrl.agents.networks import linear_relu_layers
 
     if not (isinstance(body, ArmAttentionNet) and body.per_arm and isinstance(body.head, torch.nn.Linear)):
         return None
-    if body.obstacles:  # the kernel computes arm tokens only
+    if body.takes_layout or body.reads_cells:  # boxes that change per query: not in the kernel
         return None
     linear, blocks = linear_relu_layers(body.encoder), list(body.blocks)
     if linear is None or not blocks:
@@ -131,8 +137,19 @@ def _arms_arrays(body: Any) -> tuple | None:
         each(lambda b: b.ff[0].weight), each(lambda b: b.ff[0].bias),
         each(lambda b: b.ff[2].weight), each(lambda b: b.ff[2].bias),
         view(body.head.weight), view(body.head.bias),
+        _fixed_box_tokens(body),
     )  # fmt: skip
     return arms, [(m.weight, m.bias) for m in linear]
+
+
+def _fixed_box_tokens(body: Any) -> np.ndarray:
+    """(F, embed) float32: the box encoder's output for a fixed cell's boxes (no rows when the
+    body reads no obstacles or the cell has no boxes)."""
+    embed = body.blocks[0].qkv.weight.shape[1]
+    if not body.obstacles or len(body.fixed_boxes) == 0:
+        return np.zeros((0, embed), dtype=np.float32)
+    with torch.no_grad():
+        return np.ascontiguousarray(body.box_encoder(body.fixed_boxes).cpu().numpy(), dtype=np.float32)
 
 
 def compile_policy(plain: Any) -> CompiledPolicy | None:
@@ -403,17 +420,19 @@ def _arms_forward(x, nf, enc_w, enc_b, arms, y):
     """y = the arm-attention network's output for the joint features x (feature-major, as the
     MLP reads them): each arm's token (its joints' features, its base) through the encoder, the
     attention blocks across the arms, the per-arm head laid out in joint order per output
-    block (:class:`~mammrl.agents.arm_attention.ArmAttentionNet`)."""
-    (m, heads, eps, base, n1w, n1b, qkvw, qkvb, outw, outb, n2w, n2b, f1w, f1b, f2w, f2b, hw, hb) = arms
+    block (:class:`~mammrl.agents.arm_attention.ArmAttentionNet`); a fixed cell's box tokens
+    (already encoded) join the arms' in every block, and the head reads the arms'."""
+    (m, heads, eps, base, n1w, n1b, qkvw, qkvb, outw, outb, n2w, n2b, f1w, f1b, f2w, f2b, hw, hb, bx) = arms
     dof = x.shape[0] // nf
     n = dof // m
     d = enc_w[len(enc_w) - 1].shape[0]
     k = hw.shape[0] // n
     f32 = np.float32
+    tm = m + bx.shape[0]  # the tokens: the arms', then the boxes'
     tok = np.empty((m, nf * n + base.shape[1]), dtype=f32)
-    xs, hs = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
-    o, t = np.empty((m, d), dtype=f32), np.empty((m, d), dtype=f32)
-    sc = np.empty(m, dtype=f32)
+    xs, hs = np.empty((tm, d), dtype=f32), np.empty((tm, d), dtype=f32)
+    o, t = np.empty((tm, d), dtype=f32), np.empty((tm, d), dtype=f32)
+    sc = np.empty(tm, dtype=f32)
     for i in range(m):
         for f in range(nf):
             for jj in range(n):
@@ -423,49 +442,53 @@ def _arms_forward(x, nf, enc_w, enc_b, arms, y):
     src = tok
     for layer in range(len(enc_w)):  # the encoder, ReLU between its layers
         last = layer == len(enc_w) - 1
-        dst = xs if last else np.empty((m, enc_w[layer].shape[0]), dtype=f32)
+        dst = xs[:m] if last else np.empty((m, enc_w[layer].shape[0]), dtype=f32)
         _dense(src, enc_w[layer], enc_b[layer], dst, not last)
         src = dst
-    qkv = np.empty((m, 3 * d), dtype=f32)
+    for i in range(bx.shape[0]):
+        for e in range(d):
+            xs[m + i, e] = bx[i, e]
+    qkv = np.empty((tm, 3 * d), dtype=f32)
     dh = d // heads
     root = f32(math.sqrt(dh))
     for blk in range(len(qkvw)):
-        for i in range(m):
+        nq = m if blk == len(qkvw) - 1 else tm  # the last block: only what the head reads
+        for i in range(tm):
             _layer_norm(xs[i], n1w[blk], n1b[blk], eps, hs[i])
         _dense(hs, qkvw[blk], qkvb[blk], qkv, False)
         for h in range(heads):
-            for i in range(m):
+            for i in range(nq):
                 top = f32(-np.inf)
-                for j in range(m):
+                for j in range(tm):
                     acc = f32(0.0)
                     for e in range(dh):
                         acc += qkv[i, h * dh + e] * qkv[j, d + h * dh + e]
                     sc[j] = acc / root
                     top = max(top, sc[j])
                 total = f32(0.0)
-                for j in range(m):
+                for j in range(tm):
                     sc[j] = f32(math.exp(sc[j] - top))
                     total += sc[j]
-                for j in range(m):
+                for j in range(tm):
                     sc[j] = sc[j] / total
                 for e in range(dh):
                     acc = f32(0.0)
-                    for j in range(m):
+                    for j in range(tm):
                         acc += sc[j] * qkv[j, 2 * d + h * dh + e]
                     o[i, h * dh + e] = acc
-        _dense(o, outw[blk], outb[blk], t, False)
-        for i in range(m):
+        _dense(o[:nq], outw[blk], outb[blk], t[:nq], False)
+        for i in range(nq):
             for e in range(d):
                 xs[i, e] += t[i, e]
             _layer_norm(xs[i], n2w[blk], n2b[blk], eps, hs[i])
-        ff = np.empty((m, f1w[blk].shape[0]), dtype=f32)
-        _dense(hs, f1w[blk], f1b[blk], ff, True)
-        _dense(ff, f2w[blk], f2b[blk], t, False)
-        for i in range(m):
+        ff = np.empty((nq, f1w[blk].shape[0]), dtype=f32)
+        _dense(hs[:nq], f1w[blk], f1b[blk], ff, True)
+        _dense(ff, f2w[blk], f2b[blk], t[:nq], False)
+        for i in range(nq):
             for e in range(d):
                 xs[i, e] += t[i, e]
     out = np.empty((m, k * n), dtype=f32)
-    _dense(xs, hw, hb, out, False)
+    _dense(xs[:m], hw, hb, out, False)
     for i in range(m):
         for kk in range(k):
             for jj in range(n):

@@ -73,7 +73,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhModule, TanhNormal
 
-from mammrl.agents.checkpoint import outside_family, restore_actor
+from mammrl.agents.checkpoint import SceneArg, outside_family, restore_actor
 from mammrl.envs import EnvConfig, MAMEnv, goal_reached
 from mammrl.envs.transition import keyed_noise, move_valid, propose, segments_valid, settle
 from mammrl.planners.compiled import INVALID, SOLVED, CompiledPolicy, compile_policy, plan_compiled
@@ -239,11 +239,16 @@ class PolicyPlanner:
 
     @classmethod
     def from_run(
-        cls, path: str | Path, device: str | torch.device = "cpu", scene: Any = None, **kwargs: Any
+        cls,
+        path: str | Path,
+        device: str | torch.device = "cpu",
+        scene: SceneArg | None = None,
+        **kwargs: Any,
     ) -> PolicyPlanner:
         """Load the actor of a training run (its directory) or of a checkpoint file. The run's
         ``eval`` settings are the default procedure; keyword arguments override. ``scene`` (a
-        scene config) plans on another scene than the run's: weights of ``network.arch=arms``
+        scene config, a scene's name or file, a ``SceneSpec`` or a built ``Scene``, such as
+        ``load_scene(path)``) plans on another scene than the run's: weights of ``network.arch=arms``
         carry over to another number of arms (``restore_actor``). The fallback is on
         (:data:`~mammrl.problem.procedure.DEFAULT_FALLBACK`, or the run's ``eval.fallback``
         where it names one) unless ``fallback=None`` is given: a user's planner is complete as

@@ -24,15 +24,23 @@ def straight_td3_mlp(scene, seed=0):
     return straight_weights(actor, scene.dof, seed)
 
 
-def straight_arms_actor(scene, seed=0, layers=1):
+def straight_arms_actor(scene, seed=0, layers=1, obstacles=False):
     """SAC's actor over the arm-attention network (``network.arch=arms``), set to head for the
     goal: each arm's token carries its joints' (goal - q) / alpha, the encoder passes it on
     through ReLU pairs, the head reads it back as loc; small random weights everywhere else,
-    so that the attention blocks change every output."""
+    so that the attention blocks change every output; with ``obstacles`` it also reads the
+    cell's boxes as tokens, their encoder's weights large enough to steer the arms."""
     from mammrl.agents.networks import NetworkConfig, make_stochastic_actor
     from mammrl.envs import MAMEnv
 
-    cfg = NetworkConfig(arch="arms", actor=[32], arm_embed=16, attention_layers=layers, attention_heads=2)
+    cfg = NetworkConfig(
+        arch="arms",
+        actor=[32],
+        arm_embed=16,
+        attention_layers=layers,
+        attention_heads=2,
+        obstacle_tokens=obstacles,
+    )
     actor = make_stochastic_actor(scene, 0.3813, cfg, MAMEnv(scene, 1).action_spec)
     net = actor.module[0].module.body
     n, g = net.joints, torch.Generator().manual_seed(seed)
@@ -49,6 +57,10 @@ def straight_arms_actor(scene, seed=0, layers=1):
         second.weight[:n, n : 2 * n] -= eye
         net.head.weight[:n, :n] += eye
         net.head.bias[n:] = -1.0  # the scale's pre-activation
+        if obstacles:
+            for m in net.box_encoder.modules():
+                if isinstance(m, torch.nn.Linear):
+                    m.weight.mul_(50.0)
     return actor
 
 
@@ -115,6 +127,27 @@ def test_compiled_planner_computes_the_arm_network(name, noise_std, procedure, l
     actor = straight_arms_actor(scene, layers=layers)
     options = {"attempts": 1} if procedure == "paper" else {**EVALUATION, "action_noise": 0.5}
     compare(scene, actor, noise_std, options, queries=24)
+
+
+@pytest.mark.parametrize(("name", "layers"), [("dual_arm", 1), ("triple_arm", 2)])
+def test_compiled_planner_reads_a_fixed_cells_boxes(name, layers):
+    """The arm network that reads boxes (a family's, planning one cell) in the kernel: its
+    boxes' tokens join every attention block, so the paths are the environment's rollout's,
+    and without them the actor's actions would differ."""
+    scene = load_scene(name)
+    actor = straight_arms_actor(scene, layers=layers, obstacles=True)
+    body = actor.module[0].module.body
+    assert len(body.fixed_boxes) > 0
+    qs = make_query_set(scene, 8, seed=1, min_distance=0.08)
+    with torch.no_grad():
+        boxes = body.fixed_boxes
+        with_boxes = body(qs.start, qs.goal)
+        body.fixed_boxes = boxes[:0]
+        without = body(qs.start, qs.goal)
+        body.fixed_boxes = boxes
+    assert (with_boxes - without).abs().max() > 1e-4  # ten times the paths' tolerance
+    options = {**EVALUATION, "action_noise": 0.5}
+    compare(scene, actor, 0.002, options, queries=24)
 
 
 def test_compiled_planner_in_layouts_reads_each_querys_layout():
