@@ -5,7 +5,8 @@ Plans with a trained run's actor and prints (or writes) the result as JSON:
 "planner", "path": [[q...], ...] or null}, ...]}``; costs are joint-space lengths in radians.
 A query no learned rollout solves goes to OMPL's RRT-Connect (``--fallback``, default
 ``rrt_connect``; ``none``: off) within ``--fallback-time-limit`` seconds (default 1);
-``planner`` says who answered: ``learned``, the fallback's name, or ``""`` (no path). The exit
+``planner`` says who answered: ``learned``, the fallback's name, or ``""`` (no path). Learned
+paths are shortcut (``--no-shortcut``: the rollouts' own paths). The exit
 status is 0 when every query was solved and 1 when some was not (the JSON is written either
 way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
 query file, a missing or corrupted run, an output path that cannot be written, an option
@@ -61,11 +62,8 @@ from mammrl.cli import EXIT_FAILED, command, vector
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 
-@command
-def main(argv: list[str] | None = None) -> int:
-    import torch
-
-    from mammrl.problem import QuerySet
+def _parser() -> argparse.ArgumentParser:
+    """The command line's options."""
     from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT
 
     p = argparse.ArgumentParser(prog="python -m mammrl.plan", description=__doc__.split("\n\n")[1])
@@ -122,7 +120,18 @@ def main(argv: list[str] | None = None) -> int:
         default=FALLBACK_TIME_LIMIT,
         help=f"the fallback's seconds per query (default {FALLBACK_TIME_LIMIT:g})",
     )
+    p.add_argument("--no-shortcut", action="store_true", help="keep the learned rollouts' paths as they are")
     p.add_argument("--device", default="cpu")
+    return p
+
+
+@command
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    from mammrl.problem import QuerySet
+
+    p = _parser()
     a = p.parse_args(argv)
     if (a.queries is None) == (a.start is None or a.goal is None):
         p.error("give either --start and --goal, or --queries")
@@ -241,7 +250,7 @@ def _planner(a: argparse.Namespace):
     from mammrl.agents.checkpoint import outside_family, restore_actor
     from mammrl.planners import PolicyPlanner
     from mammrl.planners.moving import TimedPolicyPlanner
-    from mammrl.problem.procedure import DEFAULT_FALLBACK, fallback_name
+    from mammrl.problem.procedure import DEFAULT_FALLBACK, DEFAULT_SHORTCUT, fallback_name
     from mammrl.scene import load_scene_config
 
     other = None if a.scene is None else load_scene_config(a.scene)
@@ -260,7 +269,12 @@ def _planner(a: argparse.Namespace):
         actor,
         scene,
         env_config,
-        **{**options, "fallback": fallback, "fallback_time_limit": a.fallback_time_limit},
+        **{
+            **options,
+            "fallback": fallback,
+            "fallback_time_limit": a.fallback_time_limit,
+            "shortcut": DEFAULT_SHORTCUT and not a.no_shortcut,
+        },
     )
     if other is not None and a.allow_outside:  # a family's run planning a scene outside it: flagged
         planner.outside_family = outside_family(a.run, other)  # None: a run of one cell

@@ -93,6 +93,21 @@ def test_options_that_do_not_apply_are_refused(tmp_path, tiny_run, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_a_users_planner_shortcuts_its_learned_paths_unless_told_not_to(tiny_run):
+    """from_run and the plan command give the user's planner: the fallback on and the learned
+    paths shortcut (the evaluation's procedure does neither); each can be turned off
+    (tests/planners/test_compiled.py: a shortcut path is valid and never longer)."""
+    from mammrl.plan import _parser, _planner
+    from mammrl.planners import PolicyPlanner
+
+    user = PolicyPlanner.from_run(tiny_run)
+    assert user.shortcut and user.fallback == "rrt_connect"
+    assert not PolicyPlanner.from_run(tiny_run, shortcut=False).shortcut
+    run = [str(tiny_run), "--start", Q, "--goal", Q]
+    assert _planner(_parser().parse_args(run)).shortcut
+    assert not _planner(_parser().parse_args([*run, "--no-shortcut"])).shortcut
+
+
 def test_start_equal_to_goal_is_a_trivial_trajectory(tmp_path, tiny_run):
     """Item 11: solved at cost 0, timed as one sample at rest at t = 0 in the JSON and the
     CSV (which replaces the file that was there), status 0."""

@@ -81,7 +81,13 @@ from mammrl.planners.layouts import LayoutScenes
 from mammrl.planners.ompl import OMPL_PLANNERS, OMPLPlanner
 from mammrl.planners.reference import shortcut as shortcut_path
 from mammrl.planners.result import PlanResult, path_cost, path_costs, validate_paths
-from mammrl.problem.procedure import DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT, PAPER, PAPER_KEYS
+from mammrl.problem.procedure import (
+    DEFAULT_FALLBACK,
+    DEFAULT_SHORTCUT,
+    FALLBACK_TIME_LIMIT,
+    PAPER,
+    PAPER_KEYS,
+)
 from mammrl.problem.queries import check_plan_inputs
 from mammrl.problem.sampling import keyed_normal, query_keys, row_keys
 from mammrl.scene import Scene
@@ -252,12 +258,14 @@ class PolicyPlanner:
         carry over to another number of arms (``restore_actor``). The fallback is on
         (:data:`~mammrl.problem.procedure.DEFAULT_FALLBACK`, or the run's ``eval.fallback``
         where it names one) unless ``fallback=None`` is given: a user's planner is complete as
-        far as the fallback is. A run trained on a family of cells refuses a ``scene`` outside
-        it unless ``allow_outside=True``; the planner's ``outside_family`` then lists what is
-        out of range (empty for a member)."""
+        far as the fallback is. Its learned paths are shortcut unless ``shortcut=False`` is
+        given (:data:`~mammrl.problem.procedure.DEFAULT_SHORTCUT`). A run trained on a family of
+        cells refuses a ``scene`` outside it unless ``allow_outside=True``; the planner's
+        ``outside_family`` then lists what is out of range (empty for a member)."""
         allow = bool(kwargs.pop("allow_outside", False))
         actor, built, env_config, options = restore_actor(path, device, scene, allow)
         options["fallback"] = options.get("fallback") or DEFAULT_FALLBACK
+        options["shortcut"] = DEFAULT_SHORTCUT
         planner = cls(actor, built, env_config, **{**options, **kwargs})
         if allow and scene is not None:
             planner.outside_family = outside_family(path, scene)

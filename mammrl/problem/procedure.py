@@ -18,6 +18,7 @@ from typing import Any
 __all__ = [
     "CONFIG_KEYS",
     "DEFAULT_FALLBACK",
+    "DEFAULT_SHORTCUT",
     "FALLBACK_TIME_LIMIT",
     "PAPER",
     "PAPER_KEYS",
@@ -31,6 +32,9 @@ __all__ = [
 #: The fallback a user's planner gets unless told otherwise (``PolicyPlanner.from_run``,
 #: ``python -m mammrl.plan``), and the seconds it may take per query.
 DEFAULT_FALLBACK, FALLBACK_TIME_LIMIT = "rrt_connect", 1.0
+#: Whether a user's planner shortcuts its learned paths unless told otherwise (the same two
+#: entry points; the evaluation and the paper's procedure do not, to measure the policy's own).
+DEFAULT_SHORTCUT = True
 
 
 def fallback_name(value: Any) -> str | None:
