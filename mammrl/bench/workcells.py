@@ -2,8 +2,9 @@
 held-out cells of the family, against RRT-Connect on the same queries.
 
 Per scene, the same queries (its evaluation stream, as ``python -m mammrl.evaluate`` draws
-them) for two planners: the run with the evaluation's procedure (``conf/evaluate.yaml``: 8
-attempts, then RRT-Connect for 1 s on what no rollout solves), and RRT-Connect with
+them) for two planners: the run with the evaluation's procedure as a user's planner has it
+(``conf/evaluate.yaml``: 8 attempts; its paths shortcut; then RRT-Connect for 1 s on what no
+rollout solves), and RRT-Connect with
 simplification alone (1 s); "learned alone" counts the queries a learned rollout answered. Each query is
 planned alone and timed; every path is validated in its own cell. The columns: success, the
 mean cost over the queries that the run and RRT-Connect both solved, and the median planning
@@ -11,7 +12,9 @@ time per query. The held-out cells (``--cells`` of them, ``--per-cell`` queries 
 drawn by the family's sampler from the evaluation stream; their rows also give the success
 per arm count. Every cell, shipped, a layout or held out, is planned in its own scene
 (``PolicyPlanner.from_run(run, scene=...)``, as a user plans a cell): the kernel then computes
-the network, its boxes' tokens encoded once per cell.
+the network, its boxes' tokens encoded once per cell. ``--own SCENE=RUN`` adds a shipped fixed
+cell's own run (trained on it alone), planned on the same queries with the same procedure: the
+issue's time target compares the family's median with it.
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ __all__ = ["SHIPPED", "run"]
 SHIPPED = ("dual_arm", "dual_arm_layouts", "triple_arm", "quad_arm", "hex_arm")
 
 
-def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
-    """The run with the evaluation's procedure, and RRT-Connect."""
+def _planners(run_dir: Path, scene_cfg: dict | None, own_run: str | None = None) -> dict:
+    """The run with the evaluation's procedure (a user's planner: shortcut, fallback),
+    RRT-Connect, and ``own_run`` (the scene's own fixed-cell run) with the same procedure."""
     from mammrl.planners import PolicyPlanner
     from mammrl.planners.factory import make_ompl
     from mammrl.problem.procedure import CONFIG_KEYS, configured
@@ -42,20 +46,33 @@ def _planners(run_dir: Path, scene_cfg: dict | None) -> dict:
     procedure = configured().as_options(CONFIG_KEYS)
     procedure.pop("action_noise")  # null in the evaluation: each run's own
     learned = PolicyPlanner.from_run(run_dir, scene=scene_cfg, **procedure)
-    return {
+    planners = {
         "learned + fallback": learned,
         "rrt_connect": make_ompl(learned.scene, {"planner": "rrt_connect"}),
     }
+    if own_run is not None:
+        own = PolicyPlanner.from_run(own_run, **procedure)
+        if own.scene.spec != learned.scene.spec:
+            raise ValueError(
+                f"--own {own_run}: trained on scene {own.scene.name!r}, not {learned.scene.name!r}"
+            )
+        planners[OWN] = own
+    return planners
+
+
+#: the row of a scene's own fixed-cell run (``--own``)
+OWN = "own run"
 
 
 def _records(planners: dict, queries, step: float) -> tuple:
-    """The run's and RRT-Connect's records (``PlannerRecord``) on ``queries``."""
+    """The run's, RRT-Connect's and (if planned) the own run's records (``PlannerRecord``) on
+    ``queries``."""
     from mammrl.evaluation.core import evaluate_planners
 
     ev = evaluate_planners(
         planners, planners["learned + fallback"].scene, queries, step, reference=None, baseline=None
     )
-    return ev.records["learned + fallback"], ev.records["rrt_connect"]
+    return tuple(ev.records[name] for name in planners)
 
 
 def _joined(records: list):
@@ -73,8 +90,9 @@ def _joined(records: list):
     return PlannerRecord(**{f.name: join([getattr(r, f.name) for r in records]) for f in fields})
 
 
-def _rows(label: str, key: str, full, rrt, counts: np.ndarray | None) -> tuple[list, dict]:
-    """The table's rows (labelled ``label``) and figures (``key/planner/success``)."""
+def _rows(label: str, key: str, full, rrt, *rest, counts: np.ndarray | None = None) -> tuple[list, dict]:
+    """The table's rows (labelled ``label``) and figures (``key/planner/success``, and
+    ``key/planner/median_ms``); ``rest``: the own run's record, if planned."""
     # the network alone: the queries a learned rollout answered (the fallback took the others)
     alone = full.success & (np.array(full.answered_by) == "learned")
     outcomes = {
@@ -82,6 +100,8 @@ def _rows(label: str, key: str, full, rrt, counts: np.ndarray | None) -> tuple[l
         "learned alone": (alone, full.cost, None),
         "rrt_connect": (rrt.success, rrt.cost, rrt.time_s),
     }
+    for own in rest:
+        outcomes[OWN] = (own.success, own.cost, own.time_s)
     rows, figures = [], {}
     groups = [("all", np.ones(len(full.success), dtype=bool))]
     if counts is not None:
@@ -103,6 +123,8 @@ def _rows(label: str, key: str, full, rrt, counts: np.ndarray | None) -> tuple[l
             )
             if group == "all":
                 figures[f"{key}/{name}/success"] = float(success.mean())
+                if time_s is not None:
+                    figures[f"{key}/{name}/median_ms"] = float(np.median(time_s) * 1e3)
     return rows, figures
 
 
@@ -114,15 +136,25 @@ def run(
     per_cell: int = 10,
     seed: int = 0,
     step: float = 0.01,
+    own: dict[str, str] | None = None,
 ) -> dict[str, float]:
-    """Print a table per scene as it is done; return each scene's success per planner
-    (``scene/planner/success``)."""
+    """Print a table per scene as it is done; return each scene's success and median time per
+    planner (``scene/planner/success``, ``scene/planner/median_ms``). ``own``: per shipped
+    fixed cell, its own run (trained on that cell alone), planned on the same queries with the
+    same procedure: the family's time and cost against the run that knows only that cell."""
     from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
     from mammrl.envs import EnvConfig
     from mammrl.problem import make_query_set
     from mammrl.scene import load_scene_config, load_scene_spec
 
     check_counts(options=False, queries=queries, cells=cells, per_cell=per_cell)
+    own = dict(own or {})
+    for name in own:
+        if name not in scenes or load_scene_spec(name).randomised:
+            raise ValueError(
+                f"--own {name}=...: expected one of the benchmarked fixed cells "
+                f"{[n for n in scenes if not load_scene_spec(n).randomised]}"
+            )
     run_dir = Path(run_dir)
     trained = load_checkpoint(checkpoint_path(run_dir))["config"]["scene"]
     if "cell" not in trained:
@@ -133,7 +165,7 @@ def run(
     figures: dict[str, float] = {}
 
     def table(label: str, records: tuple, counts, key: str | None = None) -> None:  # printed as each is done
-        got, figs = _rows(label, key or label, *records, counts)
+        got, figs = _rows(label, key or label, *records, counts=counts)
         title = f"one network for every workcell: {run_dir} zero-shot on {label}, against RRT-Connect (1 s)"
         print_table(title, torch.device("cpu"), header, got)
         sys.stdout.flush()
@@ -148,7 +180,7 @@ def run(
             records = _layout_records(name, run_dir, queries, seed, tol, step)
             table(f"{name} ({queries // 10} layouts)", records, None, key=name)
             continue
-        planners = _planners(run_dir, load_scene_config(name))
+        planners = _planners(run_dir, load_scene_config(name), own.get(name))
         scene = planners["learned + fallback"].scene
         table(name, _records(planners, make_query_set(scene, queries, seed, tol, per_layout=10), step), None)
     return figures
@@ -218,7 +250,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--cells", type=int, default=100, help="held-out cells of the family")
     p.add_argument("--per-cell", type=int, default=10, help="queries per held-out cell")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--own",
+        default="",
+        help="SCENE=RUN,...: a shipped fixed cell's own run, planned on the same queries (time and cost)",
+    )
     a = p.parse_args(argv)
     check_counts(queries=a.queries, cells=a.cells, per_cell=a.per_cell)
     scenes = tuple(s for s in a.scenes.split(",") if s)
-    run(a.run, scenes, a.queries, a.cells, a.per_cell, a.seed)
+    own = {}
+    for item in (i for i in a.own.split(",") if i):
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--own {item!r}: expected SCENE=RUN")
+        own[name] = path
+    run(a.run, scenes, a.queries, a.cells, a.per_cell, a.seed, own=own)

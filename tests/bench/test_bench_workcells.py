@@ -63,3 +63,33 @@ def test_a_layout_scene_is_planned_layout_by_layout_each_as_its_own_cell(family_
     assert figures["dual_arm_layouts/rrt_connect/success"] > 0.5
     with pytest.raises(ValueError, match="queries=15 is invalid on dual_arm_layouts"):
         run(family_run, scenes=("dual_arm_layouts",), queries=15, cells=1, per_cell=1)
+
+
+def test_a_scenes_own_run_is_planned_on_the_same_queries(family_run, tiny_run, capsys):
+    """--own dual_arm=RUN: the run trained on that cell alone gets a row of its own (success,
+    cost, time) on the same queries; a run of another cell, a layout scene or a malformed item
+    is refused, naming it."""
+    from mammrl.bench.workcells import main, run
+
+    pytest.importorskip("ompl")
+    figures = run(
+        family_run, scenes=("dual_arm",), queries=4, cells=1, per_cell=2, own={"dual_arm": tiny_run}
+    )
+    out = capsys.readouterr().out
+    assert "| dual_arm | all | 4 | own run |" in out
+    assert 0 <= figures["dual_arm/own run/success"] <= 1 and figures["dual_arm/own run/median_ms"] > 0
+    with pytest.raises(ValueError, match=r"trained on scene 'dual_arm', not 'triple_arm'"):
+        run(family_run, scenes=("triple_arm",), queries=2, cells=1, per_cell=1, own={"triple_arm": tiny_run})
+    with pytest.raises(
+        ValueError, match=r"--own dual_arm_layouts=\.\.\.: expected one of the benchmarked fixed"
+    ):
+        run(
+            family_run,
+            scenes=("dual_arm_layouts",),
+            queries=10,
+            cells=1,
+            per_cell=1,
+            own={"dual_arm_layouts": "x"},
+        )
+    with pytest.raises(ValueError, match=r"--own 'dual_arm': expected SCENE=RUN"):
+        main(["--run", str(family_run), "--own", "dual_arm"])
