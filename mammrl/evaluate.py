@@ -117,7 +117,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path):
     learned = get("learned")
     for name, run in runs.items():
         other_scene = cfg.scene if cfg.get("transfer") else None
-        planner = learned.make(scene, {"run": run, "scene": other_scene, **given_options(cfg)})
+        # the evaluation's procedure measures the policy's own paths: shortcut only in the +shortcut rows
+        own = {"run": run, "scene": other_scene, "shortcut": False, **given_options(cfg)}
+        planner = learned.make(scene, own)
         if sweep and planner.scene.layouts is None and _same_arms(planner.scene.spec, scene.spec):
             fixed[name] = planner  # its policy ignores the layout; its moves are checked in it
             planner = planner.variant(scene)

@@ -42,7 +42,7 @@ def planning_times(run_dir: Path, queries: int = 1000, singles: int = 50, **opti
     from mammrl.planners import PolicyPlanner
     from mammrl.problem import make_query_set
 
-    planner = PolicyPlanner.from_run(run_dir, **{"fallback": None, **options})
+    planner = PolicyPlanner.from_run(run_dir, **{"fallback": None, "shortcut": False, **options})
     qs = make_query_set(planner.scene, queries, seed=123, min_distance=planner.env_config.goal_tolerance)
     planner.plan(qs.start[:1], qs.goal[:1])
     single = statistics.median(

@@ -148,7 +148,7 @@ def test_best_checkpoint_holds_the_best_held_out_evaluation(sac_run):
     assert checkpoint_path(run_dir) == run_dir / "checkpoints" / "best.pt"
     done = json.loads((run_dir / "done.json").read_text())
     assert done["best"]["frames"] == best and done["best"]["success_rate"] == evals[best]["eval/success_rate"]
-    planner = PolicyPlanner.from_run(run_dir, fallback=None)
+    planner = PolicyPlanner.from_run(run_dir, fallback=None, shortcut=False)  # the in-run evaluation's
     again = evaluate(planner, QuerySet.load(queries, planner.scene))
     assert again["eval/success_rate"] == evals[best]["eval/success_rate"]
     np.testing.assert_allclose(again["eval/path_cost"], evals[best]["eval/path_cost"], rtol=1e-6)
