@@ -6,7 +6,8 @@ Plans with a trained run's actor and prints (or writes) the result as JSON:
 A query no learned rollout solves goes to OMPL's RRT-Connect (``--fallback``, default
 ``rrt_connect``; ``none``: off) within ``--fallback-time-limit`` seconds (default 1);
 ``planner`` says who answered: ``learned``, the fallback's name, or ``""`` (no path). Learned
-paths are shortcut (``--no-shortcut``: the rollouts' own paths). The exit
+paths are shortcut (``--no-shortcut``: the rollouts' own paths; among moving obstacles a plan
+is the policy's timed steps, never shortcut). The exit
 status is 0 when every query was solved and 1 when some was not (the JSON is written either
 way); bad input (a query of the wrong length, NaN, outside the limits or in collision, a bad
 query file, a missing or corrupted run, an output path that cannot be written, an option
@@ -260,6 +261,11 @@ def _planner(a: argparse.Namespace):
             raise ValueError(
                 f"--fallback {a.fallback}: scene {scene.name!r} has moving obstacles, and a fallback "
                 "plans a fixed workcell; give --fallback none"
+            )
+        if a.no_shortcut:
+            raise ValueError(
+                f"--no-shortcut: scene {scene.name!r} has moving obstacles, and its timed plans are the "
+                "policy's own steps, never shortcut"
             )
         return TimedPolicyPlanner(actor, scene, env_config, **options)
     if a.phase is not None:

@@ -264,6 +264,9 @@ def test_plan_command_plans_among_moving_obstacles(tmp_path, tiny_moving_run, ca
         "gives each query's phases already",
     )
     _refused([*one, "--fallback", "rrt_connect"], capsys, "has moving obstacles, and a fallback plans")
+    _refused(
+        [*one, "--no-shortcut"], capsys, "has moving obstacles, and its timed plans are the policy's own"
+    )
 
 
 def test_a_run_of_the_arm_network_plans_a_scene_file_it_never_saw(tmp_path, tiny_run, capsys):
@@ -316,10 +319,16 @@ def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tm
     --allow-outside, planned and flagged with those lines."""
     import yaml
 
-    from mammrl.agents.checkpoint import build_algorithm, checkpoint_path, load_checkpoint, save_checkpoint
+    from mammrl.agents.checkpoint import (
+        CheckpointError,
+        build_algorithm,
+        checkpoint_path,
+        load_checkpoint,
+        save_checkpoint,
+    )
     from mammrl.plan import main
     from mammrl.planners import PolicyPlanner
-    from mammrl.scene import WorkcellError, load_scene_config
+    from mammrl.scene import WorkcellError, load_cell_scene, load_scene_config
 
     cfg = load_checkpoint(checkpoint_path(tiny_run))["config"]
     net = {"arch": "arms", "arm_embed": 16, "attention_heads": 2, "obstacle_tokens": True}
@@ -345,6 +354,17 @@ def test_a_familys_run_refuses_a_scene_outside_the_family_or_plans_it_flagged(tm
         )
     with pytest.raises(TypeError, match=r"scene=3: expected a scene config, a scene's name or \.yaml path"):
         PolicyPlanner.from_run(run, scene=3)
+    # the family itself (its name, file or built template) is the run's own template; its
+    # nominal cell given as a plain scene is that one cell; a run of one cell refuses the family
+    for given in ("workcells", load_cell_scene("workcells")):
+        assert PolicyPlanner.from_run(run, scene=given, fallback=None).scene.cells is not None
+    nominal = {k: v for k, v in load_scene_config("workcells").items() if k != "cell"}
+    one = PolicyPlanner.from_run(run, scene=nominal, fallback=None)
+    assert one.scene.cells is None and one._compiled_policy() is not None
+    with pytest.raises(
+        CheckpointError, match=r"scene 'workcells' is the family 'workcells', and the weights"
+    ):
+        PolicyPlanner.from_run(tiny_run, scene="workcells")
     wide = load_scene_config("dual_arm")
     wide["name"], wide["arms"][1]["pos"] = "dual_arm_wide", [0.0, 0.6, 0.0]
     (tmp_path / "wide.yaml").write_text(yaml.safe_dump(wide))

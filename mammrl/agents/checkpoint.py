@@ -26,7 +26,15 @@ from mammrl.agents.networks import SCENE_BUFFERS, make_deterministic_actor, make
 from mammrl.envs import EnvConfig
 from mammrl.errors import UserError
 from mammrl.problem.procedure import CONFIG_KEYS, PAPER
-from mammrl.scene import Scene, SceneSpec, WorkcellError, WorkcellFamily, parse_scene_spec, scene_from_config
+from mammrl.scene import (
+    CellScene,
+    Scene,
+    SceneSpec,
+    WorkcellError,
+    WorkcellFamily,
+    parse_scene_spec,
+    scene_from_config,
+)
 from mammrl.validation import check_device
 
 __all__ = [
@@ -329,6 +337,35 @@ def _wanted(scene: SceneArg) -> tuple[SceneSpec, dict | None, Scene | None]:
     return parse_scene_spec(scene), scene, None
 
 
+def _trained_family(cfg: dict, trained: SceneSpec) -> WorkcellFamily | None:
+    """The family a run trained on (None: a run of one cell)."""
+    if "cell" not in cfg["scene"]:
+        return None
+    return WorkcellFamily.parse(cfg["scene"]["cell"], trained.arm_types, trained.name)
+
+
+def _is_family(given: Scene | None, config: dict | None) -> bool:
+    """Whether a scene to plan is a family's template (a CellScene, or a config with ``cell:``)."""
+    return isinstance(given, CellScene) or (config is not None and "cell" in config)
+
+
+def _check_same_family(
+    family: WorkcellFamily | None, given: Scene | None, config: dict | None, spec: SceneSpec, ckpt: Path
+) -> None:
+    """A family's template plans with weights trained on that family only."""
+    theirs = (
+        given.cells.family
+        if isinstance(given, CellScene)
+        else WorkcellFamily.parse(config["cell"], spec.arm_types, spec.name)
+    )
+    if family is None or theirs != family:
+        what = "one cell" if family is None else f"the family {family.name!r}"
+        raise CheckpointError(
+            f"scene {spec.name!r} is the family {theirs.name!r}, and the weights of {ckpt} were trained on "
+            f"{what}: plan one of its cells (a scene file of it) instead"
+        )
+
+
 def outside_family(path: str | Path, scene: SceneArg) -> list[str] | None:
     """The lines of what puts a scene (a :data:`SceneArg`) outside the family the run at
     ``path`` trained on: [] for a member, None for a run of one cell (it has no family)."""
@@ -358,7 +395,12 @@ def restore_actor(
     cfg = state["config"]  # a dict (load_checkpoint's migration makes it one)
     trained = parse_scene_spec(cfg["scene"])
     wanted, wanted_cfg, given = (None, None, None) if scene is None else _wanted(scene)
-    other = wanted is not None and wanted != trained
+    family = _trained_family(cfg, trained)
+    if wanted is not None and _is_family(given, wanted_cfg):  # a family's template, not one cell
+        _check_same_family(family, given, wanted_cfg, wanted, ckpt)
+        other = False
+    else:  # one cell; a family's run plans even its nominal cell as that cell
+        other = wanted is not None and (wanted != trained or family is not None)
     if other and cfg["network"].get("arch") == "arms":
         _check_joints(trained, wanted, ckpt)
     if other:
@@ -368,7 +410,8 @@ def restore_actor(
     elif given is not None and given.device != torch.device(device):
         given = given.to(device)
     scene_cfg = wanted_cfg if other and wanted_cfg is not None else cfg["scene"]
-    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device, given if other else None)
+    keep = given if other or isinstance(given, CellScene) else None
+    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device, keep)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)
     actor.eval()
     return actor, built, env_cfg, planner_options(cfg)

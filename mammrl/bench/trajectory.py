@@ -42,7 +42,7 @@ def run(
 ) -> dict[tuple[str, str], dict[str, float]]:
     planners: dict = {}
     if run_dir:
-        learned = PolicyPlanner.from_run(run_dir, fallback=None)  # the policy's own paths
+        learned = PolicyPlanner.from_run(run_dir, fallback=None, shortcut=False)  # the policy's own paths
         scene = learned.scene
         planners["learned"] = learned
         planners["learned+shortcut"] = learned.variant(scene, shortcut=True)

@@ -102,6 +102,7 @@ def _rows(label: str, key: str, full, rrt, *rest, counts: np.ndarray | None = No
     }
     for own in rest:
         outcomes[OWN] = (own.success, own.cost, own.time_s)
+        outcomes[f"{OWN} alone"] = (own.success & (np.array(own.answered_by) == "learned"), own.cost, None)
     rows, figures = [], {}
     groups = [("all", np.ones(len(full.success), dtype=bool))]
     if counts is not None:

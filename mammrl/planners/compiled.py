@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numba
@@ -89,6 +89,26 @@ class CompiledPolicy:
     #: the network's obstacle-velocity input among moving obstacles: (velocity_index, its
     #: scale), or None
     velocity: Any = None
+    #: the arm network that reads a fixed cell's boxes (else None): its box tokens are encoded
+    #: again (:meth:`refresh`) whenever its box encoder's weights have changed in place
+    box_body: Any = None
+    #: the box encoder's update counters its tokens were last encoded at
+    _seen: list = field(default_factory=list, repr=False, compare=False)
+
+    def refresh(self) -> None:
+        """Re-encode the fixed boxes' tokens if the box encoder was updated since (a training
+        run's evaluations plan with the learner's current weights, as the views give the rest)."""
+        if self.box_body is None:
+            return
+        version = _versions(self.box_body.box_encoder)
+        if self._seen != [version]:
+            self.arms[-1][:] = _fixed_box_tokens(self.box_body)
+            self._seen[:] = [version]
+
+
+def _versions(module: torch.nn.Module) -> tuple[int, ...]:
+    """The in-place update counters of a module's parameters."""
+    return tuple(p._version for p in module.parameters())
 
 
 def _no_arms() -> tuple:
@@ -102,7 +122,8 @@ def _arms_arrays(body: Any) -> tuple | None:
     """The ``arms`` arrays (views) of an ArmAttentionNet actor body with ReLU and a per-arm
     head, with its encoder's (weights, biases); None for any other network. A body that reads
     obstacles is computed on a fixed cell only (its boxes the scene's, not a layout's or a
-    family's rows): its box tokens are then encoded here, once."""
+    family's rows): its box tokens are then encoded here, and again when the box encoder
+    changes (:meth:`CompiledPolicy.refresh`)."""
     from mammrl.agents.arm_attention import ArmAttentionNet
     from mammrl.agents.networks import linear_relu_layers
 
@@ -195,6 +216,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
     velocity = None
     if getattr(net, "takes_velocity", False):
         velocity = (net.velocity_index.cpu().numpy(), arr(net.velocity_scale))
+    box_body = net if getattr(net, "obstacles", False) and arms[0] > 0 and len(arms[-1]) else None
     return CompiledPolicy(
         weights=tuple(w.detach().numpy() for w, _ in layers),  # views: no copy
         biases=tuple(b.detach().numpy() for _, b in layers),
@@ -210,6 +232,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         layout=layout,
         arms=arms,
         velocity=velocity,
+        box_body=box_body,
     )
 
 
@@ -246,6 +269,7 @@ def plan_compiled(
     its start to the point nearest the goal that any attempt reached, each move between them
     certified at ``validate_step`` (with ``exact_step == validate_step``; else the start
     alone)."""
+    policy.refresh()
     n, dof = start64.shape
     start32, goal32 = start64.astype(np.float32), goal64.astype(np.float32)
     f32 = np.float32

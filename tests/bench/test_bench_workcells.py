@@ -78,6 +78,7 @@ def test_a_scenes_own_run_is_planned_on_the_same_queries(family_run, tiny_run, c
     out = capsys.readouterr().out
     assert "| dual_arm | all | 4 | own run |" in out
     assert 0 <= figures["dual_arm/own run/success"] <= 1 and figures["dual_arm/own run/median_ms"] > 0
+    assert figures["dual_arm/own run alone/success"] <= figures["dual_arm/own run/success"]
     with pytest.raises(ValueError, match=r"trained on scene 'dual_arm', not 'triple_arm'"):
         run(family_run, scenes=("triple_arm",), queries=2, cells=1, per_cell=1, own={"triple_arm": tiny_run})
     with pytest.raises(

@@ -129,11 +129,12 @@ def test_compiled_planner_computes_the_arm_network(name, noise_std, procedure, l
     compare(scene, actor, noise_std, options, queries=24)
 
 
-@pytest.mark.parametrize(("name", "layers"), [("dual_arm", 1), ("triple_arm", 2)])
+@pytest.mark.parametrize(("name", "layers"), [("dual_arm", 2)])
 def test_compiled_planner_reads_a_fixed_cells_boxes(name, layers):
     """The arm network that reads boxes (a family's, planning one cell) in the kernel: its
     boxes' tokens join every attention block, so the paths are the environment's rollout's,
-    and without them the actor's actions would differ."""
+    and without them the actor's actions would differ. Two blocks: the first also updates the
+    box rows, which the second reads."""
     scene = load_scene(name)
     actor = straight_arms_actor(scene, layers=layers, obstacles=True)
     body = actor.module[0].module.body
@@ -148,6 +149,31 @@ def test_compiled_planner_reads_a_fixed_cells_boxes(name, layers):
     assert (with_boxes - without).abs().max() > 1e-4  # ten times the paths' tolerance
     options = {**EVALUATION, "action_noise": 0.5}
     compare(scene, actor, 0.002, options, queries=24)
+
+
+def test_a_compiled_planner_re_encodes_the_boxes_after_a_training_update():
+    """A training run keeps one planner for its evaluations: once the box encoder is updated
+    in place, the kernel plans with the new box tokens (the environment's rollout reads the
+    torch network as it is)."""
+    scene = load_scene("dual_arm")
+    actor = straight_arms_actor(scene, obstacles=True)
+    body = actor.module[0].module.body
+    cfg = EnvConfig.from_file(noise_std=0.002)
+    qs = make_query_set(scene, 24, seed=5, min_distance=cfg.goal_tolerance)
+    options = {**EVALUATION, "action_noise": 0.5}
+    compiled = PolicyPlanner(actor, scene, cfg, rollout="compiled", **options)
+    before = compiled.plan(qs.start, qs.goal)
+    with torch.no_grad():  # as an optimiser's step does
+        for m in body.box_encoder.modules():
+            if isinstance(m, torch.nn.Linear):
+                m.weight.mul_(-1.5)
+    after = compiled.plan(qs.start, qs.goal)
+    same_paths(after, PolicyPlanner(actor, scene, cfg, rollout="env", **options).plan(qs.start, qs.goal))
+    assert any(
+        (a is None) != (b is None)
+        or (a is not None and (a.shape != b.shape or not np.allclose(a, b, atol=1e-5)))
+        for a, b in zip(before.paths, after.paths, strict=True)
+    )
 
 
 def test_compiled_planner_in_layouts_reads_each_querys_layout():

@@ -112,7 +112,9 @@ def test_run_directory_holds_config_metrics_and_checkpoints(sac_run):
     from mammrl.training.loop import evaluate
 
     last_pt = run_dir / "checkpoints" / "last.pt"
-    planner = PolicyPlanner.from_run(last_pt, fallback=None)  # training's metric: the policy alone
+    planner = PolicyPlanner.from_run(
+        last_pt, fallback=None, shortcut=False
+    )  # training's metric: the policy alone
     again = evaluate(planner, QuerySet.load(queries, planner.scene))
     assert metrics["eval/success_rate"] >= 0.5  # the 8 near goals, by the final approach
     for key in ("eval/success_rate", "eval/path_cost", "eval/success_rate_deterministic"):
