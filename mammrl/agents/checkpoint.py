@@ -384,9 +384,9 @@ def restore_actor(
     """(actor, scene, env config, planner options from the run's ``eval`` config): the actor
     network alone (:func:`build_actor`, :func:`load_actor_state`), in eval mode.
 
-    ``scene`` (a :data:`SceneArg`: a config, a name or file, a spec or a built scene, used as
-    moved to ``device``) plans with the run's weights on another scene than the one it
-    trained on (for ``network.arch=arms``). A run trained on a family of
+    ``scene`` (a :data:`SceneArg`: a config, a name or file, a spec or a built scene, which
+    is moved to ``device`` and planned on as it is) plans with the run's weights on another
+    scene than the one it trained on (for ``network.arch=arms``). A run trained on a family of
     cells refuses a scene outside it, naming what is out of range, unless ``allow_outside``
     (:func:`outside_family` gives those lines)."""
     check_device(device)
@@ -410,8 +410,7 @@ def restore_actor(
     elif given is not None and given.device != torch.device(device):
         given = given.to(device)
     scene_cfg = wanted_cfg if other and wanted_cfg is not None else cfg["scene"]
-    keep = given if other or isinstance(given, CellScene) else None
-    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device, keep)
+    actor, built, env_cfg = build_actor({**cfg, "scene": scene_cfg}, device, given)
     load_actor_state(actor, state, ckpt, cfg["algo"]["name"], transfer=other)
     actor.eval()
     return actor, built, env_cfg, planner_options(cfg)

@@ -90,19 +90,22 @@ def _joined(records: list):
     return PlannerRecord(**{f.name: join([getattr(r, f.name) for r in records]) for f in fields})
 
 
+def _alone(record) -> np.ndarray:
+    """The network alone: the queries a learned rollout answered (the fallback took the others)."""
+    return record.success & (np.array(record.answered_by) == "learned")
+
+
 def _rows(label: str, key: str, full, rrt, *rest, counts: np.ndarray | None = None) -> tuple[list, dict]:
     """The table's rows (labelled ``label``) and figures (``key/planner/success``, and
     ``key/planner/median_ms``); ``rest``: the own run's record, if planned."""
-    # the network alone: the queries a learned rollout answered (the fallback took the others)
-    alone = full.success & (np.array(full.answered_by) == "learned")
     outcomes = {
         "learned + fallback": (full.success, full.cost, full.time_s),
-        "learned alone": (alone, full.cost, None),
+        "learned alone": (_alone(full), full.cost, None),
         "rrt_connect": (rrt.success, rrt.cost, rrt.time_s),
     }
     for own in rest:
         outcomes[OWN] = (own.success, own.cost, own.time_s)
-        outcomes[f"{OWN} alone"] = (own.success & (np.array(own.answered_by) == "learned"), own.cost, None)
+        outcomes[f"{OWN} alone"] = (_alone(own), own.cost, None)
     rows, figures = [], {}
     groups = [("all", np.ones(len(full.success), dtype=bool))]
     if counts is not None:
@@ -146,7 +149,7 @@ def run(
     from mammrl.agents.checkpoint import checkpoint_path, load_checkpoint
     from mammrl.envs import EnvConfig
     from mammrl.problem import make_query_set
-    from mammrl.scene import load_scene_config, load_scene_spec
+    from mammrl.scene import load_scene_config, load_scene_spec, scene_from_config
 
     check_counts(options=False, queries=queries, cells=cells, per_cell=per_cell)
     own = dict(own or {})
@@ -172,7 +175,7 @@ def run(
         sys.stdout.flush()
         figures.update(figs)
 
-    template = _planners(run_dir, None)["learned + fallback"].scene
+    template = scene_from_config(trained)  # the family's template, as the run's planner builds it
     held_out = make_query_set(template, cells * per_cell, seed, tol, per_layout=per_cell)
     records, counts = _held_out_records(run_dir, template, held_out, step)
     table(f"held-out cells ({cells})", records, counts)
