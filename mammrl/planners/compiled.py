@@ -67,8 +67,8 @@ class CompiledPolicy:
     the network's own parameters, not copies: a training run's in-place updates between its
     evaluations are what the next plan computes with."""
 
-    weights: tuple[np.ndarray, ...]
-    biases: tuple[np.ndarray, ...]
+    weights: Any  # numba typed Lists: one kernel type for any number of layers or blocks
+    biases: Any
     features: np.ndarray  # int64 codes of GoalInput.features (q 0, goal 1, delta 2)
     centre: np.ndarray
     radius: np.ndarray
@@ -80,7 +80,7 @@ class CompiledPolicy:
     scale_lb: np.float32
     layout: Any  # (layout_index, centre, radius) of the network's layout input, or None
     #: the arm-attention body's other arrays (``weights`` and ``biases`` are then its encoder's):
-    #: (arms, heads, LayerNorm eps, base features (arms, 9), then per block tuples of norm1
+    #: (arms, heads, LayerNorm eps, base features (arms, 9), then per block lists of norm1
     #: weight and bias, qkv weight and bias, out weight and bias, norm2 weight and bias, the
     #: feed-forward layers' weights and biases, then the head's weight and bias, then the fixed
     #: boxes' tokens as the box encoder writes them (F, embed): a cell's boxes do not move, so
@@ -111,11 +111,22 @@ def _versions(module: torch.nn.Module) -> tuple[int, ...]:
     return tuple(p._version for p in module.parameters())
 
 
+def _arrays(arrays) -> numba.typed.List:
+    """The arrays (float32, C-contiguous, all of one rank) as a numba typed List, holding the
+    arrays themselves, not copies. A list's kernel type does not depend on its length, so one
+    compiled kernel serves networks of any depth (a tuple's type would: one compile each)."""
+    arrays = list(arrays)
+    if any(a.dtype != np.float32 or not a.flags.c_contiguous for a in arrays):
+        raise ValueError("the kernel reads C-contiguous float32 arrays")
+    return numba.typed.List(arrays)
+
+
 def _no_arms() -> tuple:
     """The ``arms`` arrays of an MLP actor: no arms, empty arrays of the same types."""
     v, w = np.zeros(0, dtype=np.float32), np.zeros((0, 0), dtype=np.float32)
-    block = ((v,), (v,), (w,), (v,))  # the types of a norm's weight and bias, then a layer's
-    return (0, 1, np.float32(0.0), w, *block, (w,), (v,), *block, (w,), (v,), w, v, w)
+    vs, ws = _arrays([v]), _arrays([w])
+    block = (vs, vs, ws, vs)  # the types of a norm's weight and bias, then a layer's
+    return (0, 1, np.float32(0.0), w, *block, ws, vs, *block, ws, vs, w, v, w)
 
 
 def _arms_arrays(body: Any) -> tuple | None:
@@ -144,7 +155,7 @@ def _arms_arrays(body: Any) -> tuple | None:
         return t.detach().numpy()
 
     def each(get):
-        return tuple(view(get(b)) for b in blocks)
+        return _arrays(view(get(b)) for b in blocks)
 
     arms = (
         int(body.arms),
@@ -218,8 +229,8 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         velocity = (net.velocity_index.cpu().numpy(), arr(net.velocity_scale))
     box_body = net if getattr(net, "obstacles", False) and arms[0] > 0 and len(arms[-1]) else None
     return CompiledPolicy(
-        weights=tuple(w.detach().numpy() for w, _ in layers),  # views: no copy
-        biases=tuple(b.detach().numpy() for _, b in layers),
+        weights=_arrays(w.detach().numpy() for w, _ in layers),  # views: no copy
+        biases=_arrays(b.detach().numpy() for _, b in layers),
         features=np.array([_FEATURES[f] for f in net.features], dtype=np.int64),
         centre=arr(net.centre),
         radius=arr(net.radius),
