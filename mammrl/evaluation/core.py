@@ -30,7 +30,14 @@ from mammrl.problem import QuerySet
 from mammrl.scene import Scene
 from mammrl.trajectory import TrajectoryError, retime
 
-__all__ = ["PAPER_TABLE3", "Evaluation", "PlannerRecord", "evaluate_planners", "plan_one_at_a_time"]
+__all__ = [
+    "PAPER_TABLE3",
+    "Evaluation",
+    "PlannerRecord",
+    "evaluate_planners",
+    "plan_in_turn",
+    "plan_one_at_a_time",
+]
 
 # Table 3 of the paper: average path cost (rad), cost percentage of PRM, roughness.
 PAPER_TABLE3 = {"prm": (3.4162, 100.0, 0.4153), "td3": (3.3402, 97.8, 0.0437), "sac": (3.0862, 90.3, 0.0206)}
@@ -273,17 +280,33 @@ def plan_one_at_a_time(
     call of its own: the paths, the reasons and each call's wall time in seconds;
     ``answered`` (a list) gets each query's ``PlanResult.planner`` entry where the planner
     records one."""
-    paths, reason, times = [], [], []
+    return plan_in_turn({"": planner}, start, goal, {"": answered}, obstacles)[""]
+
+
+def plan_in_turn(
+    planners: dict[str, Planner],
+    start: np.ndarray,
+    goal: np.ndarray,
+    answered: dict[str, list[str] | None] | None = None,
+    obstacles: Any = None,
+) -> dict[str, tuple[list[np.ndarray | None], list[str], list[float]]]:
+    """:func:`plan_one_at_a_time` for several planners, each query planned by every planner in
+    turn before the next query: a change in the machine's speed during the run (another
+    process, a throttled core) falls on every planner alike, so their times compare as ratios."""
+    answered = answered or {}
+    out = {name: ([], [], []) for name in planners}
     for i in range(len(start)):
         own = {} if obstacles is None else {"obstacles": obstacles[i : i + 1]}
-        t0 = time.perf_counter()
-        res = planner.plan(start[i : i + 1], goal[i : i + 1], **own)
-        times.append(time.perf_counter() - t0)
-        paths.append(res.paths[0])
-        reason.append(res.reason[0] if res.reason else "")
-        if answered is not None and getattr(res, "planner", None) is not None:
-            answered.append(res.planner[0])
-    return paths, reason, times
+        for name, planner in planners.items():
+            paths, reason, times = out[name]
+            t0 = time.perf_counter()
+            res = planner.plan(start[i : i + 1], goal[i : i + 1], **own)
+            times.append(time.perf_counter() - t0)
+            paths.append(res.paths[0])
+            reason.append(res.reason[0] if res.reason else "")
+            if answered.get(name) is not None and getattr(res, "planner", None) is not None:
+                answered[name].append(res.planner[0])
+    return out
 
 
 def evaluate_planners(
@@ -297,7 +320,8 @@ def evaluate_planners(
     scenes: LayoutScenes | None = None,
 ) -> Evaluation:
     """Plan every query with every planner, then validate. Queries are planned one at a time
-    (each in its own layout, where the queries have layouts) and timed each; with
+    (each in its own layout, where the queries have layouts), every planner in turn on one
+    query before the next (:func:`plan_in_turn`), and timed each; with
     ``batched=True`` in one call per planner, each query's time being the call's time divided by
     the number of queries, or the planner's own per-query account (``PlanResult.query_time_s``).
     ``scenes``: the fixed scenes of a sweep's layouts, shared with the planners that build on
@@ -308,6 +332,9 @@ def evaluate_planners(
     if lay is not None:
         scenes = scenes or LayoutScenes(scene)
     records = {}
+    if not batched:
+        who = {name: [] for name in planners}
+        in_turn = plan_in_turn(planners, start, goal, who, lay)
     for name, planner in planners.items():
         if batched:
             t0 = time.perf_counter()
@@ -319,8 +346,7 @@ def evaluate_planners(
             answered = getattr(res, "planner", None)
             answered = None if answered is None else list(answered)
         else:
-            answered = []
-            paths, reason, times = plan_one_at_a_time(planner, start, goal, answered, lay)
+            (paths, reason, times), answered = in_turn[name], who[name]
             answered = answered if len(answered) == len(queries) else None
         if getattr(planner, "fallback", None) is None:  # only a planner with a fallback reports it
             answered = None

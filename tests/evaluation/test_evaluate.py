@@ -454,3 +454,37 @@ def test_evaluate_command_sweeps_layouts(tmp_path):
     # PRM's time per query: its layout's build shared by the layout's 3 queries
     prm = ev.records["prm"].time_s
     assert prm[0] == prm[1] == prm[2] and prm[3] == prm[4] == prm[5] and prm.min() > 0
+
+
+def test_planners_take_each_query_in_turn_so_a_slower_machine_falls_on_all():
+    """evaluate_planners plans query i with every planner before query i + 1: the calls
+    alternate, and each planner's paths, reasons and answerers are its own, in query order."""
+    calls = []
+
+    class Echo:
+        def __init__(self, name):
+            self.name = name
+
+        def plan(self, start, goal):
+            calls.append((self.name, float(start[0, 0])))
+            path = np.stack([start[0], goal[0]]) if self.name == "a" else None
+            return PlanResult(
+                success=np.array([path is not None]),
+                paths=[path],
+                cost=np.array([0.0 if path is not None else np.inf]),
+                time_s=0.0,
+                reason=["" if path is not None else f"{self.name} gave up"],
+                planner=["learned" if path is not None else ""],
+            )
+
+    from mammrl.evaluation.core import plan_in_turn
+
+    start = np.arange(3, dtype=float)[:, None] * np.ones((3, 2))
+    goal = start + 0.5
+    who = {"a": [], "b": []}
+    got = plan_in_turn({"a": Echo("a"), "b": Echo("b")}, start, goal, who)
+    assert calls == [(n, float(i)) for i in range(3) for n in ("a", "b")]
+    (a_paths, a_reason, a_times), (b_paths, b_reason, _) = got["a"], got["b"]
+    assert [p[0, 0] for p in a_paths] == [0.0, 1.0, 2.0] and np.array_equal(a_paths[2][1], goal[2])
+    assert b_paths == [None] * 3 and b_reason == ["b gave up"] * 3 and a_reason == [""] * 3
+    assert who == {"a": ["learned"] * 3, "b": [""] * 3} and len(a_times) == 3 and min(a_times) >= 0
