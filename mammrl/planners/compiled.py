@@ -111,14 +111,25 @@ def _versions(module: torch.nn.Module) -> tuple[int, ...]:
     return tuple(p._version for p in module.parameters())
 
 
-def _arrays(arrays) -> numba.typed.List:
-    """The arrays (float32, C-contiguous, all of one rank) as a numba typed List, holding the
-    arrays themselves, not copies. A list's kernel type does not depend on its length, so one
-    compiled kernel serves networks of any depth (a tuple's type would: one compile each)."""
-    arrays = list(arrays)
-    if any(a.dtype != np.float32 or not a.flags.c_contiguous for a in arrays):
-        raise ValueError("the kernel reads C-contiguous float32 arrays")
-    return numba.typed.List(arrays)
+def _arrays(arrays) -> Any:
+    """The arrays (float32, C-contiguous, all of one rank, at least one) as a numba typed List
+    holding the arrays themselves, not copies. A list's kernel type does not depend on its
+    length, so one compiled kernel serves networks of any depth (a tuple's type would: one
+    compile each)."""
+    arrays = tuple(arrays)
+    if not arrays or any(a.dtype != np.float32 or not a.flags.c_contiguous for a in arrays):
+        raise ValueError("the kernel reads one or more C-contiguous float32 arrays")
+    return _typed_list(arrays)
+
+
+@numba.njit(cache=True)
+def _typed_list(arrays):
+    """A typed List of a tuple's arrays, built in compiled code: the List's own functions then
+    come from numba's cache, where a List built in Python compiles them in every process."""
+    out = numba.typed.List()
+    for a in arrays:
+        out.append(a)
+    return out
 
 
 def _no_arms() -> tuple:
@@ -192,6 +203,9 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
     if plain.kind not in ("sac", "td3"):
         return None
     net, f32 = plain.net, np.float32
+    tensors = list(net.parameters())  # every weight the kernel reads, the encoder's or the MLP's included
+    if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
+        return None  # the kernel reads float32 CPU memory in place
     layers, head, arms = plain._layers, plain._head, _no_arms()
     if layers is None:  # an arm-attention body (SAC's with its head after it)
         body = getattr(net, "body", net) if plain.kind == "sac" else net
@@ -214,9 +228,6 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
         if any(bool(v) for v in trivial.values()) if isinstance(trivial, dict) else bool(trivial):
             return None  # an action box other than [-1, 1]
         clamp = 1.0 - float(torch.finfo(torch.float32).resolution) if squash.clamp else 1.0
-    tensors = list(net.parameters())  # every weight the kernel reads, the encoder's or the MLP's included
-    if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
-        return None  # the kernel reads float32 CPU memory in place
 
     def arr(x):
         return np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)

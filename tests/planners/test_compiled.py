@@ -282,6 +282,9 @@ def test_an_actor_the_kernel_does_not_compute_plans_by_the_fast_rollout(scene):
     actor = noisy_straight_actor(0.5)
     assert compile_policy(_PlainPolicy(actor)) is None
     assert compile_policy(_PlainPolicy(straight_mlp_actor(scene))) is not None
+    arms = straight_arms_actor(scene)
+    assert compile_policy(_PlainPolicy(arms)) is not None
+    assert compile_policy(_PlainPolicy(arms.double())) is None  # float64 weights: declined, not an error
     cfg = EnvConfig.from_file()
     qs = make_query_set(scene, 16, seed=3, min_distance=cfg.goal_tolerance)
     got = PolicyPlanner(actor, scene, cfg, rollout="compiled", **EVALUATION).plan(qs.start, qs.goal)
