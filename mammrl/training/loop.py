@@ -443,13 +443,14 @@ def train(
         episodes, shortcut = demos.pop("episodes"), demos.pop("shortcut")
         n = add_demonstrations(replay, scene, env_cfg, episodes, seed, demos, DEFAULT_CACHE_DIR, shortcut)
         if n:  # planning them is part of the run's wall time, so budgets compare fairly
-            c.elapsed_s += time.perf_counter() - t0
+            took = time.perf_counter() - t0
+            c.elapsed_s += took
             log.info(
                 "wrote %d %s demonstrations into the replay (%d transitions) in %.0f s",
                 n,
                 "scripted timed-MDP" if scene.has_motion else "RRT-Connect" if scene.layouts else "PRM",
                 len(replay),
-                c.elapsed_s,
+                took,
             )
     if cfg.train.compile:
         algo.compile()
