@@ -15,6 +15,7 @@ then shared by its layout's queries, :mod:`mammrl.planners.layouts`).
 from __future__ import annotations
 
 import csv
+import gc
 import json
 import time
 from dataclasses import dataclass, field
@@ -292,13 +293,17 @@ def plan_in_turn(
 ) -> dict[str, tuple[list[np.ndarray | None], list[str], list[float]]]:
     """:func:`plan_one_at_a_time` for several planners, each query planned by every planner in
     turn before the next query: a change in the machine's speed during the run (another
-    process, a throttled core) falls on every planner alike, so their times compare as ratios."""
+    process, a throttled core) falls on every planner alike, so their times compare as ratios.
+    The garbage is collected before each timed call, so that no planner's call pays for
+    another's (a sub-millisecond query would)."""
     answered = answered or {}
     out = {name: ([], [], []) for name in planners}
     for i in range(len(start)):
         own = {} if obstacles is None else {"obstacles": obstacles[i : i + 1]}
         for name, planner in planners.items():
             paths, reason, times = out[name]
+            if len(planners) > 1:
+                gc.collect()
             t0 = time.perf_counter()
             res = planner.plan(start[i : i + 1], goal[i : i + 1], **own)
             times.append(time.perf_counter() - t0)
