@@ -294,8 +294,8 @@ def plan_in_turn(
     """:func:`plan_one_at_a_time` for several planners, each query planned by every planner in
     turn before the next query: a change in the machine's speed during the run (another
     process, a throttled core) falls on every planner alike, so their times compare as ratios.
-    The garbage is collected before each timed call, so that no planner's call pays for
-    another's (a sub-millisecond query would)."""
+    The young garbage is collected before each timed call (a full collection would take
+    longer than most queries), so that no planner's call pays for another's."""
     answered = answered or {}
     out = {name: ([], [], []) for name in planners}
     for i in range(len(start)):
@@ -303,7 +303,7 @@ def plan_in_turn(
         for name, planner in planners.items():
             paths, reason, times = out[name]
             if len(planners) > 1:
-                gc.collect()
+                gc.collect(1)
             t0 = time.perf_counter()
             res = planner.plan(start[i : i + 1], goal[i : i + 1], **own)
             times.append(time.perf_counter() - t0)
