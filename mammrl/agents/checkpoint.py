@@ -300,9 +300,9 @@ def _check_joints(trained, other, ckpt: Path) -> None:
 def _family_problems(cfg: dict, trained: SceneSpec, wanted: SceneSpec, allow_outside: bool) -> list[str]:
     """What puts ``wanted`` outside the family a run trained on (none for a run of one cell):
     a :class:`~mammrl.scene.WorkcellError` listing it, or with ``allow_outside`` the lines."""
-    if "cell" not in cfg["scene"]:
+    family = _trained_family(cfg, trained)
+    if family is None:
         return []
-    family = WorkcellFamily.parse(cfg["scene"]["cell"], trained.arm_types, trained.name)
     lines = family.check(wanted, allow_outside=True)
     if lines and not allow_outside:
         raise WorkcellError(
