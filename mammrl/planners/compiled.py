@@ -206,7 +206,7 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
     tensors = list(net.parameters())  # every weight the kernel reads, the encoder's or the MLP's included
     if any(t.dtype != torch.float32 or t.device.type != "cpu" or not t.is_contiguous() for t in tensors):
         return None  # the kernel reads float32 CPU memory in place
-    layers, head, arms = plain._layers, plain._head, _no_arms()
+    layers, head = plain._layers, plain._head
     if layers is None:  # an arm-attention body (SAC's with its head after it)
         body = getattr(net, "body", net) if plain.kind == "sac" else net
         head = getattr(net, "head", None) if plain.kind == "sac" else None
@@ -215,6 +215,8 @@ def compile_policy(plain: Any) -> CompiledPolicy | None:
             return None
         arms, layers = found
         net = body
+    else:
+        arms = _no_arms()
     sp_bias = sp_min = lb = f32(0.0)
     if plain.kind == "sac":
         mapping = getattr(head, "scale_mapping", None)
