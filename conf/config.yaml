@@ -55,7 +55,7 @@ train:                    # the run stops at the first limit it reaches (null: n
   actor_warmup_frames: 0  # the critics alone learn over the run's first frames (a continued learner's critics meet a new scene)
   max_frames: null        # env steps ...
   max_episodes: null      # ... episodes ...
-  max_wall_time_s: 1800   # ... or seconds of wall time, totals over the run (also when resumed)
+  max_wall_time_s: 1800   # ... or seconds of wall time, totals over the run (also when resumed), its setup and demonstrations included
   log_every_frames: 20000
   compile: true           # torch.compile the loss and its gradient (docs/tuning.md)
 

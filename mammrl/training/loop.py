@@ -412,6 +412,7 @@ def train(
         previous, staged_s = _train_stages(cfg, run_dir)
         learner_from = previous or learner_from
     config = OmegaConf.to_container(cfg, resolve=True)
+    setup_t0 = time.perf_counter()  # building, demonstrations, compiling: part of the run's wall time
 
     seed, device = int(cfg.seed), torch.device(cfg.device)
     torch.manual_seed(seed)
@@ -442,9 +443,8 @@ def train(
         demos, t0 = dict(cfg.demos), time.perf_counter()
         episodes, shortcut = demos.pop("episodes"), demos.pop("shortcut")
         n = add_demonstrations(replay, scene, env_cfg, episodes, seed, demos, DEFAULT_CACHE_DIR, shortcut)
-        if n:  # planning them is part of the run's wall time, so budgets compare fairly
+        if n:
             took = time.perf_counter() - t0
-            c.elapsed_s += took
             log.info(
                 "wrote %d %s demonstrations into the replay (%d transitions) in %.0f s",
                 n,
@@ -459,6 +459,7 @@ def train(
 
     collector = make_collector(cfg, env, algo, c, device)
     logger = RunLogger(run_dir, dict(cfg.logger), config, f"{cfg.algo.name}-{cfg.scene.name}-seed{seed}")
+    c.elapsed_s += time.perf_counter() - setup_t0  # so that a budget is the command's time, setup included
     progress = Progress(cfg.train, c)
     window, losses, eval_metrics = [], {}, {}
     last = {"frames": c.frames, "time": time.perf_counter(), "updates": c.updates}

@@ -510,6 +510,26 @@ def test_a_run_stops_at_the_first_batch_past_its_limit(tmp_path, monkeypatch, li
         assert seen == [0.125, 0.25, 0.375, 0.5] and counters["frames"] == 4 * 64
 
 
+def test_a_runs_setup_counts_in_its_wall_time(tmp_path, monkeypatch):
+    """Building the run (here its collector, 0.3 s on the loop's clock) is part of its wall-time
+    budget, so that a budget is the command's time: a 0.5 s limit binds at the second batch of
+    0.125 s, not the fourth."""
+    import mammrl.training.loop as loop
+
+    _ticking(monkeypatch, 0.125)
+    clock, make = loop.time, loop.make_collector
+
+    def slow(*args):
+        clock.now += 0.3
+        return make(*args)
+
+    monkeypatch.setattr(loop, "make_collector", slow)
+    train(config("train.max_frames=null", "train.max_wall_time_s=0.5", "train.log_every_frames=64"), tmp_path)
+    seen = [float(r["value"]) for r in read_metrics(tmp_path) if r["metric"] == "time/elapsed_s"]
+    assert seen == pytest.approx([0.425, 0.55])
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["counters"]["frames"] == 2 * 64
+
+
 def test_reached_limits_names_each_limit_reached():
     from mammrl.training.loop import Counters, reached_limits
 
